@@ -1,0 +1,48 @@
+# ambidex: `make demo` runs the dual-arm box task headless; `make test` runs lint, types and tests.
+# Both set everything up first (Debian libraries, .venv, the package with its dev extras).
+
+PYTHON ?= python3.11
+VENV := .venv
+BIN := $(VENV)/bin
+DEBS := libgl1 libgomp1 libusb-1.0-0 libosmesa6 graphviz
+STAMP := $(VENV)/.installed
+export MUJOCO_GL ?= osmesa
+export PYOPENGL_PLATFORM ?= osmesa
+
+.PHONY: setup debs demo test lint typecheck unit bench clean
+
+setup: debs $(STAMP)
+
+debs:
+	@missing=""; for p in $(DEBS); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+	  echo "installing Debian packages:$$missing"; \
+	  SUDO=""; [ "$$(id -u)" = 0 ] || SUDO=sudo; \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $$missing >/dev/null; \
+	fi
+
+$(STAMP): pyproject.toml
+	@[ -x $(BIN)/python ] || $(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install -q -e '.[dev]'
+	@touch $(STAMP)
+
+demo: setup
+	$(BIN)/ambidex run trees/system_a/box_task.yaml --scene torso_dual_arm --seed 1 \
+	  --events trees/system_a/operator_demo.yaml --record runs/demo --summary-json runs/demo/summary.json
+
+lint: setup
+	$(BIN)/ruff check .
+
+typecheck: setup
+	$(BIN)/mypy
+
+unit: setup
+	$(BIN)/python -m pytest
+
+test: lint typecheck unit
+
+bench: setup
+	@for b in bench/*.py; do $(BIN)/python $$b; done
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,1 @@
+"""Drivers: the boundary to the world (interfaces, MuJoCo simulation, zenoh remote, replay)."""
