@@ -9,12 +9,15 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
 from ambidex.events import EventSource
 from ambidex.servo import CommandMode, ServoController
+
+if TYPE_CHECKING:
+    from skills.kinematics.model import RobotModel
 
 
 @dataclass(frozen=True)
@@ -256,6 +259,9 @@ class Robot(Protocol):
     def grippers(self) -> Mapping[str, Gripper]: ...
     @property
     def cameras(self) -> Mapping[str, Camera]: ...
+    @property
+    def model(self) -> RobotModel:
+        """Pinocchio model of the whole robot, built from the same description as the scene."""
 
 
 class World(Protocol):
