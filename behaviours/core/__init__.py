@@ -1,0 +1,1 @@
+"""Built-in node types: composites, decorators and generic leaves (wait, events, log...)."""

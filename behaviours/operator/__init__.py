@@ -1,0 +1,1 @@
+"""Operator leaves: wait for gestures and EMG commands, follow the hands, EMG correction, dead-man."""

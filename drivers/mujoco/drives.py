@@ -1,0 +1,157 @@
+"""Drives: how each servo period's joint commands become MuJoCo actuator controls.
+
+A drive receives one command per joint (mode and value, from the controllers installed on the
+servo loop) and writes the robot's actuator controls:
+
+- :class:`PositionDrive` (systems A and C): MuJoCo position servos (stiff PD with gravity
+  compensation). Velocity commands are integrated into position corrections. With a
+  :class:`~drivers.mujoco.industrial.DeadTimeLagGenerator` the reference first passes the
+  industrial controller's dead time and lag (system A).
+- :class:`ImpedanceDrive` (system B): torque-controlled joints at the servo rate, gravity
+  compensated by the drive (as the Franka's controller does). Torque commands go straight to the
+  motors; position and velocity commands are realised by a joint impedance
+  ``tau = K (q_d - q) + D (dq_d - dq)``.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from ambidex.servo import CommandMode
+from drivers.mujoco.industrial import DeadTimeLagGenerator
+
+MODE_CODES: dict[CommandMode, int] = {
+    CommandMode.POSITION: 0,
+    CommandMode.VELOCITY: 1,
+    CommandMode.TORQUE: 2,
+}
+_POS, _VEL, _TRQ = 0, 1, 2
+
+
+class PositionDrive:
+    """Joint position servos; optionally behind an industrial trajectory generator.
+
+    Args:
+        data: the simulation data.
+        actuator_ids: actuator per joint (position servos), shape (n,).
+        dof_ids: velocity index per joint, shape (n,).
+        dt_s: servo period [s].
+        q_min: lower position limits [rad], shape (n,).
+        q_max: upper position limits [rad], shape (n,).
+        generator: the industrial trajectory generator, or None for a direct servo.
+    """
+
+    supported = frozenset({CommandMode.POSITION, CommandMode.VELOCITY})
+
+    def __init__(
+        self,
+        data: mujoco.MjData,
+        actuator_ids: np.ndarray,
+        dof_ids: np.ndarray,
+        dt_s: float,
+        q_min: np.ndarray,
+        q_max: np.ndarray,
+        generator: DeadTimeLagGenerator | None = None,
+    ) -> None:
+        self._data = data
+        self._act = np.asarray(actuator_ids, dtype=int)
+        self._dof = np.asarray(dof_ids, dtype=int)
+        self._dt = dt_s
+        self._q_min = np.asarray(q_min, dtype=float)
+        self._q_max = np.asarray(q_max, dtype=float)
+        self._generator = generator
+        self._target = np.zeros(len(self._act))
+
+    @property
+    def generator(self) -> DeadTimeLagGenerator | None:
+        """The industrial trajectory generator, if any."""
+        return self._generator
+
+    @property
+    def target(self) -> np.ndarray:
+        """The latest commanded position (before dead time and lag) [rad]."""
+        return self._target.copy()
+
+    def reset(self, q: np.ndarray) -> None:
+        """Start at rest at ``q`` [rad]."""
+        self._target = np.clip(np.array(q, dtype=float), self._q_min, self._q_max)
+        if self._generator is not None:
+            self._generator.reset(self._target)
+        self._data.ctrl[self._act] = self._target
+
+    def apply(self, modes: np.ndarray, values: np.ndarray, q: np.ndarray, dq: np.ndarray) -> None:
+        """Write this servo period's controls from per-joint ``modes`` and ``values``."""
+        del q, dq
+        target = np.where(modes == _POS, values, self._target + values * self._dt)
+        self._target = np.clip(target, self._q_min, self._q_max)
+        ref = self._target if self._generator is None else self._generator.step(self._target)
+        self._data.ctrl[self._act] = ref
+
+    def applied_torque(self) -> np.ndarray:
+        """Joint torque the servos applied on the last physics step (gravity compensation incl.)."""
+        return np.array(self._data.qfrc_actuator[self._dof])
+
+
+class ImpedanceDrive:
+    """Torque-controlled joints with gravity compensation and a joint impedance for q / dq commands.
+
+    Args:
+        data: the simulation data.
+        actuator_ids: motor actuator per joint, shape (n,).
+        dof_ids: velocity index per joint, shape (n,).
+        dt_s: servo period [s].
+        stiffness: joint impedance stiffness [N m/rad], shape (n,).
+        damping: joint impedance damping [N m s/rad], shape (n,).
+        tau_max: torque limits [N m], shape (n,).
+    """
+
+    supported = frozenset(CommandMode)
+
+    def __init__(
+        self,
+        data: mujoco.MjData,
+        actuator_ids: np.ndarray,
+        dof_ids: np.ndarray,
+        dt_s: float,
+        stiffness: np.ndarray,
+        damping: np.ndarray,
+        tau_max: np.ndarray,
+    ) -> None:
+        self._data = data
+        self._act = np.asarray(actuator_ids, dtype=int)
+        self._dof = np.asarray(dof_ids, dtype=int)
+        self._dt = dt_s
+        self._K = np.asarray(stiffness, dtype=float)
+        self._D = np.asarray(damping, dtype=float)
+        self._tau_max = np.asarray(tau_max, dtype=float)
+        self._target = np.zeros(len(self._act))
+        self._tau = np.zeros(len(self._act))
+        self._last_modes = np.zeros(len(self._act), dtype=int)
+
+    @property
+    def target(self) -> np.ndarray:
+        """The latest position target of the impedance [rad]."""
+        return self._target.copy()
+
+    def reset(self, q: np.ndarray) -> None:
+        """Start at rest at ``q`` [rad] with zero commanded torque."""
+        self._target = np.array(q, dtype=float)
+        self._tau = np.zeros(len(self._act))
+        self._data.ctrl[self._act] = 0.0
+
+    def apply(self, modes: np.ndarray, values: np.ndarray, q: np.ndarray, dq: np.ndarray) -> None:
+        """Write this servo period's motor torques (gravity compensation is added by MuJoCo)."""
+        # A joint leaving torque mode starts its impedance at the measured position.
+        base = np.where(self._last_modes == _TRQ, q, self._target)
+        self._target = np.where(modes == _POS, values, np.where(modes == _VEL, base + values * self._dt, q))
+        dq_d = np.where(modes == _VEL, values, 0.0)
+        tau_imp = self._K * (self._target - q) + self._D * (dq_d - dq)
+        tau = np.where(modes == _TRQ, values, tau_imp)
+        self._tau = np.clip(tau, -self._tau_max, self._tau_max)
+        self._last_modes = modes.copy()
+        self._data.ctrl[self._act] = self._tau
+
+    def applied_torque(self) -> np.ndarray:
+        """The commanded torque of the last period, gravity excluded [N m] (Franka's tau_d)."""
+        return self._tau.copy()

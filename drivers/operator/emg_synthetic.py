@@ -1,0 +1,87 @@
+"""Synthetic EMG source: the seeded surface-EMG model of ``skills.operator.emg_synthesis``."""
+
+from __future__ import annotations
+
+from drivers.interfaces import EmgChunk
+from skills.operator.emg_calibration import EmgThresholds, calibrate_thresholds
+from skills.operator.emg_classes import EmgClass
+from skills.operator.emg_envelope import EmgEnvelope, EmgEnvelopeParams
+from skills.operator.emg_synthesis import ActivationProfile, EmgSynthesisParams, EmgSynthesizer
+
+
+class SyntheticEmgSource:
+    """An ``EmgSource`` producing two-channel raw EMG [mV] for a scripted activation profile.
+
+    Args:
+        profile: commanded activation (flexor, extensor) over the run's time.
+        params: the signal model.
+        seed: seeds carrier, noise and hum phase.
+        channels: channel names, flexor first.
+        start_s: run time of the first sample [s].
+    """
+
+    def __init__(
+        self,
+        profile: ActivationProfile,
+        params: EmgSynthesisParams | None = None,
+        seed: int = 0,
+        channels: tuple[str, str] = ("flexor", "extensor"),
+        start_s: float = 0.0,
+    ) -> None:
+        self._synth = EmgSynthesizer(profile, params, seed, start_s)
+        self.channels = channels
+
+    @property
+    def rate_hz(self) -> float:
+        """Sampling rate [Hz]."""
+        return self._synth.params.rate_hz
+
+    def read(self, now_s: float) -> list[EmgChunk]:
+        """One chunk with every sample up to ``now_s`` not yet read (none if no sample is due)."""
+        first = self._synth.samples_done
+        samples = self._synth.generate_until(now_s + 1e-12)
+        if samples.shape[0] == 0:
+            return []
+        return [EmgChunk(self._synth.time_of(first), self.rate_hz, samples, self.channels)]
+
+
+CALIBRATION_PROTOCOL: tuple[tuple[str, float], ...] = (
+    ("rest", 3.0),
+    ("weak_flexion", 3.0),
+    ("pause", 2.0),
+    ("strong_flexion", 3.0),
+    ("pause", 2.0),
+    ("weak_extension", 3.0),
+    ("pause", 1.0),
+)
+"""The synthetic calibration session: segment name and length [s]; pauses are rest."""
+
+
+def calibrate_synthetic(
+    params: EmgSynthesisParams | None = None,
+    seed: int = 0,
+    operator: str = "synthetic",
+    envelope: EmgEnvelopeParams | None = None,
+) -> EmgThresholds:
+    """Thresholds from a synthetic calibration session (``CALIBRATION_PROTOCOL``).
+
+    The session uses its own seed, so signals used for calibration are never the ones decoded.
+    """
+    p = params or EmgSynthesisParams()
+    schedule: list[tuple[float, EmgClass]] = []
+    segments: dict[str, tuple[float, float]] = {}
+    t = 0.0
+    for name, length in CALIBRATION_PROTOCOL:
+        emg_class = EmgClass.REST if name == "pause" else EmgClass(name)
+        schedule.append((t, emg_class))
+        if name != "pause":
+            segments[name] = (t, t + length)
+        t += length
+    synth = EmgSynthesizer(ActivationProfile.from_classes(schedule), p, seed)
+    raw = synth.generate(round(t * p.rate_hz))
+    ep = envelope or EmgEnvelopeParams()
+    env_params = EmgEnvelopeParams(
+        p.rate_hz, ep.lowpass_hz, ep.highpass_hz, ep.filter_order, ep.window_s
+    )
+    env = EmgEnvelope(2, env_params).process(raw)
+    return calibrate_thresholds(env, p.rate_hz, segments, operator)

@@ -1,0 +1,77 @@
+"""Event source running the gesture recogniser and the box-pose commander on a skeleton stream.
+
+On every ``poll`` it reads the frames due, publishes one ``Event`` per meaning of each recognised
+gesture (a kick publishes ``start`` and ``exit``; hands together ``pause``; hands far apart
+``home`` and ``release``; payload ``gesture``, ``confidence``, ``occurrence``), and the newest
+fresh ``box_pose`` ``Command`` (a 4x4 ``T_world_box`` [m]). When the hands are not tracked no
+command is published, so the command's stamp ages and the dead-man guard can fail.
+"""
+
+from __future__ import annotations
+
+from ambidex.events import Command, Event, EventSink
+from drivers.interfaces import SkeletonFrame, SkeletonSource
+from skills.operator.box_pose import BoxPoseCommander, BoxPoseParams
+from skills.operator.gestures import GestureParams, GestureRecogniser
+from skills.operator.skeleton import Skeleton
+
+BOX_POSE_COMMAND = "box_pose"
+
+
+def to_skeleton(frame: SkeletonFrame) -> Skeleton:
+    """The skill-side record of a driver frame (joint names are canonical already)."""
+    return Skeleton(frame.stamp_s, frame.joints_m, frame.confidence)
+
+
+class GestureEventSource:
+    """An ``EventSource`` over a ``SkeletonSource``.
+
+    Args:
+        skeleton: the frame stream.
+        gestures: recogniser thresholds.
+        box_pose: operator -> world mapping and limits of the box-pose command; None publishes
+            no command.
+        source_name: the ``source`` stamped on events and commands.
+    """
+
+    def __init__(
+        self,
+        skeleton: SkeletonSource,
+        gestures: GestureParams | None = None,
+        box_pose: BoxPoseParams | None = None,
+        source_name: str = "gesture",
+    ) -> None:
+        self.skeleton = skeleton
+        self.recogniser = GestureRecogniser(gestures)
+        self.commander = BoxPoseCommander(box_pose) if box_pose is not None else None
+        self.source_name = source_name
+        self.occurrences = 0
+
+    def poll(self, now_s: float, sink: EventSink) -> None:
+        """Decode every frame due up to ``now_s`` and publish what it produced."""
+        latest: Command | None = None
+        for frame in self.skeleton.read(now_s):
+            sk = to_skeleton(frame)
+            for det in self.recogniser.update(sk):
+                self.occurrences += 1
+                payload = {
+                    "gesture": det.gesture,
+                    "confidence": det.confidence,
+                    "occurrence": self.occurrences,
+                }
+                for meaning in det.meanings:
+                    sink.publish_event(Event(meaning, self.source_name, det.stamp_s, dict(payload)))
+            if self.commander is None:
+                continue
+            hands = ("left_hand", "right_hand")
+            tracked = all(h in sk.joints_m for h in hands)
+            cmd = self.commander.update(
+                sk.stamp_s,
+                sk.joints_m["left_hand"] if tracked else None,
+                sk.joints_m["right_hand"] if tracked else None,
+                sk.min_confidence(hands),
+            )
+            if cmd is not None and cmd.fresh:
+                latest = Command(BOX_POSE_COMMAND, self.source_name, cmd.stamp_s, cmd.T_world_box)
+        if latest is not None:
+            sink.publish_command(latest)

@@ -1,0 +1,237 @@
+"""The ``skeleton:`` and ``emg:`` sections of a timeline file (``ambidex run --events FILE``).
+
+``skeleton:`` — scripted keyframes or a recorded file, decoded into gesture events and the
+``box_pose`` command::
+
+    skeleton:
+      rate_hz: 30                  # tracker rate [Hz]
+      noise_m: 0.005               # joint jitter [m] (seeded by the run's seed)
+      keyframes:                   # or  file: recording.jsonl  (and tracker: kinect)
+        - {t: 0.0, pose: standing}
+        - {t: 1.0, pose: kick}
+        - {t: 1.4, pose: standing}
+        - {t: 3.0, pose: hold_box, joints: {left_hand: [0.42, 0.25, 1.15]}}
+        - {t: 6.0, lost: true}     # no frames until the next keyframe
+      gestures: {hands_together_hold_s: 0.5}      # any GestureParams field
+      box_pose: {scale: 1.0, yaw_deg: 180, offset_m: [1.0, 0, 0],
+                 workspace_min_m: [0.3, -0.5, 0.7], workspace_max_m: [1.0, 0.5, 1.5]}
+
+``emg:`` — a scripted activation profile (synthetic EMG) or a recorded file, decoded into
+``adjust`` / ``grasp`` events::
+
+    emg:
+      contractions:                # or  profile: [{t: 0, flexor: 0, extensor: 0}, ...]
+        - {t: 2.0, class: weak_flexion, duration_s: 1.5}
+        - {t: 5.0, class: strong_flexion, duration_s: 1.5}
+      calibration: operator.yaml   # or  thresholds: {...}; default: a synthetic calibration
+      synthesis: {noise_floor_mv: 0.005}          # any EmgSynthesisParams field
+      # file: session.h5  (CSV or OpenSignals HDF5), channels: [flexor, extensor]
+
+Paths are relative to the timeline file.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from ambidex.errors import AmbidexError, ConfigError
+from ambidex.events import EventSource
+from drivers.interfaces import EmgSource, SkeletonSource
+from drivers.operator.emg_events import EmgEventSource
+from drivers.operator.emg_file import RecordedEmgSource, read_emg_file
+from drivers.operator.emg_synthetic import SyntheticEmgSource, calibrate_synthetic
+from drivers.operator.gesture_events import GestureEventSource
+from drivers.operator.skeleton_file import RecordedSkeletonSource
+from drivers.operator.skeleton_timeline import ScriptedSkeletonSource, keyframe
+from skills.operator.box_pose import BoxPoseParams
+from skills.operator.emg_calibration import EmgThresholds
+from skills.operator.emg_classes import EmgClass
+from skills.operator.emg_synthesis import CLASS_ACTIVATION, ActivationProfile, EmgSynthesisParams
+from skills.operator.gestures import GestureParams
+
+Vec3 = tuple[float, float, float]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class KeyframeSpec(_Strict):
+    """One keyframe."""
+
+    t: float = Field(ge=0, description="time [s]")
+    pose: str = Field("standing", description="named body pose")
+    joints: dict[str, Vec3] = Field(default_factory=dict, description="joint overrides [m]")
+    confidence: float = Field(1.0, ge=0, le=1, description="tracking confidence [0-1]")
+    lost: bool = Field(False, description="tracking lost until the next keyframe")
+
+
+class BoxPoseSpec(_Strict):
+    """Operator -> world mapping of the box-pose command."""
+
+    scale: float = Field(1.0, gt=0, description="operator metres -> robot metres")
+    yaw_deg: float = Field(0.0, description="rotation of the operator frame about world z [deg]")
+    offset_m: Vec3 = Field((0.0, 0.0, 0.0), description="world position of the operator origin [m]")
+    workspace_min_m: Vec3 = Field((-1.0, -1.0, 0.0), description="workspace lower corner [m]")
+    workspace_max_m: Vec3 = Field((1.0, 1.0, 2.0), description="workspace upper corner [m]")
+    max_speed_m_s: float = Field(0.25, gt=0, description="largest box speed [m/s]")
+    max_angular_speed_rad_s: float = Field(0.5, gt=0, description="largest angular speed [rad/s]")
+
+    def to_params(self) -> BoxPoseParams:
+        c, s = np.cos(np.radians(self.yaw_deg)), np.sin(np.radians(self.yaw_deg))
+        R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        return BoxPoseParams(
+            scale=self.scale,
+            R_world_operator=R,
+            offset_m=np.array(self.offset_m),
+            workspace_min_m=np.array(self.workspace_min_m),
+            workspace_max_m=np.array(self.workspace_max_m),
+            max_speed_m_s=self.max_speed_m_s,
+            max_angular_speed_rad_s=self.max_angular_speed_rad_s,
+        )
+
+
+class SkeletonSection(_Strict):
+    """The ``skeleton:`` section."""
+
+    rate_hz: float = Field(30.0, gt=0, description="tracker rate [Hz]")
+    noise_m: float = Field(0.0, ge=0, description="joint noise standard deviation [m]")
+    keyframes: list[KeyframeSpec] = Field(default_factory=list, description="scripted keyframes")
+    file: str | None = Field(None, description="recorded skeleton file (.jsonl or .csv)")
+    tracker: str | None = Field(None, description="joint table of the file")
+    start_s: float = Field(0.0, description="run time of the file's first frame [s]")
+    gestures: dict[str, float] = Field(default_factory=dict, description="GestureParams fields")
+    box_pose: BoxPoseSpec | None = Field(
+        default_factory=lambda: BoxPoseSpec.model_validate({}), description="box command"
+    )
+
+    @model_validator(mode="after")
+    def _one_input(self) -> SkeletonSection:
+        if bool(self.keyframes) == (self.file is not None):
+            raise ValueError("give exactly one of 'keyframes' and 'file'")
+        return self
+
+
+class ProfileSpec(_Strict):
+    """One activation keyframe."""
+
+    t: float = Field(ge=0, description="time [s]")
+    flexor: float = Field(0.0, ge=0, le=1, description="flexor activation [fraction of MVC]")
+    extensor: float = Field(0.0, ge=0, le=1, description="extensor activation [fraction of MVC]")
+
+
+class ContractionSpec(_Strict):
+    """One scripted contraction of a class."""
+
+    t: float = Field(ge=0, description="start [s]")
+    emg_class: Literal["weak_flexion", "weak_extension", "strong_flexion"] = Field(
+        alias="class", description="what the operator does"
+    )
+    duration_s: float = Field(1.5, gt=0, description="how long [s]")
+    level: float | None = Field(None, ge=0, le=1, description="activation instead of the class's")
+
+
+class EmgSection(_Strict):
+    """The ``emg:`` section."""
+
+    profile: list[ProfileSpec] = Field(default_factory=list, description="activation keyframes")
+    contractions: list[ContractionSpec] = Field(default_factory=list, description="contractions")
+    file: str | None = Field(None, description="recorded EMG (.csv or OpenSignals .h5)")
+    channels: tuple[str, str] = Field(("flexor", "extensor"), description="flexor, extensor")
+    start_s: float = Field(0.0, description="run time of the first sample [s]")
+    calibration: str | None = Field(None, description="per-operator thresholds file")
+    thresholds: dict[str, Any] | None = Field(None, description="inline thresholds")
+    synthesis: dict[str, Any] = Field(default_factory=dict, description="EmgSynthesisParams")
+    seed: int | None = Field(None, description="overrides the run's seed for the signal")
+
+    @model_validator(mode="after")
+    def _one_input(self) -> EmgSection:
+        given = sum([bool(self.profile), bool(self.contractions), self.file is not None])
+        if given != 1:
+            raise ValueError("give exactly one of 'profile', 'contractions' and 'file'")
+        if self.calibration is not None and self.thresholds is not None:
+            raise ValueError("give at most one of 'calibration' and 'thresholds'")
+        return self
+
+
+def _parse(model: type[_Strict], data: Any, path: Path, key: str) -> Any:
+    try:
+        return model.model_validate(data if data is not None else {})
+    except ValidationError as e:
+        problems = "; ".join(
+            f"{'.'.join(str(x) for x in err['loc']) or key}: {err['msg']}" for err in e.errors()
+        )
+        raise ConfigError(f"{path}: section '{key}': {problems}") from e
+
+
+def build_skeleton_source(data: Any, path: Path, seed: int) -> EventSource:
+    """Factory of the ``skeleton`` section."""
+    spec: SkeletonSection = _parse(SkeletonSection, data, path, "skeleton")
+    try:
+        skeleton: SkeletonSource
+        if spec.file is not None:
+            skeleton = RecordedSkeletonSource.from_file(
+                path.parent / spec.file, spec.start_s, spec.tracker
+            )
+        else:
+            frames = [keyframe(k.t, k.pose, k.joints, k.confidence, k.lost) for k in spec.keyframes]
+            skeleton = ScriptedSkeletonSource(frames, spec.rate_hz, spec.noise_m, seed)
+        gestures = GestureParams(**spec.gestures)
+        box = spec.box_pose.to_params() if spec.box_pose is not None else None
+    except TypeError as e:
+        raise ConfigError(f"{path}: section 'skeleton': gestures: {e}") from e
+    except AmbidexError as e:
+        raise ConfigError(f"{path}: section 'skeleton': {e}") from e
+    return GestureEventSource(skeleton, gestures, box)
+
+
+def _profile(spec: EmgSection) -> ActivationProfile:
+    if spec.profile:
+        return ActivationProfile(
+            [k.t for k in spec.profile], [(k.flexor, k.extensor) for k in spec.profile]
+        )
+    edges: list[tuple[float, tuple[float, float]]] = [(0.0, (0.0, 0.0))]
+    for c in sorted(spec.contractions, key=lambda c: c.t):
+        level = CLASS_ACTIVATION[EmgClass(c.emg_class)]
+        if c.level is not None:
+            level = (c.level, 0.0) if level[0] > 0 else (0.0, c.level)
+        edges += [(c.t, level), (c.t + c.duration_s, (0.0, 0.0))]
+    return ActivationProfile([t for t, _ in edges], [a for _, a in edges])
+
+
+def build_emg_source(data: Any, path: Path, seed: int) -> EventSource:
+    """Factory of the ``emg`` section."""
+    spec: EmgSection = _parse(EmgSection, data, path, "emg")
+    signal_seed = spec.seed if spec.seed is not None else seed
+    try:
+        synthesis = EmgSynthesisParams(**spec.synthesis)
+        emg: EmgSource
+        if spec.file is not None:
+            emg = RecordedEmgSource(
+                read_emg_file(path.parent / spec.file), spec.start_s, spec.channels
+            )
+        else:
+            emg = SyntheticEmgSource(
+                _profile(spec), synthesis, signal_seed, spec.channels, spec.start_s
+            )
+        if spec.calibration is not None:
+            thresholds = EmgThresholds.load(path.parent / spec.calibration)
+        elif spec.thresholds is not None:
+            thresholds = EmgThresholds.from_mapping(spec.thresholds, f"{path}: emg.thresholds")
+        elif spec.file is None:
+            thresholds = calibrate_synthetic(synthesis, signal_seed + 1)
+        else:
+            raise ConfigError(
+                f"{path}: section 'emg': a recorded file needs 'calibration' or 'thresholds'"
+            )
+    except TypeError as e:
+        raise ConfigError(f"{path}: section 'emg': synthesis: {e}") from e
+    except ConfigError:
+        raise
+    except AmbidexError as e:
+        raise ConfigError(f"{path}: section 'emg': {e}") from e
+    return EmgEventSource(emg, thresholds)

@@ -1,0 +1,98 @@
+"""Replay of a run directory: the status history and the tree's statuses at a chosen time."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ambidex.errors import ExecutiveError
+from executive.nodetable import NodeRow, read_table
+
+
+@dataclass
+class Recording:
+    """A run directory read back."""
+
+    rows: list[NodeRow]
+    ticks: list[dict[str, Any]]
+    events: list[dict[str, Any]]
+    summary: dict[str, Any] | None
+
+    @classmethod
+    def read(cls, run_dir: Path | str) -> Recording:
+        """Read a run directory; a missing summary means the run did not finish writing it.
+
+        Raises:
+            ExecutiveError: not a run directory.
+        """
+        run_dir = Path(run_dir)
+        nodes = run_dir / "nodes.json"
+        if not nodes.is_file():
+            raise ExecutiveError(f"'{run_dir}' is not a run directory (no nodes.json)")
+        summary_path = run_dir / "summary.json"
+        return cls(
+            rows=read_table(nodes),
+            ticks=_jsonl(run_dir / "ticks.jsonl"),
+            events=_jsonl(run_dir / "events.jsonl"),
+            summary=json.loads(summary_path.read_text()) if summary_path.is_file() else None,
+        )
+
+    def end_time_s(self) -> float:
+        """Time of the last recorded tick [s]."""
+        return float(self.ticks[-1]["t"]) if self.ticks else 0.0
+
+    def state_at(self, t_s: float | None = None) -> tuple[list[str], list[str]]:
+        """Status and feedback of every node after the last tick at or before ``t_s``.
+
+        ``None`` is the end of the run, halting included.
+        """
+        statuses = ["INVALID"] * len(self.rows)
+        feedback = [""] * len(self.rows)
+        for line in self.ticks:
+            if t_s is not None and (line["t"] > t_s + 1e-9 or line.get("halt")):
+                break
+            for node_id, status, message in line["s"]:
+                statuses[node_id] = status
+                feedback[node_id] = message
+        return statuses, feedback
+
+    def history_lines(self) -> list[str]:
+        """One line per recorded tick with the nodes whose status changed, events between."""
+        events_by_tick: dict[int, list[dict[str, Any]]] = {}
+        for e in self.events:
+            events_by_tick.setdefault(int(e["tick"]), []).append(e)
+        lines: list[str] = []
+        shown: set[int] = set()
+        for line in self.ticks:
+            tick = int(line["tick"])
+            if tick not in shown:
+                for e in events_by_tick.get(tick, []):
+                    lines.append(_event_line(e))
+                shown.add(tick)
+            changes = ", ".join(f"{self.rows[i].name}={s}" for i, s, _ in line["s"])
+            tag = "halt" if line.get("halt") else f"tick {tick}"
+            lines.append(f"{line['t']:10.3f} s  {tag:>10}  {changes}")
+        for tick, items in sorted(events_by_tick.items()):
+            if tick not in shown:
+                lines.extend(_event_line(e) for e in items)
+        return lines
+
+
+def _event_line(e: dict[str, Any]) -> str:
+    return f"{e['t']:10.3f} s  {e['kind']:>10}  {e['name']} from {e['source']}"
+
+
+def _jsonl(path: Path) -> list[dict[str, Any]]:
+    if not path.is_file():
+        return []
+    out = []
+    for text in path.read_text(encoding="utf-8").splitlines():
+        if not text.strip():
+            continue
+        try:
+            out.append(json.loads(text))
+        except json.JSONDecodeError:
+            break  # a line cut short by a crash: everything before it is complete
+    return out

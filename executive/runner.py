@@ -1,0 +1,340 @@
+"""The tick loop: poll sources, deliver events, tick the tree, record, advance the world.
+
+One run, on one thread, deterministic for a given seed with the simulated clock::
+
+    for k = 0, 1, ...:    t = k * period
+        wait for t (wall clock only)
+        poll every event source at t, deliver the bus (events -> blackboard)
+        tick the tree once, record status changes
+        stop on: root done, --max-time, the exit event, a stop request (SIGINT)
+        world.advance(period)
+
+On every way out the tree is stopped (py_trees ``stop`` runs ``terminate`` on every running
+leaf, so each commands its safe state), the world is closed and the recording is completed.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from enum import StrEnum
+from types import FrameType
+from typing import Any
+
+import py_trees
+from py_trees.common import Status
+
+from ambidex.errors import AmbidexError, ExecutiveError
+from ambidex.events import Event, EventSource
+from behaviours.context import LeafContext
+from drivers.interfaces import World
+from executive.bus import Delivery, EventBus
+from executive.clock import SimClock, TickClock, WallClock
+from executive.metrics import RunMetrics
+from executive.nodetable import node_table
+from executive.recorder import Recorder, StatusChange
+from executive.tickstats import TickStats
+from executive.tree import LoadedTree
+
+_EPS_S = 1e-9
+
+
+class SetupError(ExecutiveError):
+    """A node's setup failed or timed out; nothing was ticked (a configuration error)."""
+
+
+class Outcome(StrEnum):
+    """How a run ended."""
+
+    SUCCESS = "success"
+    FAILURE = "failure"
+    MAX_TIME = "max_time"
+    EXIT_EVENT = "exit_event"
+    INTERRUPTED = "interrupted"
+    ERROR = "error"
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """How to run a tree.
+
+    Attributes:
+        rate_hz: tick rate [Hz].
+        realtime: pace ticks to wall time (else simulated time, as fast as possible).
+        max_time_s: halt (and fail) after this much run time [s]; None: no limit.
+        setup_timeout_s: time every node's setup may take in total [s].
+        exit_event: an event name that halts the run; None: only the tree decides.
+        seed: the run's seed (recorded; the world and sources are built with it).
+    """
+
+    rate_hz: float = 100.0
+    realtime: bool = False
+    max_time_s: float | None = None
+    setup_timeout_s: float = 30.0
+    exit_event: str | None = None
+    seed: int = 0
+
+    @property
+    def period_s(self) -> float:
+        """Tick period [s]."""
+        return 1.0 / self.rate_hz
+
+
+@dataclass
+class RunResult:
+    """What a run did."""
+
+    outcome: Outcome
+    root_status: str
+    sim_time_s: float
+    wall_time_s: float
+    tick_stats: dict[str, Any]
+    metrics: dict[str, Any]
+    events_delivered: int
+    run_dir: str | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def exit_code(self) -> int:
+        """0 when the root succeeded, 1 otherwise."""
+        return 0 if self.outcome is Outcome.SUCCESS else 1
+
+    def summary(self) -> dict[str, Any]:
+        """The content of summary.json."""
+        return {
+            "outcome": str(self.outcome),
+            "root_status": self.root_status,
+            "sim_time_s": self.sim_time_s,
+            "wall_time_s": self.wall_time_s,
+            "ticks": self.tick_stats,
+            "events_delivered": self.events_delivered,
+            "metrics": self.metrics,
+            **({"run_dir": self.run_dir} if self.run_dir else {}),
+            **self.extra,
+        }
+
+
+class Runner:
+    """Runs one loaded tree once.
+
+    Args:
+        tree: the validated tree.
+        world: the world to advance between ticks (the runner closes it), or None.
+        sources: event sources polled before each tick (the world's own are added).
+        options: rate, clock, limits.
+        recorder: where to write the run directory, or None.
+    """
+
+    def __init__(
+        self,
+        tree: LoadedTree,
+        world: World | None = None,
+        sources: Sequence[EventSource] = (),
+        options: RunOptions | None = None,
+        recorder: Recorder | None = None,
+    ) -> None:
+        self.tree = tree
+        self.world = world
+        self.options = options or RunOptions()
+        self.recorder = recorder
+        self.sources = list(sources) + (list(world.event_sources) if world is not None else [])
+        self.bus = EventBus()
+        self.metrics = RunMetrics(clock=self.bus.now_s)
+        # One run per process owns the (global) py_trees blackboard: start from a clean one.
+        py_trees.blackboard.Blackboard.clear()
+        self.root = tree.build()
+        self.nodes = _preorder(self.root)
+        self.rows = node_table(tree)
+        self.tick_index = -1
+        self.now_s = 0.0
+        self._stop_reason: Outcome | None = None
+        self._clock: TickClock = WallClock() if self.options.realtime else SimClock()
+        self._last = [Status.INVALID] * len(self.nodes)
+        self.on_tick: Callable[[Runner], None] | None = None
+
+    def request_stop(self) -> None:
+        """Halt before the next tick (safe from signal handlers and other threads)."""
+        self._stop_reason = Outcome.INTERRUPTED
+
+    def statuses(self) -> list[str]:
+        """Current status name of every node, by id."""
+        return [s.name for s in self._last]
+
+    def setup(self) -> None:
+        """Set every node up with the run's context; the timeout names the node that hung.
+
+        Raises:
+            SetupError: setup timed out, or a node's own setup error (e.g. it needs a world and
+                the run has none), with the node's message.
+        """
+        context = LeafContext(world=self.world, events=self.bus, metrics=self.metrics)
+        timeout: float = self.options.setup_timeout_s
+        if threading.current_thread() is not threading.main_thread():
+            timeout = py_trees.common.Duration.INFINITE.value  # the timer needs the main thread
+        try:
+            py_trees.trees.setup(self.root, timeout=timeout, context=context)
+        except RuntimeError as e:
+            if "tree setup interrupted or timed out" not in str(e):
+                raise
+            hung = str(e).rpartition("[")[2].rstrip("]")
+            raise SetupError(
+                f"setup of node '{hung}' did not finish within {self.options.setup_timeout_s} s"
+            ) from e
+        except AmbidexError as e:
+            raise SetupError(f"setup failed: {e}") from e
+
+    def run(self) -> RunResult:
+        """Set up, tick until done, halt safely; install a SIGINT handler when on the main thread."""
+        previous: Any = None
+        on_main = threading.current_thread() is threading.main_thread()
+        if on_main:
+            previous = signal.signal(signal.SIGINT, self._on_sigint)
+        try:
+            return self._run()
+        finally:
+            if on_main:
+                signal.signal(signal.SIGINT, previous)
+
+    def _on_sigint(self, signum: int, frame: FrameType | None) -> None:
+        self.request_stop()
+
+    def _run(self) -> RunResult:
+        opts = self.options
+        period = opts.period_s
+        stats = TickStats(period)
+        if self.recorder is not None:
+            self.recorder.start(self.tree, self.rows, self._run_info())
+        wall_start = time.perf_counter()
+        outcome: Outcome | None = None
+        error: BaseException | None = None
+        try:
+            self.setup()
+            clock = self._clock
+            clock.start()
+            k = 0
+            bus, root, sources, recorder = self.bus, self.root, self.sources, self.recorder
+            exit_event = opts.exit_event
+            while True:
+                t = k * period
+                lateness = clock.wait_until(t)
+                t0 = time.perf_counter()
+                self.tick_index, self.now_s = k, t
+                for source in sources:
+                    source.poll(t, bus)
+                delivery = bus.deliver(t)
+                if exit_event is not None and any(
+                    isinstance(item, Event) and item.name == exit_event for item in delivery.items
+                ):
+                    self._record(k, t, self._changes(), delivery)
+                    outcome = Outcome.EXIT_EVENT
+                    break
+                root.tick_once()
+                changes = self._changes()
+                if recorder is not None:
+                    recorder.tick(k, t, changes, delivery, self.metrics.drain())
+                stats.add(time.perf_counter() - t0, lateness)
+                if self.on_tick is not None:
+                    self.on_tick(self)
+                status = root.status
+                if status is Status.SUCCESS:
+                    outcome = Outcome.SUCCESS
+                    break
+                if status is Status.FAILURE:
+                    outcome = Outcome.FAILURE
+                    break
+                if self._stop_reason is not None:
+                    outcome = self._stop_reason
+                    break
+                if opts.max_time_s is not None and t + period > opts.max_time_s + _EPS_S:
+                    outcome = Outcome.MAX_TIME
+                    break
+                if self.world is not None:
+                    self.world.advance(period)
+                k += 1
+        except KeyboardInterrupt:
+            outcome = Outcome.INTERRUPTED
+            raise
+        except BaseException as e:
+            error = e
+            raise
+        finally:
+            halted = self._halt()
+            final = outcome or Outcome.ERROR
+            result = RunResult(
+                outcome=final,
+                root_status=self.root.status.name if not halted else "INVALID",
+                sim_time_s=self.now_s,
+                wall_time_s=time.perf_counter() - wall_start,
+                tick_stats=stats.summary(),
+                metrics=self.metrics.metrics,
+                events_delivered=self.bus.cursor(),
+                run_dir=str(self.recorder.run_dir) if self.recorder is not None else None,
+                extra={"error": f"{type(error).__name__}: {error}"} if error is not None else {},
+            )
+            if self.recorder is not None:
+                self.recorder.finish(result.summary())
+        return result
+
+    def _halt(self) -> bool:
+        """Stop the tree if anything still runs (terminate on every running leaf), close the world."""
+        halted = False
+        try:
+            if any(n.status is Status.RUNNING for n in self.nodes):
+                halted = True
+                self.root.stop(Status.INVALID)
+                self._record(self.tick_index, self.now_s, self._changes(), None, halt=True)
+        finally:
+            if self.world is not None:
+                self.world.close()
+        return halted
+
+    def _record(
+        self,
+        k: int,
+        t: float,
+        changes: list[StatusChange] | None,
+        delivery: Delivery | None,
+        halt: bool = False,
+    ) -> None:
+        if self.recorder is not None:
+            self.recorder.tick(
+                k, t, changes, delivery or Delivery(t, ()), self.metrics.drain(), halt=halt
+            )
+
+    def _changes(self) -> list[StatusChange] | None:
+        """Nodes whose status changed since the last call (None when none did)."""
+        changes: list[StatusChange] | None = None
+        last = self._last
+        for i, node in enumerate(self.nodes):
+            status = node.status
+            if status is not last[i]:
+                last[i] = status
+                if changes is None:
+                    changes = []
+                changes.append((i, status.name, node.feedback_message))
+        return changes
+
+    def _run_info(self) -> dict[str, Any]:
+        opts = self.options
+        return {
+            "tree": str(self.tree.path),
+            "tree_name": self.tree.name,
+            "files": [str(p) for p in self.tree.files],
+            "parameters": self.tree.parameters,
+            "world": self.world.name if self.world is not None else None,
+            "seed": opts.seed,
+            "rate_hz": opts.rate_hz,
+            "realtime": opts.realtime,
+            "max_time_s": opts.max_time_s,
+            "exit_event": opts.exit_event,
+        }
+
+
+def _preorder(root: py_trees.behaviour.Behaviour) -> list[py_trees.behaviour.Behaviour]:
+    out = [root]
+    for child in root.children:
+        out.extend(_preorder(child))
+    return out

@@ -1,0 +1,151 @@
+"""Scripted operator timeline (``ambidex run --events FILE``): events at times or on conditions.
+
+A timeline file is YAML. Its ``events:`` section lists entries such as::
+
+    events:
+      - {at: 1.0, event: start}                       # an event at t = 1 s
+      - {at: 2.0, command: box_pose, value: [0.5, 0, 0.3]}
+      - when: {key: /task/phase, op: eq, value: lifted}
+        after_s: 0.5                                  # 0.5 s after the condition first holds
+        event: release
+        payload: {reason: scripted}
+
+Every other top-level section (``skeleton:``, ``emg:`` ...) is built by the source registered
+for it in ``drivers.sources``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+from py_trees.blackboard import Blackboard
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from ambidex.errors import ConfigError
+from ambidex.events import Command, Event, EventSink, EventSource
+from behaviours.core.compare import CompareOp, compare
+from drivers.sources import build_source
+from executive.diagnostics import Problems
+from executive.modelerrors import report_validation
+from executive.yamlsource import YamlFile
+
+_EPS_S = 1e-9
+
+
+class Condition(BaseModel):
+    """A blackboard condition of a timeline entry."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    key: str = Field(..., min_length=1, description="blackboard key, e.g. /task/phase")
+    op: CompareOp = Field(CompareOp.EQ, description="comparison: eq ne lt le gt ge exists")
+    value: Any = Field(True, description="value compared with")
+
+
+class TimelineEntry(BaseModel):
+    """One timeline entry: an event or a command, at a time or on a condition."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    at: float | None = Field(None, ge=0, description="time of the entry [s, run clock]")
+    when: Condition | None = Field(None, description="blackboard condition that triggers it")
+    after_s: float = Field(0.0, ge=0, description="delay after the condition first holds [s]")
+    event: str | None = Field(None, min_length=1, description="event name")
+    command: str | None = Field(None, min_length=1, description="command channel name")
+    value: Any = Field(None, description="command value")
+    source: str = Field("timeline", description="source name stamped on the event")
+    payload: dict[str, Any] = Field(default_factory=dict, description="event payload")
+
+    @model_validator(mode="after")
+    def _one_trigger_one_item(self) -> TimelineEntry:
+        if (self.at is None) == (self.when is None):
+            raise ValueError("an entry needs exactly one of 'at' (a time) or 'when' (a condition)")
+        if (self.event is None) == (self.command is None):
+            raise ValueError("an entry needs exactly one of 'event' or 'command'")
+        return self
+
+
+class ScriptedTimeline:
+    """The ``events:`` section as an ``EventSource``; each entry fires once."""
+
+    def __init__(self, entries: list[TimelineEntry]) -> None:
+        self.entries = entries
+        self._fired = [False] * len(entries)
+        self._due_s: list[float | None] = [e.at for e in entries]
+        self._pending = len(entries)
+
+    def poll(self, now_s: float, sink: EventSink) -> None:
+        """Publish every entry due at ``now_s``, in file order."""
+        if not self._pending:
+            return
+        for i, entry in enumerate(self.entries):
+            if self._fired[i]:
+                continue
+            due = self._due_s[i]
+            if due is None and entry.when is not None and _holds(entry.when):
+                due = self._due_s[i] = now_s + entry.after_s
+            if due is None or due > now_s + _EPS_S:
+                continue
+            self._fired[i] = True
+            self._pending -= 1
+            if entry.event is not None:
+                sink.publish_event(Event(entry.event, entry.source, due, dict(entry.payload)))
+            elif entry.command is not None:
+                sink.publish_command(Command(entry.command, entry.source, due, entry.value))
+
+
+def _holds(condition: Condition) -> bool:
+    try:
+        actual = Blackboard.get(condition.key)
+    except KeyError:
+        return False
+    return compare(condition.op, actual, condition.value)
+
+
+def load_timeline(path: Path | str, seed: int, problems: Problems) -> list[EventSource]:
+    """Every source of a timeline file; problems are recorded with their positions."""
+    path = Path(path)
+    yf = YamlFile.read(path, problems)
+    if yf is None:
+        return []
+    if yf.root is None:
+        return []
+    if not isinstance(yf.root, yaml.MappingNode):
+        problems.add(yf.mark(yf.root), "a timeline file is a mapping of sections (events: ...)")
+        return []
+    sources: list[EventSource] = []
+    for key, key_node, value_node in yf.items(yf.root, problems):
+        if key == "events":
+            timeline = _events_section(yf, value_node, problems)
+            if timeline is not None:
+                sources.append(timeline)
+            continue
+        try:
+            sources.append(build_source(key, yf.value(value_node), path, seed))
+        except ConfigError as e:
+            problems.add(yf.mark(key_node), str(e).removeprefix(f"{path}: "))
+    return sources
+
+
+def _events_section(yf: YamlFile, node: yaml.Node, problems: Problems) -> ScriptedTimeline | None:
+    if not isinstance(node, yaml.SequenceNode):
+        problems.add(yf.mark(node), "'events' must be a list of entries")
+        return None
+    entries: list[TimelineEntry] = []
+    known = list(TimelineEntry.model_fields)
+    for item in node.value:
+        if not isinstance(item, yaml.MappingNode):
+            problems.add(yf.mark(item), "a timeline entry is a mapping such as {at: 1.0, event: x}")
+            continue
+        fields = yf.items(item, problems)
+        data = {k: yf.value(v) for k, _, v in fields}
+        try:
+            entries.append(TimelineEntry.model_validate(data))
+        except ValidationError as e:
+            key_marks = {k: yf.mark(kn) for k, kn, _ in fields}
+            value_nodes = {k: v for k, _, v in fields}
+            report_validation(
+                problems, yf, e, yf.mark(item), key_marks, value_nodes, "timeline entry", known
+            )
+    return ScriptedTimeline(entries)
+

@@ -1,0 +1,1 @@
+"""Controllers that run on an arm's servo loop: task-space DLS, squeeze, hybrid force/impedance."""

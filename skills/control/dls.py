@@ -1,0 +1,355 @@
+"""Damped least-squares task-space controller with potential fields (Kruse et al., eq. 3-7).
+
+Joint rates for a stacked task of k frames (k = 2 for system A's grippers: 12 x 15 with the
+shared torso joint)::
+
+    q_dot = -J_a^T (J_a J_a^T + beta I)^-1 K e  -  sum_k gamma_k grad_q U_k          (eq. 3, 4)
+
+``e`` stacks, per frame, the position error saturated to ``max_position_error_m`` (the paper
+found the clamp essential against jerk and force instability) and the vector part of the error
+quaternion; ``J_a`` is the geometric Jacobian with the angular rows mapped through the
+representation Jacobian (:mod:`skills.control.orientation`). Two optional extensions:
+
+- squeeze (eq. 6): a :class:`~skills.control.squeeze.GeneralizedDamperSqueeze` moves both
+  gripper position targets along the line between the two F/T sensors;
+- held object (eq. 7): with :meth:`TaskSpaceDls.hold_object` the targets are an object pose and
+  the grippers' errors are ``G^T e_object`` through the grasp matrix.
+
+:class:`TaskSpaceDls` is a ``ServoController`` in POSITION mode: it integrates ``q_dot`` into a
+joint set point. On a position interface with dead time (system A, 100-150 ms) the kinematics
+are evaluated at that set point (``kinematics="command"``, closed-loop inverse kinematics),
+which keeps the loop free of the interface delay; ``"measured"`` closes it on measured joints.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Literal, Protocol
+
+import numpy as np
+
+from ambidex.errors import SkillError
+from ambidex.servo import CommandMode, ServoInput
+from skills.control.orientation import orientation_error, representation_jacobian
+from skills.control.potentials import Potential
+from skills.control.squeeze import GeneralizedDamperSqueeze, projected_squeeze_force, squeeze_axis
+
+
+class DlsModel(Protocol):
+    """The part of ``skills.kinematics.model.RobotModel`` the controller uses."""
+
+    @property
+    def joint_names(self) -> tuple[str, ...]: ...
+    @property
+    def q_min(self) -> np.ndarray: ...
+    @property
+    def q_max(self) -> np.ndarray: ...
+    def neutral(self) -> np.ndarray: ...
+    def joint_index(self, names: Sequence[str]) -> np.ndarray: ...
+    def frame_pose(self, q: np.ndarray, frame: str) -> np.ndarray: ...
+    def frame_poses(self, q: np.ndarray, frames: Sequence[str]) -> list[np.ndarray]: ...
+    def frame_jacobian(self, q: np.ndarray, frame: str) -> np.ndarray: ...
+    def stacked_jacobian(self, q: np.ndarray, frames: Sequence[str]) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class DlsParams:
+    """Parameters of the task-space DLS controller (SI units).
+
+    Attributes:
+        position_gain_per_s: K for the position rows [1/s].
+        orientation_gain_per_s: K for the quaternion-vector rows [1/s].
+        damping: beta, the damping of the least-squares inverse [m^2].
+        max_position_error_m: clamp on each frame's position error norm [m].
+        max_joint_speed_rad_s: clamp on each joint rate [rad/s].
+        kinematics: evaluate the Jacobian at the integrated set point (``"command"``) or at the
+            measured joints (``"measured"``).
+    """
+
+    position_gain_per_s: float = 2.0
+    orientation_gain_per_s: float = 2.0
+    damping: float = 1e-3
+    max_position_error_m: float = 0.05
+    max_joint_speed_rad_s: float = 0.5
+    kinematics: Literal["command", "measured"] = "command"
+
+    def __post_init__(self) -> None:
+        for name in ("position_gain_per_s", "orientation_gain_per_s", "max_position_error_m"):
+            if getattr(self, name) <= 0:
+                raise SkillError(f"DLS: {name} must be > 0, got {getattr(self, name)}")
+        if self.damping < 0 or self.max_joint_speed_rad_s <= 0:
+            raise SkillError(f"DLS: invalid damping or speed limit in {self}")
+        if self.kinematics not in ("command", "measured"):
+            raise SkillError(f"DLS: kinematics must be 'command' or 'measured', got {self.kinematics}")
+
+
+def saturate_norm(v: np.ndarray, max_norm: float) -> np.ndarray:
+    """``v`` scaled down to norm ``max_norm`` if longer."""
+    n = float(np.linalg.norm(v))
+    return v * (max_norm / n) if n > max_norm else v
+
+
+def dls_rates(J: np.ndarray, e: np.ndarray, K: np.ndarray, damping: float) -> np.ndarray:
+    """``-J^T (J J^T + beta I)^-1 K e`` (eq. 3); ``K`` a vector of per-row gains [1/s]."""
+    A = J @ J.T
+    A[np.diag_indices_from(A)] += damping
+    return -J.T @ np.linalg.solve(A, K * e)
+
+
+def pose_error(
+    T: np.ndarray, T_desired: np.ndarray, max_position_error_m: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Task error (6,) ``[saturated p - p_d; eps]`` and the 3x3 representation Jacobian."""
+    e = np.empty(6)
+    e[:3] = saturate_norm(T[:3, 3] - T_desired[:3, 3], max_position_error_m)
+    eps, eta = orientation_error(T[:3, :3], T_desired[:3, :3])
+    e[3:] = eps
+    return e, representation_jacobian(eps, eta)
+
+
+def analytic_jacobian(J: np.ndarray, J_reps: Sequence[np.ndarray]) -> np.ndarray:
+    """Stacked geometric Jacobian (6k x n) with each angular block mapped by its ``J_rep``."""
+    Ja = J.copy()
+    for k, Jr in enumerate(J_reps):
+        Ja[6 * k + 3 : 6 * k + 6] = Jr @ J[6 * k + 3 : 6 * k + 6]
+    return Ja
+
+
+@dataclass(frozen=True)
+class SqueezeSetup:
+    """Which frames squeeze: the two grippers (task frames 0 and 1) and their F/T sensors.
+
+    Attributes:
+        sensor_frames: model frames of the left and right F/T sensors.
+        sensor_names: keys of ``ServoInput.wrenches`` for the same sensors.
+    """
+
+    sensor_frames: tuple[str, str]
+    sensor_names: tuple[str, str]
+
+
+@dataclass
+class DlsStatus:
+    """What the controller saw on its latest step (read by leaves and guards).
+
+    Attributes:
+        stamp_s: time of the step [s].
+        position_error_m: unsaturated position error norm per task frame [m].
+        orientation_error_rad: orientation error angle per task frame [rad].
+        squeeze_force_n: projected squeeze force [N] (NaN when not squeezing or no reading).
+        squeeze_offset_m: inward set-point travel of the squeeze [m].
+        missing_sensors: F/T sensors absent from the latest input.
+    """
+
+    stamp_s: float = float("nan")
+    position_error_m: tuple[float, ...] = ()
+    orientation_error_rad: tuple[float, ...] = ()
+    squeeze_force_n: float = float("nan")
+    squeeze_offset_m: float = 0.0
+    missing_sensors: tuple[str, ...] = field(default_factory=tuple)
+
+
+class TaskSpaceDls:
+    """Task-space DLS over k frames with potentials, optional squeeze and held object."""
+
+    mode = CommandMode.POSITION
+
+    def __init__(
+        self,
+        model: DlsModel,
+        joint_names: Sequence[str],
+        frames: Sequence[str],
+        params: DlsParams | None = None,
+        potentials: Sequence[Potential] = (),
+        squeeze: GeneralizedDamperSqueeze | None = None,
+        squeeze_setup: SqueezeSetup | None = None,
+    ) -> None:
+        """Args:
+        model: robot model (full configuration; joints outside ``joint_names`` stay neutral).
+        joint_names: the servo group's joints, in the order of ``ServoInput.q``.
+        frames: task frames (grippers), in order; targets are given in this order.
+        params: controller parameters.
+        potentials: repelling potentials evaluated at the full configuration.
+        squeeze: squeeze law; needs ``squeeze_setup`` and exactly two frames.
+        squeeze_setup: the F/T sensors of frames 0 and 1.
+        """
+        if not frames:
+            raise SkillError("DLS: needs at least one task frame")
+        if squeeze is not None and (squeeze_setup is None or len(frames) != 2):
+            raise SkillError("DLS: a squeeze needs two task frames and their F/T sensors")
+        self.params = params or DlsParams()
+        self._model = model
+        self._joint_names = tuple(joint_names)
+        self._idx = model.joint_index(self._joint_names)
+        self._frames = tuple(frames)
+        self._potentials = tuple(potentials)
+        self._squeeze = squeeze
+        self._squeeze_setup = squeeze_setup
+        self._q_full = model.neutral()
+        self._q_min = np.asarray(model.q_min)[self._idx]
+        self._q_max = np.asarray(model.q_max)[self._idx]
+        k = len(self._frames)
+        self._K = np.tile(
+            np.r_[
+                np.full(3, self.params.position_gain_per_s),
+                np.full(3, self.params.orientation_gain_per_s),
+            ],
+            k,
+        )
+        self._targets: list[np.ndarray] | None = None
+        self._object_target: np.ndarray | None = None
+        self._T_object_frames: list[np.ndarray] | None = None
+        self._held_offset_m = 0.0
+        self._last_shifts: list[np.ndarray] = [np.zeros(3) for _ in self._frames]
+        self._q_cmd: np.ndarray | None = None
+        self.status = DlsStatus()
+
+    @property
+    def frames(self) -> tuple[str, ...]:
+        """The task frames, in target order."""
+        return self._frames
+
+    @property
+    def squeeze(self) -> GeneralizedDamperSqueeze | None:
+        """The squeeze law, if any (retarget its force with ``set_force``)."""
+        return self._squeeze
+
+    def set_targets(self, T_world_frames: Sequence[np.ndarray]) -> None:
+        """Retarget every task frame to a world pose (4x4, copied); leaves object mode."""
+        if len(T_world_frames) != len(self._frames):
+            raise SkillError(f"DLS: need {len(self._frames)} targets, got {len(T_world_frames)}")
+        targets = [np.array(T, dtype=float) for T in T_world_frames]
+        for T in targets:
+            if T.shape != (4, 4):
+                raise SkillError(f"DLS: targets must be 4x4 poses, got shape {T.shape}")
+        self._targets = targets
+        self.release_object()
+
+    def hold_object(
+        self, T_world_object: np.ndarray, T_world_frames: Sequence[np.ndarray] | None = None
+    ) -> None:
+        """Switch to the held-object task (eq. 7), fixing the grasp at the given poses.
+
+        From here on each frame's target is ``T_world_object_desired @ T_object_frame`` with the
+        grasp ``T_object_frame`` fixed now, so the frames' errors are, to first order, the object
+        error mapped through the grasp matrix, ``G^T e_object`` (see :mod:`skills.control.grasp`).
+        A running squeeze keeps acting along the line, relative to its offset now.
+
+        Args:
+            T_world_object: the object's pose now (from perception) [m].
+            T_world_frames: the task frames' poses now, same order as ``frames`` [m]; by default
+                the current targets shifted by the running squeeze (the set points).
+        """
+        if T_world_frames is None:
+            if self._targets is None:
+                raise SkillError("DLS: hold_object needs frame poses or targets set before")
+            T_world_frames = [
+                _shifted(T, dp) for T, dp in zip(self._targets, self._last_shifts, strict=True)
+            ]
+        if len(T_world_frames) != len(self._frames):
+            raise SkillError(f"DLS: need {len(self._frames)} frame poses, got {len(T_world_frames)}")
+        T_o = np.array(T_world_object, dtype=float)
+        T_o_inv = np.linalg.inv(T_o)
+        self._T_object_frames = [T_o_inv @ np.asarray(T, dtype=float) for T in T_world_frames]
+        self._held_offset_m = 0.0 if self._squeeze is None else self._squeeze.offset_m
+        self.set_object_target(T_o)
+
+    def set_object_target(self, T_world_object: np.ndarray) -> None:
+        """Retarget the held object's pose (4x4, copied); needs :meth:`hold_object` first."""
+        if self._T_object_frames is None:
+            raise SkillError("DLS: set_object_target needs hold_object() first")
+        T_od = np.array(T_world_object, dtype=float)
+        if T_od.shape != (4, 4):
+            raise SkillError(f"DLS: object target must be a 4x4 pose, got shape {T_od.shape}")
+        self._object_target = T_od
+        self._targets = [T_od @ T for T in self._T_object_frames]
+
+    def release_object(self) -> None:
+        """Leave the held-object task; the current targets stay."""
+        self._T_object_frames = None
+        self._object_target = None
+
+    @property
+    def object_target(self) -> np.ndarray | None:
+        """The held object's desired pose, or None outside the held-object task."""
+        return None if self._object_target is None else self._object_target.copy()
+
+    def targets(self) -> list[np.ndarray]:
+        """Copies of the current frame targets (without the squeeze shift)."""
+        return [] if self._targets is None else [T.copy() for T in self._targets]
+
+    def reset(self) -> None:
+        """Forget the integrated set point; the next step starts from the measured joints."""
+        self._q_cmd = None
+
+    def compute_rates(self, q: np.ndarray, inp: ServoInput | None = None) -> np.ndarray:
+        """Joint rates (n,) at group configuration ``q``; updates :attr:`status`."""
+        if self._targets is None:
+            raise SkillError("DLS: no targets set")
+        qf = self._q_full
+        qf[self._idx] = q
+        poses = self._model.frame_poses(qf, self._frames)
+        J = self._model.stacked_jacobian(qf, self._frames)[:, self._idx]
+        targets = self._targets
+        offsets = self._squeeze_offsets(qf, inp)
+        if offsets is not None:
+            self._last_shifts = offsets
+        k = len(self._frames)
+        e = np.empty(6 * k)
+        J_reps = []
+        pos_err, ang_err = [], []
+        for i, (T, T_d) in enumerate(zip(poses, targets, strict=True)):
+            T_d = T_d if offsets is None else _shifted(T_d, offsets[i])
+            e[6 * i : 6 * i + 6], Jr = pose_error(T, T_d, self.params.max_position_error_m)
+            J_reps.append(Jr)
+            pos_err.append(float(np.linalg.norm(T[:3, 3] - T_d[:3, 3])))
+            eps = e[6 * i + 3 : 6 * i + 6]
+            ang_err.append(float(2.0 * np.arcsin(min(1.0, float(np.linalg.norm(eps))))))
+        Ja = analytic_jacobian(J, J_reps)
+        dq = dls_rates(Ja, e, self._K, self.params.damping)
+        for pot in self._potentials:
+            term = pot.compute(qf, self._model)
+            if term.value > 0.0:
+                dq -= pot.gain * term.gradient[self._idx]
+        self.status.position_error_m = tuple(pos_err)
+        self.status.orientation_error_rad = tuple(ang_err)
+        return np.clip(dq, -self.params.max_joint_speed_rad_s, self.params.max_joint_speed_rad_s)
+
+    def step(self, inp: ServoInput) -> np.ndarray:
+        """One servo period: integrate the rates into the joint set point [rad]."""
+        if self._q_cmd is None:
+            self._q_cmd = np.array(inp.q, dtype=float)
+        q_kin = self._q_cmd if self.params.kinematics == "command" else np.asarray(inp.q)
+        self.status.stamp_s = inp.stamp_s
+        dq = self.compute_rates(q_kin, inp)
+        self._q_cmd = np.clip(self._q_cmd + dq * inp.dt_s, self._q_min, self._q_max)
+        return self._q_cmd.copy()
+
+    def _squeeze_offsets(
+        self, qf: np.ndarray, inp: ServoInput | None
+    ) -> list[np.ndarray] | None:
+        if self._squeeze is None or self._squeeze_setup is None:
+            return None
+        setup = self._squeeze_setup
+        T_l, T_r = self._model.frame_poses(qf, setup.sensor_frames)
+        axis = squeeze_axis(T_l[:3, 3], T_r[:3, 3])
+        missing = tuple(n for n in setup.sensor_names if inp is None or n not in inp.wrenches)
+        self.status.missing_sensors = missing
+        if inp is not None and not missing:
+            f = projected_squeeze_force(
+                inp.wrenches[setup.sensor_names[0]], inp.wrenches[setup.sensor_names[1]], axis
+            )
+            self._squeeze.update(f, inp.dt_s)
+            self.status.squeeze_force_n = f
+        else:
+            self.status.squeeze_force_n = float("nan")
+        self.status.squeeze_offset_m = self._squeeze.offset_m
+        s = self._squeeze.offset_m - self._held_offset_m
+        return [s * axis, -s * axis]
+
+
+def _shifted(T: np.ndarray, dp: np.ndarray) -> np.ndarray:
+    out = T.copy()
+    out[:3, 3] += dp
+    return out

@@ -1,0 +1,298 @@
+"""Modular hybrid force/impedance control of one torque-controlled arm (hybrid paper, eq. 1-9).
+
+Around a point of interest ``cr`` rigidly attached to the tip (offset ``r`` in tip axes), with
+``J_cr = [[I, -[R r]x], [0, I]] J_tip`` (eq. 1) and ``z`` the tip's z axis (into the object)::
+
+    F_imp = -K_C(rho_imp) e - D_C v                        impedance, eq. 2-6
+    F_frc = rho_frc (f_d + kp e_f + ki int e_f + kd de_f/dt) z            force PID, eq. 7-9
+    tau   = J_cr^T (F_imp + F_frc) + N tau_null (+ g(q))
+
+- ``K_C = diag(R diag(k_t, k_t, rho_imp k_t) R^T, k_r I)``; ``D_C`` critically damped from the
+  Cartesian inertia ``Lambda = (J M^-1 J^T)^-1`` by the factorisation design
+  ``D = zeta (Lambda^1/2 K^1/2 + K^1/2 Lambda^1/2)``.
+- ``rho_imp`` (adaptive stiffness) fades the stiffness along ``z`` from 1 when the point is more
+  than ``delta_imp`` (1 cm) short of its target along ``z`` to 0 at the target and beyond, so
+  the force loop alone sets the squeeze.
+- ``rho_frc`` (disabling factor) fades the force command from 1 at the target to 0 when the point
+  is ``delta_frc`` (5 cm) or more away from it, so an arm pulled off the object stops pushing.
+- ``e_f = f_d - f`` with ``f = -F_ext . z`` the compressive contact force from the momentum
+  observer (:mod:`skills.control.observer`); the integral runs only while ``rho_frc > 0``.
+
+Both fades are the smooth cosine step ``1/2 (1 - cos(pi s))`` on ``s`` clipped to [0, 1].
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from ambidex.errors import SkillError
+from ambidex.servo import CommandMode, ServoInput
+from skills.control.observer import MomentumObserver, ObserverParams, contact_wrench
+from skills.control.orientation import orientation_error, skew
+
+
+class DynamicsModel(Protocol):
+    """The part of ``skills.kinematics.model.RobotModel`` the controller uses."""
+
+    def joint_index(self, names: Sequence[str]) -> np.ndarray: ...
+    def neutral(self) -> np.ndarray: ...
+    def frame_pose(self, q: np.ndarray, frame: str) -> np.ndarray: ...
+    def frame_jacobian(self, q: np.ndarray, frame: str) -> np.ndarray: ...
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray: ...
+    def coriolis(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray: ...
+    def gravity(self, q: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class HybridParams:
+    """Hybrid force/impedance parameters (SI units, defaults from the paper).
+
+    Attributes:
+        translational_stiffness_n_m: k_t [N/m].
+        rotational_stiffness_nm_rad: k_r [N m/rad].
+        damping_ratio: zeta of the impedance (1 = critical) [1].
+        force_n: f_d, desired contact force along the tip z axis [N].
+        kp: proportional force gain [1]. ki: integral force gain [1/s]. kd: derivative gain [s].
+        delta_imp_m: distance along z over which the stiffness fades (rho_imp) [m].
+        delta_frc_m: distance over which the force control fades out (rho_frc) [m].
+        integral_limit_n: bound on ``ki * int e_f`` [N].
+        nullspace_stiffness_nm_rad: joint stiffness towards the start posture, null space [N m/rad].
+        nullspace_damping_nms_rad: joint damping in the null space [N m s/rad].
+        gravity_compensation: add g(q) to the command (False where the driver compensates).
+        observer_gain_per_s: K_O of the momentum observer [1/s].
+        tip_offset_m: point of interest in tip axes (the ``r`` of J_cr) [m].
+    """
+
+    translational_stiffness_n_m: float = 600.0
+    rotational_stiffness_nm_rad: float = 20.0
+    damping_ratio: float = 1.0
+    force_n: float = 10.0
+    kp: float = 1.5
+    ki: float = 0.3
+    kd: float = 0.0
+    delta_imp_m: float = 0.01
+    delta_frc_m: float = 0.05
+    integral_limit_n: float = 10.0
+    nullspace_stiffness_nm_rad: float = 2.0
+    nullspace_damping_nms_rad: float = 1.0
+    gravity_compensation: bool = True
+    observer_gain_per_s: float = 100.0
+    tip_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        for name in (
+            "translational_stiffness_n_m",
+            "rotational_stiffness_nm_rad",
+            "delta_imp_m",
+            "delta_frc_m",
+            "observer_gain_per_s",
+        ):
+            if getattr(self, name) <= 0:
+                raise SkillError(f"hybrid: {name} must be > 0, got {getattr(self, name)}")
+        for name in ("damping_ratio", "force_n", "kp", "ki", "kd", "integral_limit_n"):
+            if getattr(self, name) < 0:
+                raise SkillError(f"hybrid: {name} must be >= 0, got {getattr(self, name)}")
+
+
+def cosine_step(s: float) -> float:
+    """0 for s <= 0, 1 for s >= 1, ``1/2 (1 - cos(pi s))`` between."""
+    s = min(1.0, max(0.0, s))
+    return 0.5 * (1.0 - float(np.cos(np.pi * s)))
+
+
+def rho_imp(distance_to_target_along_z_m: float, delta_imp_m: float) -> float:
+    """Adaptive-stiffness factor along z: 1 beyond ``delta_imp`` short of the target, 0 at it."""
+    return cosine_step(distance_to_target_along_z_m / delta_imp_m)
+
+
+def rho_frc(distance_to_target_m: float, delta_frc_m: float) -> float:
+    """Force-control factor: 1 at the target, 0 at ``delta_frc`` away or more."""
+    return 1.0 - cosine_step(distance_to_target_m / delta_frc_m)
+
+
+def shift_jacobian(J_tip: np.ndarray, r_world: np.ndarray) -> np.ndarray:
+    """``J_cr`` (eq. 1): the Jacobian of the point ``p_tip + r_world`` rigidly on the tip."""
+    J = J_tip.copy()
+    J[:3] -= skew(r_world) @ J_tip[3:]
+    return J
+
+
+def _sqrt_spd(A: np.ndarray) -> np.ndarray:
+    w, V = np.linalg.eigh(0.5 * (A + A.T))
+    return (V * np.sqrt(np.maximum(w, 0.0))) @ V.T
+
+
+@dataclass
+class HybridStatus:
+    """The latest step's quantities (read by leaves, guards and tests).
+
+    Attributes:
+        stamp_s: time [s]. rho_imp, rho_frc: the two factors [1].
+        contact_force_n: estimated compressive force along the tip z axis [N].
+        wrench_ext: estimated external wrench at the tip (force [N], torque [N m]), world axes.
+        position_error_m: distance of the point of interest from its target [m].
+        force_command_n: commanded force along z [N].
+    """
+
+    stamp_s: float = float("nan")
+    rho_imp: float = 1.0
+    rho_frc: float = 0.0
+    contact_force_n: float = 0.0
+    wrench_ext: np.ndarray | None = None
+    position_error_m: float = float("nan")
+    force_command_n: float = 0.0
+
+
+class HybridForceImpedance:
+    """Hybrid force/impedance controller of one arm with a momentum observer (TORQUE mode)."""
+
+    mode = CommandMode.TORQUE
+
+    def __init__(
+        self,
+        model: DynamicsModel,
+        joint_names: Sequence[str],
+        tip_frame: str,
+        params: HybridParams | None = None,
+    ) -> None:
+        """Args:
+        model: a model whose configuration is exactly this arm (``RobotModel.reduced``).
+        joint_names: the arm's joints in ``ServoInput`` order.
+        tip_frame: the tip frame (z axis pointing out of the tip, into the object).
+        params: controller parameters.
+        """
+        self.params = params or HybridParams()
+        self._model = model
+        self._idx = model.joint_index(tuple(joint_names))
+        self._n = len(self._idx)
+        self._q_full = model.neutral()
+        if self._q_full.shape != (self._n,):
+            raise SkillError(
+                f"hybrid: the model must have exactly the arm's {self._n} joints "
+                f"(use RobotModel.reduced), it has {self._q_full.shape[0]}"
+            )
+        self._tip = tip_frame
+        self._r_tip = np.array(self.params.tip_offset_m, dtype=float)
+        self._target: np.ndarray | None = None
+        self._force_n = self.params.force_n
+        self._force_enabled = True
+        self._integral_n = 0.0
+        self._last_ef: float | None = None
+        self._q_null: np.ndarray | None = None
+        self.observer = MomentumObserver(self._n, ObserverParams(self.params.observer_gain_per_s))
+        self.status = HybridStatus()
+
+    def set_target(self, T_world_point: np.ndarray) -> None:
+        """Retarget the point of interest's pose (4x4, copied; z into the object)."""
+        T = np.array(T_world_point, dtype=float)
+        if T.shape != (4, 4):
+            raise SkillError(f"hybrid: target must be a 4x4 pose, got shape {T.shape}")
+        self._target = T
+
+    @property
+    def target(self) -> np.ndarray | None:
+        """The current target (a copy) or None."""
+        return None if self._target is None else self._target.copy()
+
+    def set_force(self, force_n: float, enabled: bool = True) -> None:
+        """Retarget f_d [N]; ``enabled=False`` turns the force loop off (pure impedance)."""
+        if force_n < 0:
+            raise SkillError(f"hybrid: force must be >= 0, got {force_n}")
+        self._force_n = float(force_n)
+        self._force_enabled = bool(enabled)
+        if not enabled:
+            self._integral_n = 0.0
+
+    def point_pose(self, q: np.ndarray) -> np.ndarray:
+        """Pose of the point of interest at arm configuration ``q``."""
+        T = self._model.frame_pose(self._order(q), self._tip)
+        T = T.copy()
+        T[:3, 3] += T[:3, :3] @ self._r_tip
+        return T
+
+    def _order(self, q: np.ndarray) -> np.ndarray:
+        qf = self._q_full
+        qf[self._idx] = q
+        return qf
+
+    def step(self, inp: ServoInput) -> np.ndarray:
+        """One servo period: joint torques [N m] in ``inp.joint_names`` order."""
+        p = self.params
+        q = self._order(np.asarray(inp.q)).copy()
+        dq = np.empty(self._n)
+        dq[self._idx] = inp.dq
+        T_tip = self._model.frame_pose(q, self._tip)
+        R = T_tip[:3, :3]
+        r_world = R @ self._r_tip
+        x = T_tip[:3, 3] + r_world
+        J = shift_jacobian(self._model.frame_jacobian(q, self._tip), r_world)
+        M = self._model.mass_matrix(q)
+        C = self._model.coriolis(q, dq)
+        g = self._model.gravity(q)
+        tau_prev = np.empty(self._n)
+        tau_prev[self._idx] = inp.tau_commanded
+        tau_motor = tau_prev if p.gravity_compensation else tau_prev + g
+        r = self.observer.update(M, C, g, dq, tau_motor, inp.dt_s)
+        wrench = contact_wrench(J, r)
+        z = R[:, 2]
+        if self._target is None:
+            self._target = np.eye(4)
+            self._target[:3, :3] = R
+            self._target[:3, 3] = x
+        if self._q_null is None:
+            self._q_null = q.copy()
+        T_d = self._target
+        e = np.empty(6)
+        e[:3] = x - T_d[:3, 3]
+        eps, _ = orientation_error(R, T_d[:3, :3])
+        e[3:] = 2.0 * eps
+        to_go_z = float((T_d[:3, 3] - x) @ z)
+        dist = float(np.linalg.norm(e[:3]))
+        r_imp = rho_imp(to_go_z, p.delta_imp_m)
+        r_frc = rho_frc(dist, p.delta_frc_m) if self._force_enabled else 0.0
+        Kt = np.array([p.translational_stiffness_n_m] * 2 + [r_imp * p.translational_stiffness_n_m])
+        K = np.zeros((6, 6))
+        K[:3, :3] = (R * Kt) @ R.T
+        K[3:, 3:] = p.rotational_stiffness_nm_rad * np.eye(3)
+        Minv_Jt = np.linalg.solve(M, J.T)
+        Lam = np.linalg.inv(J @ Minv_Jt + 1e-6 * np.eye(6))
+        A = _sqrt_spd(Lam)
+        K1 = np.zeros((6, 6))
+        K1[:3, :3] = (R * np.sqrt(Kt)) @ R.T
+        K1[3:, 3:] = np.sqrt(p.rotational_stiffness_nm_rad) * np.eye(3)
+        D = p.damping_ratio * (A @ K1 + K1 @ A)
+        v = J @ dq
+        F = -K @ e - D @ v
+        f_contact = -float(wrench[:3] @ z)
+        f_cmd = 0.0
+        if r_frc > 0.0:
+            ef = self._force_n - f_contact
+            self._integral_n = float(
+                np.clip(
+                    self._integral_n + p.ki * r_frc * ef * inp.dt_s,
+                    -p.integral_limit_n,
+                    p.integral_limit_n,
+                )
+            )
+            d_ef = 0.0 if self._last_ef is None else (ef - self._last_ef) / inp.dt_s
+            self._last_ef = ef
+            f_cmd = r_frc * (self._force_n + p.kp * ef + self._integral_n + p.kd * d_ef)
+        else:
+            self._last_ef = None
+        F[:3] += f_cmd * z
+        tau = J.T @ F
+        N = np.eye(self._n) - J.T @ (Lam @ Minv_Jt.T)
+        tau += N @ (
+            -p.nullspace_stiffness_nm_rad * (q - self._q_null) - p.nullspace_damping_nms_rad * dq
+        )
+        if p.gravity_compensation:
+            tau += g
+        st = self.status
+        st.stamp_s, st.rho_imp, st.rho_frc = inp.stamp_s, r_imp, r_frc
+        st.contact_force_n, st.wrench_ext, st.position_error_m = f_contact, wrench, dist
+        st.force_command_n = f_cmd
+        return tau[self._idx]

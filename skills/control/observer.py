@@ -1,0 +1,92 @@
+"""Generalized momentum observer of external joint torques (hybrid paper, eq. 10).
+
+With ``p = M(q) dq`` and the dynamics ``M ddq + C dq + g = tau + tau_ext``, pinocchio's
+factorisation ``dM/dt = C + C^T`` gives ``dp/dt = tau + C^T dq - g + tau_ext``. The residual::
+
+    r(t) = K_O ( p(t) - p(0) - integral_0^t (tau + C^T dq - g + r) ds )
+
+follows ``dr/dt = K_O (tau_ext - r)``: a first-order estimate of ``tau_ext`` with bandwidth
+``K_O`` [1/s], needing no joint accelerations. Through the pseudo-inverse of the tip Jacobian's
+transpose the residual gives the contact wrench at the tip, ``F = (J^T)^+ r`` (the wrench the
+environment exerts on the robot, world axes, at the tip), the force measurement where no F/T
+sensor exists.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ambidex.errors import SkillError
+
+
+@dataclass(frozen=True)
+class ObserverParams:
+    """Momentum-observer parameters.
+
+    Attributes:
+        gain_per_s: K_O, the observer bandwidth (same on every joint) [1/s].
+    """
+
+    gain_per_s: float = 100.0
+
+    def __post_init__(self) -> None:
+        if self.gain_per_s <= 0:
+            raise SkillError(f"observer gain must be > 0, got {self.gain_per_s}")
+
+
+def contact_wrench(J_tip: np.ndarray, tau_ext: np.ndarray, rcond: float = 1e-4) -> np.ndarray:
+    """Tip wrench (6,) ``(J^T)^+ tau_ext``: force [N] then torque [N m], world axes at the tip."""
+    return np.linalg.pinv(J_tip.T, rcond=rcond) @ tau_ext
+
+
+def contact_force(J_tip: np.ndarray, tau_ext: np.ndarray, rcond: float = 1e-4) -> np.ndarray:
+    """Tip force (3,) [N] for a point contact: ``(J_v^T)^+ tau_ext`` with the linear rows only."""
+    return np.linalg.pinv(J_tip[:3].T, rcond=rcond) @ tau_ext
+
+
+class MomentumObserver:
+    """Discrete-time generalized momentum observer (eq. 10), Euler-integrated per servo step."""
+
+    def __init__(self, n_joints: int, params: ObserverParams | None = None) -> None:
+        self.params = params or ObserverParams()
+        self._n = int(n_joints)
+        self._integral = np.zeros(self._n)
+        self._p0: np.ndarray | None = None
+        self._r = np.zeros(self._n)
+
+    @property
+    def residual(self) -> np.ndarray:
+        """The latest external-torque estimate r [N m], shape (n,) (a copy)."""
+        return self._r.copy()
+
+    def reset(self) -> None:
+        """Restart: the next update takes the current momentum as p(0)."""
+        self._p0 = None
+        self._integral[:] = 0.0
+        self._r[:] = 0.0
+
+    def update(
+        self,
+        M: np.ndarray,
+        C: np.ndarray,
+        g: np.ndarray,
+        dq: np.ndarray,
+        tau: np.ndarray,
+        dt_s: float,
+    ) -> np.ndarray:
+        """One step with the motor torque ``tau`` applied over the last period; returns r.
+
+        Args:
+            M: mass matrix (n, n). C: Coriolis matrix (n, n), pinocchio's factorisation.
+            g: gravity torque (n,). dq: joint velocities (n,). tau: motor torque (n,) [N m].
+            dt_s: step [s].
+        """
+        p = M @ dq
+        if self._p0 is None:
+            self._p0 = p.copy()
+            return self._r.copy()
+        self._integral += (tau + C.T @ dq - g + self._r) * dt_s
+        self._r = self.params.gain_per_s * (p - self._p0 - self._integral)
+        return self._r.copy()

@@ -1,0 +1,124 @@
+"""Squeeze force control by a generalized damper (Kruse et al., eq. 6).
+
+The squeeze force is the wrench of both wrist F/T sensors projected on the line between them;
+its error is integrated into the grippers' position set points along that line::
+
+    s_dot = beta K_f (f_d - f)        beta = beta_in (1.0) pushing in, beta_out (0.3) backing away
+
+with a dead zone of ``dead_zone_n`` around ``f_d`` where the set point holds. ``s`` [m] is how
+far each gripper's set point has moved inward (towards the other gripper) since the squeeze
+started; the task-space controller adds ``s n_i`` to gripper i's position target, with ``n_i``
+the unit vector from gripper i towards the other one. The smaller backing-away gain keeps the
+grasp from opening abruptly when the force overshoots (the paper's asymmetry).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ambidex.errors import SkillError
+
+
+@dataclass(frozen=True)
+class SqueezeParams:
+    """Generalized-damper squeeze parameters (SI units).
+
+    Attributes:
+        force_n: desired squeeze force f_d [N].
+        gain_m_per_n_s: K_f, set-point rate per newton of force error [m/(N s)].
+        beta_in: gain factor when the force is too low and the grippers push in [1].
+        beta_out: gain factor when the force is too high and the grippers back away [1].
+        dead_zone_n: half-width of the force-error band with no set-point motion [N].
+        max_offset_m: bound on |s|, the set-point travel along the line [m].
+    """
+
+    force_n: float = 10.0
+    gain_m_per_n_s: float = 4e-4
+    beta_in: float = 1.0
+    beta_out: float = 0.3
+    dead_zone_n: float = 0.3
+    max_offset_m: float = 0.08
+
+    def __post_init__(self) -> None:
+        if self.force_n < 0 or self.gain_m_per_n_s <= 0 or self.dead_zone_n < 0:
+            raise SkillError(f"squeeze: invalid parameters {self}")
+        if not (0 < self.beta_in and 0 < self.beta_out):
+            raise SkillError(f"squeeze: beta_in and beta_out must be > 0, got {self}")
+        if self.max_offset_m <= 0:
+            raise SkillError(f"squeeze: max_offset_m must be > 0, got {self.max_offset_m}")
+
+
+def squeeze_axis(p_left: np.ndarray, p_right: np.ndarray) -> np.ndarray:
+    """Unit vector from the left sensor to the right sensor."""
+    d = np.asarray(p_right, dtype=float) - np.asarray(p_left, dtype=float)
+    n = float(np.linalg.norm(d))
+    if n < 1e-9:
+        raise SkillError("squeeze: the two F/T sensors coincide; the squeeze line is undefined")
+    return d / n
+
+
+def projected_squeeze_force(
+    wrench_left: np.ndarray, wrench_right: np.ndarray, axis: np.ndarray
+) -> float:
+    """Mean compressive force of the two sensors along the squeeze line [N].
+
+    The object pushes the left gripper along ``-axis`` and the right one along ``+axis``; the
+    magnitude of each sensor's force along the line is used, so the sign convention of the
+    sensors (force on the hand or by the hand) does not matter for a compressive grasp.
+    """
+    f_l = abs(float(np.asarray(wrench_left)[:3] @ axis))
+    f_r = abs(float(np.asarray(wrench_right)[:3] @ axis))
+    return 0.5 * (f_l + f_r)
+
+
+def damper_rate(force_error_n: float, params: SqueezeParams) -> float:
+    """Inward set-point rate [m/s] for ``force_error_n = f_d - f`` (dead zone, asymmetric gain)."""
+    if abs(force_error_n) <= params.dead_zone_n:
+        return 0.0
+    beta = params.beta_in if force_error_n > 0 else params.beta_out
+    return beta * params.gain_m_per_n_s * force_error_n
+
+
+class GeneralizedDamperSqueeze:
+    """Integrates the squeeze force error into an inward set-point offset ``s`` [m] (eq. 6)."""
+
+    def __init__(self, params: SqueezeParams | None = None) -> None:
+        self.params = params or SqueezeParams()
+        self._force_n = self.params.force_n
+        self._offset_m = 0.0
+        self._last_force_n = float("nan")
+
+    @property
+    def offset_m(self) -> float:
+        """Inward set-point travel of each gripper since the start [m]."""
+        return self._offset_m
+
+    @property
+    def force_n(self) -> float:
+        """The desired squeeze force [N]."""
+        return self._force_n
+
+    @property
+    def measured_force_n(self) -> float:
+        """The projected force of the latest update [N] (NaN before the first)."""
+        return self._last_force_n
+
+    def set_force(self, force_n: float) -> None:
+        """Retarget the desired squeeze force [N] while running."""
+        if force_n < 0:
+            raise SkillError(f"squeeze force must be >= 0, got {force_n}")
+        self._force_n = float(force_n)
+
+    def reset(self, offset_m: float = 0.0) -> None:
+        """Restart the integrator at ``offset_m`` [m]."""
+        self._offset_m = float(offset_m)
+
+    def update(self, measured_force_n: float, dt_s: float) -> float:
+        """One servo period: integrate the force error, return the new offset [m]."""
+        self._last_force_n = float(measured_force_n)
+        p = self.params
+        rate = damper_rate(self._force_n - measured_force_n, p)
+        self._offset_m = float(np.clip(self._offset_m + rate * dt_s, -p.max_offset_m, p.max_offset_m))
+        return self._offset_m

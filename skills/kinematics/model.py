@@ -1,0 +1,320 @@
+"""Pinocchio robot model with named frames: kinematics, Jacobians and rigid-body dynamics.
+
+A :class:`RobotModel` is built from the same URDF text as the MuJoCo scene, plus a list of
+:class:`FrameSpec` (tips, grippers, cameras, sensors). A frame's name is the MuJoCo site name, its
+parent the URDF link name (== the MuJoCo body name), so a frame here and a site there are the same
+point. Every method takes a configuration ``q`` (and velocities) as numpy arrays in pinocchio's
+order (:attr:`RobotModel.joint_names`); :meth:`RobotModel.joint_index` maps names to columns.
+
+The model owns one pinocchio ``Data`` scratch buffer, so a ``RobotModel`` is not thread-safe: give
+each thread (or each servo loop) its own model, e.g. with :meth:`RobotModel.reduced` or
+:meth:`RobotModel.from_urdf`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from ambidex.errors import SkillError
+
+_WORLD_ALIGNED = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+@dataclass(frozen=True)
+class FrameSpec:
+    """A named frame rigidly attached to a link.
+
+    Attributes:
+        name: frame name; the MuJoCo site of the same name marks the same frame.
+        parent: URDF link name the frame is attached to (== MuJoCo body name).
+        T_parent_frame: 4x4 homogeneous pose of the frame in the parent link frame [m].
+    """
+
+    name: str
+    parent: str
+    T_parent_frame: np.ndarray = field(default_factory=lambda: np.eye(4))
+
+    def __post_init__(self) -> None:
+        T = np.array(self.T_parent_frame, dtype=float)
+        if T.shape != (4, 4):
+            raise SkillError(f"frame {self.name!r}: T_parent_frame must be 4x4, got {T.shape}")
+        R = T[:3, :3]
+        if not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+            raise SkillError(f"frame {self.name!r}: T_parent_frame rotation is not a rotation")
+        T.setflags(write=False)
+        object.__setattr__(self, "T_parent_frame", T)
+
+
+class RobotModel:
+    """Kinematics and dynamics of a fixed-base robot described by URDF, with named frames."""
+
+    def __init__(self, model: pin.Model, frames: Sequence[FrameSpec] = ()) -> None:
+        """Wrap a pinocchio model; prefer :meth:`from_urdf`.
+
+        Args:
+            model: pinocchio model; frames in ``frames`` must already be added to it.
+            frames: the named frames of this robot (their names must be frames of ``model``).
+        """
+        self._model = model
+        self._data = model.createData()
+        self._frames = tuple(frames)
+        self._frame_ids: dict[str, int] = {}
+        for spec in self._frames:
+            if not model.existFrame(spec.name):
+                raise SkillError(f"frame {spec.name!r} is not in the pinocchio model")
+            self._frame_ids[spec.name] = model.getFrameId(spec.name)
+        self._link_ids: dict[str, int] = {
+            f.name: i for i, f in enumerate(model.frames) if f.type == pin.FrameType.BODY
+        }
+        self._joint_names = tuple(
+            model.names[j] for j in range(1, model.njoints) if model.joints[j].nv > 0
+        )
+        self._joint_ids = {
+            model.names[j]: j for j in range(1, model.njoints) if model.joints[j].nv > 0
+        }
+        self._q_min = np.array(model.lowerPositionLimit, dtype=float)
+        self._q_max = np.array(model.upperPositionLimit, dtype=float)
+        self._dq_max = np.array(model.velocityLimit, dtype=float)
+        self._tau_max = np.array(model.effortLimit, dtype=float)
+        for arr in (self._q_min, self._q_max, self._dq_max, self._tau_max):
+            arr.setflags(write=False)
+
+    @classmethod
+    def from_urdf(
+        cls,
+        urdf_text: str,
+        frames: Sequence[FrameSpec] = (),
+        package_dirs: Sequence[str] = (),
+    ) -> RobotModel:
+        """Build a fixed-base model from URDF text and attach the named frames.
+
+        Args:
+            urdf_text: the URDF document (its root link is fixed to the world).
+            frames: frames to add, each on a URDF link.
+            package_dirs: unused for kinematics and dynamics (meshes are not loaded); accepted
+                so callers can pass a Description's mesh dirs unchanged.
+
+        Raises:
+            SkillError: the URDF does not parse, a frame names an unknown link, or two frames
+                share a name.
+        """
+        del package_dirs  # geometry is not needed for kinematics and dynamics
+        try:
+            model = pin.buildModelFromXML(urdf_text)
+        except (RuntimeError, ValueError) as e:
+            raise SkillError(f"pinocchio could not parse the URDF: {e}") from e
+        links = {f.name: i for i, f in enumerate(model.frames) if f.type == pin.FrameType.BODY}
+        seen: set[str] = set()
+        for spec in frames:
+            if spec.name in seen or model.existFrame(spec.name):
+                raise SkillError(f"frame name {spec.name!r} is used twice (or is a link name)")
+            seen.add(spec.name)
+            if spec.parent not in links:
+                raise SkillError(
+                    f"frame {spec.name!r}: unknown parent link {spec.parent!r}; "
+                    f"links are {sorted(links)}"
+                )
+            parent_frame = model.frames[links[spec.parent]]
+            placement = parent_frame.placement * pin.SE3(np.array(spec.T_parent_frame))
+            model.addFrame(
+                pin.Frame(
+                    spec.name,
+                    parent_frame.parentJoint,
+                    links[spec.parent],
+                    placement,
+                    pin.FrameType.OP_FRAME,
+                )
+            )
+        return cls(model, frames)
+
+    @property
+    def pin_model(self) -> pin.Model:
+        """The underlying pinocchio model (read it, do not modify it)."""
+        return self._model
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Movable joints in pinocchio order (the order of ``q`` and ``dq``)."""
+        return self._joint_names
+
+    @property
+    def nq(self) -> int:
+        """Configuration size."""
+        return int(self._model.nq)
+
+    @property
+    def nv(self) -> int:
+        """Velocity (tangent) size."""
+        return int(self._model.nv)
+
+    @property
+    def frames(self) -> tuple[FrameSpec, ...]:
+        """The named frames of this robot."""
+        return self._frames
+
+    @property
+    def frame_names(self) -> tuple[str, ...]:
+        """Names of the named frames (the MuJoCo site names)."""
+        return tuple(s.name for s in self._frames)
+
+    @property
+    def link_names(self) -> tuple[str, ...]:
+        """URDF link names (also accepted wherever a frame name is)."""
+        return tuple(self._link_ids)
+
+    @property
+    def q_min(self) -> np.ndarray:
+        """Lower joint position limits [rad or m], read-only."""
+        return self._q_min
+
+    @property
+    def q_max(self) -> np.ndarray:
+        """Upper joint position limits [rad or m], read-only."""
+        return self._q_max
+
+    @property
+    def dq_max(self) -> np.ndarray:
+        """Joint velocity limits [rad/s or m/s], read-only."""
+        return self._dq_max
+
+    @property
+    def tau_max(self) -> np.ndarray:
+        """Joint effort limits [N m or N], read-only."""
+        return self._tau_max
+
+    def neutral(self) -> np.ndarray:
+        """The neutral configuration (zeros for revolute and prismatic joints)."""
+        return np.array(pin.neutral(self._model))
+
+    def frame_id(self, frame: str) -> int:
+        """Pinocchio frame index of a named frame or a link.
+
+        Raises:
+            SkillError: unknown name; the message lists the named frames.
+        """
+        fid = self._frame_ids.get(frame)
+        if fid is None:
+            fid = self._link_ids.get(frame)
+        if fid is None:
+            raise SkillError(
+                f"unknown frame {frame!r}; named frames are {list(self.frame_names)} "
+                f"(link names are accepted too)"
+            )
+        return fid
+
+    def joint_index(self, names: Sequence[str]) -> np.ndarray:
+        """Velocity-vector columns of the named joints, in the order given.
+
+        Raises:
+            SkillError: unknown joint; the message lists the joints.
+        """
+        out = np.empty(len(names), dtype=int)
+        for k, name in enumerate(names):
+            jid = self._joint_ids.get(name)
+            if jid is None:
+                raise SkillError(f"unknown joint {name!r}; joints are {list(self._joint_names)}")
+            out[k] = self._model.joints[jid].idx_v
+        return out
+
+    def _check_q(self, q: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self._model.nq,):
+            raise SkillError(f"q must have shape ({self._model.nq},), got {q.shape}")
+        return q
+
+    def _check_v(self, v: np.ndarray, what: str) -> np.ndarray:
+        v = np.asarray(v, dtype=float)
+        if v.shape != (self._model.nv,):
+            raise SkillError(f"{what} must have shape ({self._model.nv},), got {v.shape}")
+        return v
+
+    def frame_pose(self, q: np.ndarray, frame: str) -> np.ndarray:
+        """World pose ``T_world_frame`` (4x4, metres) of a frame at configuration ``q``."""
+        fid = self.frame_id(frame)
+        pin.forwardKinematics(self._model, self._data, self._check_q(q))
+        return np.array(pin.updateFramePlacement(self._model, self._data, fid).homogeneous)
+
+    def frame_poses(self, q: np.ndarray, frames: Sequence[str]) -> list[np.ndarray]:
+        """World poses of several frames with one forward-kinematics pass."""
+        fids = [self.frame_id(f) for f in frames]
+        pin.forwardKinematics(self._model, self._data, self._check_q(q))
+        return [
+            np.array(pin.updateFramePlacement(self._model, self._data, fid).homogeneous)
+            for fid in fids
+        ]
+
+    def frame_jacobian(self, q: np.ndarray, frame: str) -> np.ndarray:
+        """Geometric Jacobian (6, nv) of a frame: world-aligned axes at the frame origin.
+
+        Rows 0-2 map ``dq`` to the linear velocity of the frame origin [m/s] in world axes,
+        rows 3-5 to the angular velocity [rad/s] in world axes.
+        """
+        fid = self.frame_id(frame)
+        J = pin.computeFrameJacobian(self._model, self._data, self._check_q(q), fid, _WORLD_ALIGNED)
+        return np.array(J)
+
+    def stacked_jacobian(self, q: np.ndarray, frames: Sequence[str]) -> np.ndarray:
+        """Frame Jacobians stacked in the order given: shape (6 k, nv), one kinematics pass.
+
+        A joint shared by two frames' chains (e.g. a torso joint) has nonzero entries in both
+        blocks, as in Kruse et al.'s 12 x 15 dual-arm Jacobian.
+        """
+        fids = [self.frame_id(f) for f in frames]
+        pin.computeJointJacobians(self._model, self._data, self._check_q(q))
+        out = np.empty((6 * len(fids), self._model.nv))
+        for k, fid in enumerate(fids):
+            out[6 * k : 6 * k + 6] = pin.getFrameJacobian(
+                self._model, self._data, fid, _WORLD_ALIGNED
+            )
+        return out
+
+    def reduced(self, joint_names: Sequence[str]) -> RobotModel:
+        """A model with only ``joint_names`` movable; every other joint locked at neutral.
+
+        Frames are kept. For arms on independent branches of a fixed base (dual_panda) the
+        reduced model's kinematics and dynamics are exact for the kept arm.
+
+        Raises:
+            SkillError: unknown joint name.
+        """
+        self.joint_index(joint_names)  # validates the names
+        keep = set(joint_names)
+        lock = [self._joint_ids[n] for n in self._joint_names if n not in keep]
+        model = pin.buildReducedModel(self._model, lock, pin.neutral(self._model))
+        return RobotModel(model, self._frames)
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space inertia matrix M(q), shape (nv, nv) [kg m^2 / kg]."""
+        M = pin.crba(self._model, self._data, self._check_q(q))
+        return np.triu(M) + np.triu(M, 1).T
+
+    def coriolis(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        """Coriolis matrix C(q, dq), (nv, nv): ``C @ dq`` is the Coriolis/centrifugal torque.
+
+        Pinocchio's factorisation satisfies dM/dt = C + C^T (the property momentum observers use).
+        """
+        return np.array(
+            pin.computeCoriolisMatrix(
+                self._model, self._data, self._check_q(q), self._check_v(dq, "dq")
+            )
+        )
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """Generalised gravity torque g(q) [N m / N] (the torque that holds the robot still)."""
+        return np.array(pin.computeGeneralizedGravity(self._model, self._data, self._check_q(q)))
+
+    def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
+        """Joint torque M ddq + C dq + g for the given motion (RNEA), no friction or armature."""
+        return np.array(
+            pin.rnea(
+                self._model,
+                self._data,
+                self._check_q(q),
+                self._check_v(dq, "dq"),
+                self._check_v(ddq, "ddq"),
+            )
+        )

@@ -1,0 +1,239 @@
+"""Desired box pose from the operator's two hands (Kruse et al., system A teleoperation).
+
+Position: the midpoint of the hands. Orientation: the grasped faces are orthogonal to the
+hand-to-hand ray, so the box's y axis lies along the ray (from the right hand to the left hand);
+rotation about the ray is not observable from two points and is held (z is the held "up"
+reference projected orthogonal to the ray), which leaves 5 DoF. The operator-frame pose is
+mapped into the robot's world frame by ``p_world = offset + scale * R p_operator``, clamped to a
+workspace box and rate-limited; when the hands are not tracked the last command is held.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ambidex.errors import SkillError
+
+
+def _vec3(value: object, name: str) -> np.ndarray:
+    v = np.array(value, dtype=float).reshape(-1)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise SkillError(f"{name} must be 3 finite numbers, got {value!r}")
+    v.setflags(write=False)
+    return v
+
+
+@dataclass(frozen=True)
+class BoxPoseParams:
+    """Mapping, limits and tracking rules of the box-pose command.
+
+    Attributes:
+        scale: operator metres -> robot metres (1.0: the box moves as far as the hands).
+        R_world_operator: rotation of the operator (tracker) frame in the robot's world frame.
+        offset_m: world position of the operator frame's origin after scaling [m].
+        up_operator: the reference "up" in the operator frame that holds the roll about the ray.
+        workspace_min_m: lower corner of the allowed box positions in the world [m].
+        workspace_max_m: upper corner [m].
+        max_speed_m_s: largest commanded box speed [m/s]. 0.25 m/s: a careful two-arm carry.
+        max_angular_speed_rad_s: largest commanded box angular speed [rad/s]. 0.5 rad/s.
+        max_step_dt_s: longest interval the rate limit credits between two fresh frames [s];
+            after a tracking gap the command still moves at most this much time's worth. 0.1 s.
+        min_hand_confidence: hands tracked below this confidence are "lost" [0-1]. 0.5.
+        min_hand_distance_m: hands closer than this give no usable ray and hold [m]. 0.05 m.
+        max_ray_up_cos: |cos| of the ray-to-up angle above which the roll reference is
+            ill-conditioned and the previous box z axis is used instead. 0.98 (about 11 deg).
+    """
+
+    scale: float = 1.0
+    R_world_operator: np.ndarray = field(default_factory=lambda: np.eye(3))
+    offset_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    up_operator: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    workspace_min_m: np.ndarray = field(default_factory=lambda: np.array([-1.0, -1.0, 0.0]))
+    workspace_max_m: np.ndarray = field(default_factory=lambda: np.array([1.0, 1.0, 2.0]))
+    max_speed_m_s: float = 0.25
+    max_angular_speed_rad_s: float = 0.5
+    max_step_dt_s: float = 0.1
+    min_hand_confidence: float = 0.5
+    min_hand_distance_m: float = 0.05
+    max_ray_up_cos: float = 0.98
+
+    def __post_init__(self) -> None:
+        R = np.array(self.R_world_operator, dtype=float)
+        if R.shape != (3, 3) or not np.allclose(R.T @ R, np.eye(3), atol=1e-6):
+            raise SkillError(f"R_world_operator must be a 3x3 rotation, got {R.tolist()}")
+        if np.linalg.det(R) < 0:
+            raise SkillError("R_world_operator must be a proper rotation (det +1)")
+        R.setflags(write=False)
+        object.__setattr__(self, "R_world_operator", R)
+        for name in ("offset_m", "up_operator", "workspace_min_m", "workspace_max_m"):
+            object.__setattr__(self, name, _vec3(getattr(self, name), name))
+        if np.linalg.norm(self.up_operator) < 1e-9:
+            raise SkillError("up_operator must not be zero")
+        if np.any(self.workspace_min_m > self.workspace_max_m):
+            raise SkillError(
+                f"workspace_min_m {self.workspace_min_m.tolist()} exceeds "
+                f"workspace_max_m {self.workspace_max_m.tolist()}"
+            )
+        for name in ("scale", "max_speed_m_s", "max_angular_speed_rad_s", "max_step_dt_s"):
+            if not getattr(self, name) > 0:
+                raise SkillError(f"{name} must be > 0, got {getattr(self, name)}")
+
+
+def compute_box_pose_operator(
+    left_hand_m: np.ndarray, right_hand_m: np.ndarray, z_reference: np.ndarray
+) -> np.ndarray:
+    """Box pose in the operator frame from the two hands (4x4) [m].
+
+    Args:
+        left_hand_m: left hand position (3,) [m].
+        right_hand_m: right hand position (3,) [m].
+        z_reference: the direction the box z axis should be closest to (holds the roll).
+
+    Raises:
+        SkillError: coincident hands, or a reference parallel to the ray.
+    """
+    ray = np.asarray(left_hand_m, float) - np.asarray(right_hand_m, float)
+    n = float(np.linalg.norm(ray))
+    if n < 1e-9:
+        raise SkillError("hands coincide: the hand-to-hand ray is undefined")
+    y = ray / n
+    z = np.asarray(z_reference, float) - float(np.asarray(z_reference, float) @ y) * y
+    nz = float(np.linalg.norm(z))
+    if nz < 1e-9:
+        raise SkillError("the roll reference is parallel to the hand-to-hand ray")
+    z = z / nz
+    T = np.eye(4)
+    T[:3, 0] = np.cross(y, z)
+    T[:3, 1] = y
+    T[:3, 2] = z
+    T[:3, 3] = 0.5 * (np.asarray(left_hand_m, float) + np.asarray(right_hand_m, float))
+    return T
+
+
+@dataclass(frozen=True)
+class BoxPoseCommand:
+    """One output of the commander.
+
+    Attributes:
+        stamp_s: time of the frame it came from [s] (of the last fresh frame when held).
+        T_world_box: desired box pose in the world (4x4) [m], read-only.
+        fresh: False when tracking was lost and the last command is held.
+        clamped: the target was outside the workspace and was clamped.
+        rate_limited: the step was shortened by the speed limits.
+    """
+
+    stamp_s: float
+    T_world_box: np.ndarray
+    fresh: bool
+    clamped: bool
+    rate_limited: bool
+
+
+class BoxPoseCommander:
+    """Turns hand positions into a clamped, rate-limited box-pose command, frame by frame."""
+
+    def __init__(self, params: BoxPoseParams | None = None) -> None:
+        self.params = params or BoxPoseParams()
+        self._last: BoxPoseCommand | None = None
+        self._z_operator = self.params.up_operator / np.linalg.norm(self.params.up_operator)
+
+    @property
+    def last(self) -> BoxPoseCommand | None:
+        """The latest command, or None before the first fresh frame."""
+        return self._last
+
+    def reset(self, T_world_box: np.ndarray | None, stamp_s: float = 0.0) -> None:
+        """Start rate limiting from ``T_world_box`` (e.g. where the box is now), or forget it."""
+        if T_world_box is None:
+            self._last = None
+            return
+        T = np.array(T_world_box, dtype=float)
+        T.setflags(write=False)
+        self._last = BoxPoseCommand(stamp_s, T, False, False, False)
+
+    def map_to_world(self, T_operator_box: np.ndarray) -> np.ndarray:
+        """Apply the operator -> world mapping (rotation, scale, offset) to a box pose."""
+        p = self.params
+        T = np.eye(4)
+        T[:3, :3] = p.R_world_operator @ T_operator_box[:3, :3]
+        T[:3, 3] = p.offset_m + p.scale * (p.R_world_operator @ T_operator_box[:3, 3])
+        return T
+
+    def _hold(self) -> BoxPoseCommand | None:
+        if self._last is None:
+            return None
+        last = self._last
+        self._last = BoxPoseCommand(last.stamp_s, last.T_world_box, False, False, False)
+        return self._last
+
+    def update(
+        self,
+        stamp_s: float,
+        left_hand_m: np.ndarray | None,
+        right_hand_m: np.ndarray | None,
+        confidence: float = 1.0,
+    ) -> BoxPoseCommand | None:
+        """Feed one frame's hands; returns the command (held when the hands are lost).
+
+        Args:
+            stamp_s: frame time [s].
+            left_hand_m: left hand in the operator frame (3,) [m], or None if not tracked.
+            right_hand_m: right hand (3,) [m], or None.
+            confidence: the lower of the two hands' tracking confidences, in [0, 1].
+
+        Returns:
+            The new command, the held one (``fresh`` False), or None before any fresh frame.
+        """
+        p = self.params
+        if (
+            left_hand_m is None
+            or right_hand_m is None
+            or confidence < p.min_hand_confidence
+            or float(np.linalg.norm(np.subtract(left_hand_m, right_hand_m))) < p.min_hand_distance_m
+        ):
+            return self._hold()
+        ray = np.subtract(left_hand_m, right_hand_m)
+        ray = ray / np.linalg.norm(ray)
+        up = p.up_operator / np.linalg.norm(p.up_operator)
+        z_ref = up if abs(float(ray @ up)) <= p.max_ray_up_cos else self._z_operator
+        try:
+            T_op = compute_box_pose_operator(left_hand_m, right_hand_m, z_ref)
+        except SkillError:
+            return self._hold()
+        self._z_operator = T_op[:3, 2].copy()
+        target = self.map_to_world(T_op)
+        clipped = np.clip(target[:3, 3], p.workspace_min_m, p.workspace_max_m)
+        clamped = bool(np.any(clipped != target[:3, 3]))
+        target[:3, 3] = clipped
+        limited = False
+        if self._last is not None:
+            dt = min(max(stamp_s - self._last.stamp_s, 0.0), p.max_step_dt_s)
+            target, limited = _rate_limit(
+                self._last.T_world_box, target, p.max_speed_m_s * dt, p.max_angular_speed_rad_s * dt
+            )
+        target.setflags(write=False)
+        self._last = BoxPoseCommand(stamp_s, target, True, clamped, limited)
+        return self._last
+
+
+def _rate_limit(
+    T_from: np.ndarray, T_to: np.ndarray, max_step_m: float, max_step_rad: float
+) -> tuple[np.ndarray, bool]:
+    """Move from ``T_from`` toward ``T_to`` by at most the given translation and rotation."""
+    T = np.array(T_to, dtype=float)
+    limited = False
+    dp = T_to[:3, 3] - T_from[:3, 3]
+    dist = float(np.linalg.norm(dp))
+    if dist > max_step_m:
+        T[:3, 3] = T_from[:3, 3] + dp * (max_step_m / dist)
+        limited = True
+    rotvec = Rotation.from_matrix(T_from[:3, :3].T @ T_to[:3, :3]).as_rotvec()
+    angle = float(np.linalg.norm(rotvec))
+    if angle > max_step_rad:
+        step = Rotation.from_rotvec(rotvec * (max_step_rad / angle)).as_matrix()
+        T[:3, :3] = T_from[:3, :3] @ step
+        limited = True
+    return T, limited

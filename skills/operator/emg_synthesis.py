@@ -1,0 +1,160 @@
+"""Synthetic two-channel surface EMG: band-limited noise amplitude-modulated by an activation.
+
+Each channel is Gaussian noise shaped to the surface-EMG band (20-250 Hz, most power near
+60-120 Hz), scaled by the muscle's activation after first-order activation dynamics, plus a little
+crosstalk from the other muscle, a white amplifier noise floor and 50 Hz mains hum. Generation is
+streaming and seeded: the same seed gives the same samples for any chunking.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+from ambidex.errors import SkillError
+from skills.operator.emg_classes import EmgClass
+
+CLASS_ACTIVATION: Mapping[EmgClass, tuple[float, float]] = {
+    EmgClass.REST: (0.0, 0.0),
+    EmgClass.WEAK_FLEXION: (0.25, 0.0),
+    EmgClass.WEAK_EXTENSION: (0.0, 0.25),
+    EmgClass.STRONG_FLEXION: (0.7, 0.0),
+}
+"""Activation (flexor, extensor) as a fraction of maximum voluntary contraction per class."""
+
+
+@dataclass(frozen=True)
+class EmgSynthesisParams:
+    """Signal model.
+
+    Attributes:
+        rate_hz: sampling rate [Hz]. 1500 Hz.
+        gain_mv: RMS of a channel at full activation [mV]. 1.0 mV, typical forearm sEMG at MVC.
+        band_hz: pass band of the EMG carrier [Hz]. (20, 250).
+        noise_floor_mv: RMS of the white amplifier noise [mV]. 0.005 mV.
+        hum_mv: amplitude of the mains hum [mV]. 0.02 mV.
+        hum_hz: mains frequency [Hz]. 50 Hz.
+        crosstalk: fraction of each muscle's signal seen on the other channel. 0.1.
+        activation_tau_s: time constant of the activation dynamics [s]. 0.03 s.
+    """
+
+    rate_hz: float = 1500.0
+    gain_mv: float = 1.0
+    band_hz: tuple[float, float] = (20.0, 250.0)
+    noise_floor_mv: float = 0.005
+    hum_mv: float = 0.02
+    hum_hz: float = 50.0
+    crosstalk: float = 0.1
+    activation_tau_s: float = 0.03
+
+    def __post_init__(self) -> None:
+        lo, hi = self.band_hz
+        if not 0 < lo < hi < 0.5 * self.rate_hz:
+            raise SkillError(f"band_hz must satisfy 0 < lo < hi < rate/2, got {self.band_hz}")
+        for name in ("gain_mv", "activation_tau_s"):
+            if not getattr(self, name) > 0:
+                raise SkillError(f"{name} must be > 0, got {getattr(self, name)}")
+        for name in ("noise_floor_mv", "hum_mv", "crosstalk"):
+            if getattr(self, name) < 0:
+                raise SkillError(f"{name} must be >= 0, got {getattr(self, name)}")
+
+
+class ActivationProfile:
+    """Piecewise-constant activation (flexor, extensor) over time, each in [0, 1].
+
+    Args:
+        times_s: keyframe times [s], increasing; the level holds until the next keyframe.
+        levels: shape (k, 2), the activation from each keyframe on; zero before the first.
+    """
+
+    def __init__(self, times_s: Sequence[float], levels: Sequence[Sequence[float]]) -> None:
+        t = np.asarray(times_s, dtype=float).reshape(-1)
+        a = np.asarray(levels, dtype=float).reshape(-1, 2)
+        if t.size != a.shape[0]:
+            raise SkillError(f"{t.size} keyframe times but {a.shape[0]} activation levels")
+        if t.size and np.any(np.diff(t) < 0):
+            raise SkillError(f"activation keyframe times must not decrease: {t.tolist()}")
+        if np.any(a < 0) or np.any(a > 1):
+            raise SkillError("activation levels must lie in [0, 1]")
+        self.times_s = t
+        self.levels = a
+
+    @classmethod
+    def from_classes(cls, schedule: Sequence[tuple[float, EmgClass]]) -> ActivationProfile:
+        """A profile holding the ``CLASS_ACTIVATION`` level of each class from its time on."""
+        return cls([t for t, _ in schedule], [CLASS_ACTIVATION[c] for _, c in schedule])
+
+    def sample(self, t_s: np.ndarray) -> np.ndarray:
+        """Activation at times ``t_s``, shape (n, 2)."""
+        idx = np.searchsorted(self.times_s, t_s, side="right") - 1
+        out = np.zeros((np.size(t_s), 2))
+        valid = idx >= 0
+        out[valid] = self.levels[idx[valid]]
+        return out
+
+
+class EmgSynthesizer:
+    """Streaming generator of two-channel raw EMG [mV] from an activation profile.
+
+    Args:
+        profile: the commanded activation.
+        params: the signal model.
+        seed: seeds the carrier, the noise floor and the hum phase independently.
+        start_s: time of the first sample [s].
+    """
+
+    def __init__(
+        self,
+        profile: ActivationProfile,
+        params: EmgSynthesisParams | None = None,
+        seed: int = 0,
+        start_s: float = 0.0,
+    ) -> None:
+        self.profile = profile
+        self.params = p = params or EmgSynthesisParams()
+        carrier_seq, noise_seq, phase_seq = np.random.SeedSequence(seed).spawn(3)
+        self._carrier_rng = np.random.default_rng(carrier_seq)
+        self._noise_rng = np.random.default_rng(noise_seq)
+        self._hum_phase = np.random.default_rng(phase_seq).uniform(0, 2 * np.pi, size=2)
+        self._sos = signal.butter(2, p.band_hz, btype="bandpass", fs=p.rate_hz, output="sos")
+        impulse = np.zeros(1 << 14)
+        impulse[0] = 1.0
+        self._carrier_scale = 1.0 / float(np.sqrt(np.sum(signal.sosfilt(self._sos, impulse) ** 2)))
+        self._zi = np.zeros((self._sos.shape[0], 2, 2))
+        alpha = 1.0 - np.exp(-1.0 / (p.activation_tau_s * p.rate_hz))
+        self._act_b = np.array([alpha])
+        self._act_a = np.array([1.0, alpha - 1.0])
+        self._act_zi = np.zeros((1, 2))
+        self._mix = np.array([[1.0, p.crosstalk], [p.crosstalk, 1.0]])
+        self.start_s = start_s
+        self.samples_done = 0
+
+    def time_of(self, index: int) -> float:
+        """Time of sample ``index`` counted from the first [s]."""
+        return self.start_s + index / self.params.rate_hz
+
+    def generate(self, n: int) -> np.ndarray:
+        """The next ``n`` samples, shape (n, 2) [mV]."""
+        p = self.params
+        k = self.samples_done + np.arange(n)
+        t = self.start_s + k / p.rate_hz
+        target = self.profile.sample(t)
+        activation, self._act_zi = signal.lfilter(
+            self._act_b, self._act_a, target, axis=0, zi=self._act_zi
+        )
+        white = self._carrier_rng.standard_normal((n, 2))
+        carrier, self._zi = signal.sosfilt(self._sos, white, axis=0, zi=self._zi)
+        muscle = p.gain_mv * self._carrier_scale * carrier * np.asarray(activation)
+        emg = muscle @ self._mix.T
+        emg += p.noise_floor_mv * self._noise_rng.standard_normal((n, 2))
+        emg += p.hum_mv * np.sin(2 * np.pi * p.hum_hz * t[:, None] + self._hum_phase[None, :])
+        self.samples_done += n
+        return np.asarray(emg)
+
+    def generate_until(self, t_s: float) -> np.ndarray:
+        """Every sample whose time is before ``t_s`` and not yet generated."""
+        last = int(np.ceil((t_s - self.start_s) * self.params.rate_hz - 1e-9))
+        return self.generate(max(0, last - self.samples_done))

@@ -1,0 +1,204 @@
+"""Gesture vocabulary of system A: left-leg kick, hands together, hands far apart (Kruse et al.).
+
+Features are measured in a body frame taken from the skeleton itself (up = pelvis -> neck), so the
+recogniser does not depend on how the tracker is mounted. Each gesture is a ``HysteresisTrigger``
+on one scalar feature; the thresholds below are named parameters with their reasons.
+
+The tree gives a gesture its meaning by where it waits for it; ``GESTURE_MEANINGS`` lists the
+event names a gesture stands for (a kick is both ``start`` and ``exit``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from ambidex.errors import SkillError
+from skills.operator.skeleton import Skeleton
+from skills.operator.trigger import HysteresisTrigger, TriggerParams
+
+GESTURE_MEANINGS: Mapping[str, tuple[str, ...]] = {
+    "kick": ("start", "exit"),
+    "hands_together": ("pause",),
+    "hands_apart": ("home", "release"),
+}
+"""Gesture name -> the event names it stands for."""
+
+_KICK_JOINTS = ("left_hip", "left_knee", "left_ankle", "pelvis", "neck")
+_HAND_JOINTS = ("left_hand", "right_hand", "pelvis", "neck")
+
+
+@dataclass(frozen=True)
+class GestureParams:
+    """Thresholds of the gesture vocabulary.
+
+    Attributes:
+        kick_enter_m: horizontal reach of the left ankle from the left hip that starts a kick
+            [m]. 0.40 m: a leg of 0.85 m swung 30 deg forward; walking in place keeps the ankle
+            within about 0.2 m of the hip, a normal stance within 0.1 m.
+        kick_exit_m: reach below which the kick is over [m]. 0.25 m: clear of the enter value
+            by more than tracker noise (about 5 cm on the ankle), so one kick fires once.
+        kick_min_straightness: hip-ankle distance over thigh + shank length for a kick, in
+            [0, 1]. 0.9: a kick extends the knee; marching lifts the foot with the knee bent
+            (straightness about 0.7) and does not count.
+        kick_hold_s: how long the extended leg must be seen [s]. 0.1 s: three frames at 30 Hz,
+            enough to reject a single-frame tracker glitch without delaying a quick kick.
+        hands_together_enter_m: hand-to-hand distance that starts "hands together" [m]. 0.10 m:
+            palms touching leaves the tracked hand centres 5-10 cm apart.
+        hands_together_exit_m: distance that ends it [m]. 0.18 m: above enter by the hand noise.
+        hands_together_hold_s: how long the hands must stay together [s]. 0.5 s: a clap or a
+            hand passing the other is shorter, the deliberate pause gesture is longer.
+        hands_together_min_height_m: least height of the hands above the pelvis [m]. 0.15 m:
+            the pause gesture is made in front of the chest, hands clasped at rest hang lower.
+        hands_apart_enter_m: hand-to-hand distance that starts "hands far apart" [m]. 1.2 m:
+            about 70 % of an adult's arm span; holding a box between the hands stays under 0.8 m.
+        hands_apart_exit_m: distance that ends it [m]. 1.0 m.
+        hands_apart_min_reach_m: least horizontal distance of each hand from the body axis [m].
+            0.45 m: both arms must be spread; one arm reaching out sideways with the other
+            hanging also passes 1.2 m hand to hand and must not fire.
+        hands_apart_hold_s: how long the arms must stay spread [s]. 0.3 s.
+        refractory_s: least time between two firings of the same gesture [s]. 1.0 s.
+        min_joint_confidence: frames whose joints for a gesture are below this are not used
+            [0-1]. 0.5: the confidence at which Kinect reports a joint as inferred.
+    """
+
+    kick_enter_m: float = 0.40
+    kick_exit_m: float = 0.25
+    kick_min_straightness: float = 0.9
+    kick_hold_s: float = 0.1
+    hands_together_enter_m: float = 0.10
+    hands_together_exit_m: float = 0.18
+    hands_together_hold_s: float = 0.5
+    hands_together_min_height_m: float = 0.15
+    hands_apart_enter_m: float = 1.2
+    hands_apart_exit_m: float = 1.0
+    hands_apart_min_reach_m: float = 0.45
+    hands_apart_hold_s: float = 0.3
+    refractory_s: float = 1.0
+    min_joint_confidence: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.kick_min_straightness <= 1.0:
+            raise SkillError(
+                f"kick_min_straightness must be in [0, 1], got {self.kick_min_straightness}"
+            )
+        if not 0.0 <= self.min_joint_confidence <= 1.0:
+            raise SkillError(
+                f"min_joint_confidence must be in [0, 1], got {self.min_joint_confidence}"
+            )
+
+
+@dataclass(frozen=True)
+class GestureDetection:
+    """One recognised gesture.
+
+    Attributes:
+        gesture: ``kick``, ``hands_together`` or ``hands_apart``.
+        stamp_s: time of the frame on which it fired [s].
+        confidence: lowest tracking confidence of its joints during the hold, in [0, 1].
+        meanings: the event names it stands for (``GESTURE_MEANINGS``).
+    """
+
+    gesture: str
+    stamp_s: float
+    confidence: float
+    meanings: tuple[str, ...]
+
+
+def _unit(v: np.ndarray) -> np.ndarray | None:
+    n = float(np.linalg.norm(v))
+    return v / n if n > 1e-9 else None
+
+
+def _horizontal(v: np.ndarray, up: np.ndarray) -> np.ndarray:
+    return v - float(v @ up) * up
+
+
+def compute_kick_feature(sk: Skeleton, min_straightness: float) -> float:
+    """Horizontal reach of the left ankle from the left hip [m], 0 if the knee is bent."""
+    up = _unit(sk.position("neck") - sk.position("pelvis"))
+    if up is None:
+        return 0.0
+    hip, knee, ankle = sk.position("left_hip"), sk.position("left_knee"), sk.position("left_ankle")
+    limb = float(np.linalg.norm(knee - hip) + np.linalg.norm(ankle - knee))
+    straightness = float(np.linalg.norm(ankle - hip)) / limb if limb > 1e-9 else 0.0
+    if straightness < min_straightness:
+        return 0.0
+    return float(np.linalg.norm(_horizontal(ankle - hip, up)))
+
+
+def compute_hand_distance(sk: Skeleton) -> float:
+    """Distance between the hands [m]."""
+    return float(np.linalg.norm(sk.position("left_hand") - sk.position("right_hand")))
+
+
+class GestureRecogniser:
+    """Runs the three gesture triggers on a skeleton stream; ``update`` once per frame."""
+
+    def __init__(self, params: GestureParams | None = None) -> None:
+        self.params = p = params or GestureParams()
+        self._kick = HysteresisTrigger(
+            TriggerParams(p.kick_enter_m, p.kick_exit_m, p.kick_hold_s, p.refractory_s, True)
+        )
+        self._together = HysteresisTrigger(
+            TriggerParams(
+                p.hands_together_enter_m,
+                p.hands_together_exit_m,
+                p.hands_together_hold_s,
+                p.refractory_s,
+                False,
+            )
+        )
+        self._apart = HysteresisTrigger(
+            TriggerParams(
+                p.hands_apart_enter_m,
+                p.hands_apart_exit_m,
+                p.hands_apart_hold_s,
+                p.refractory_s,
+                True,
+            )
+        )
+
+    def _observed(self, sk: Skeleton, joints: tuple[str, ...]) -> float | None:
+        conf = sk.min_confidence(joints)
+        return conf if conf >= self.params.min_joint_confidence else None
+
+    def update(self, sk: Skeleton) -> list[GestureDetection]:
+        """Feed one frame; returns the gestures that fired on it (usually none)."""
+        p = self.params
+        fired: list[GestureDetection] = []
+        t = sk.stamp_s
+
+        conf = self._observed(sk, _KICK_JOINTS)
+        kick = None if conf is None else compute_kick_feature(sk, p.kick_min_straightness)
+        hit = self._kick.update(t, kick, conf if conf is not None else 0.0)
+        if hit is not None:
+            fired.append(GestureDetection("kick", t, hit, GESTURE_MEANINGS["kick"]))
+
+        conf = self._observed(sk, _HAND_JOINTS)
+        together: float | None = None
+        apart: float | None = None
+        if conf is not None:
+            distance = compute_hand_distance(sk)
+            up = _unit(sk.position("neck") - sk.position("pelvis"))
+            pelvis, neck = sk.position("pelvis"), sk.position("neck")
+            hands = (sk.position("left_hand"), sk.position("right_hand"))
+            if up is None:
+                together, apart = p.hands_together_exit_m + 1.0, 0.0
+            else:
+                height = min(float((h - pelvis) @ up) for h in hands)
+                together = distance if height >= p.hands_together_min_height_m else float("inf")
+                reach = min(float(np.linalg.norm(_horizontal(h - neck, up))) for h in hands)
+                apart = distance if reach >= p.hands_apart_min_reach_m else 0.0
+        c = conf if conf is not None else 0.0
+        hit = self._together.update(t, together, c)
+        if hit is not None:
+            fired.append(
+                GestureDetection("hands_together", t, hit, GESTURE_MEANINGS["hands_together"])
+            )
+        hit = self._apart.update(t, apart, c)
+        if hit is not None:
+            fired.append(GestureDetection("hands_apart", t, hit, GESTURE_MEANINGS["hands_apart"]))
+        return fired

@@ -1,0 +1,1 @@
+"""Perception skills: fiducial box localisation, point-cloud box estimation, grasp-point ranking."""

@@ -1,0 +1,152 @@
+"""AprilTag 36h11 detection with OpenCV's aruco module: tag ids and image corners."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from ambidex.errors import SkillError
+from skills.perception.tag_layout import TAG_DICTIONARY
+
+
+@dataclass(frozen=True)
+class TagDetection:
+    """One detected tag.
+
+    Attributes:
+        tag_id: AprilTag 36h11 id.
+        corners_px: image corners (u, v) [px], shape (4, 2), in aruco order (top-left,
+            top-right, bottom-right, bottom-left of the marker as printed).
+    """
+
+    tag_id: int
+    corners_px: np.ndarray
+
+
+@dataclass(frozen=True)
+class TagDetectorParams:
+    """Detector settings.
+
+    Attributes:
+        subpixel: refine corners to sub-pixel accuracy (``CORNER_REFINE_SUBPIX``, about
+            +0.5 ms at 640 x 480); off uses the contour corners.
+        min_marker_perimeter_rate: smallest marker perimeter as a fraction of the image's
+            larger side (OpenCV ``minMarkerPerimeterRate``).
+        edge_refine: move each corner to the intersection of lines fitted to the sub-pixel
+            (half-way intensity) crossings of the marker's four outer edges. Contour and
+            ``cornerSubPix`` corners sit about half a pixel inside a small blurred marker, a
+            scale bias that becomes a depth bias of about 1.5 % on a 30 px tag.
+        edge_samples: crossings measured along each edge for the line fit.
+    """
+
+    subpixel: bool = True
+    min_marker_perimeter_rate: float = 0.03
+    edge_refine: bool = True
+    edge_samples: int = 10
+
+
+class TagDetector:
+    """Finds AprilTag 36h11 markers in an image."""
+
+    def __init__(self, params: TagDetectorParams | None = None) -> None:
+        self.params = params or TagDetectorParams()
+        dp = cv2.aruco.DetectorParameters()
+        dp.cornerRefinementMethod = (
+            cv2.aruco.CORNER_REFINE_SUBPIX if self.params.subpixel else cv2.aruco.CORNER_REFINE_NONE
+        )
+        dp.minMarkerPerimeterRate = self.params.min_marker_perimeter_rate
+        self._detector = cv2.aruco.ArucoDetector(
+            cv2.aruco.getPredefinedDictionary(TAG_DICTIONARY), dp
+        )
+
+    def detect(self, image: np.ndarray) -> list[TagDetection]:
+        """Every tag in a grey (H, W) or RGB (H, W, 3) uint8 image, sorted by id."""
+        if image.dtype != np.uint8 or image.ndim not in (2, 3):
+            raise SkillError(
+                f"tag detection needs a uint8 grey or RGB image, got {image.dtype} {image.shape}"
+            )
+        gray = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY) if image.ndim == 3 else image
+        corners, ids, _ = self._detector.detectMarkers(gray)
+        if ids is None:
+            return []
+        found = []
+        for i, c in zip(ids.ravel(), corners, strict=True):
+            c = np.asarray(c, dtype=float).reshape(4, 2)
+            if self.params.edge_refine:
+                c = refine_corners_on_edges(gray, c, self.params.edge_samples)
+            found.append(TagDetection(int(i), c))
+        return sorted(found, key=lambda d: d.tag_id)
+
+
+def _fit_line(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Total least-squares line through points (n, 2): a point on it and its unit direction."""
+    mean = points.mean(axis=0)
+    _, _, vt = np.linalg.svd(points - mean)
+    return mean, vt[0]
+
+
+def _intersect(p: np.ndarray, d: np.ndarray, q: np.ndarray, e: np.ndarray) -> np.ndarray | None:
+    A = np.column_stack([d, -e])
+    if abs(np.linalg.det(A)) < 1e-9:
+        return None
+    t = np.linalg.solve(A, q - p)
+    return p + t[0] * d
+
+
+def refine_corners_on_edges(gray: np.ndarray, corners_px: np.ndarray, samples: int) -> np.ndarray:
+    """Corners (4, 2) [px] re-estimated from sub-pixel crossings of the four outer edges.
+
+    Along each edge, intensity profiles across the edge (from the black border to the white
+    margin, each one border cell deep) give the half-way crossing; a line is fitted through the
+    crossings, and adjacent lines intersect in the new corners. A corner whose edges cannot be
+    measured (too short, no contrast, crossing missing) keeps its input position.
+    """
+    c = np.asarray(corners_px, dtype=float)
+    centre = c.mean(axis=0)
+    side = float(np.mean(np.linalg.norm(c - np.roll(c, -1, axis=0), axis=1)))
+    reach = float(np.clip(side / 8.0 * 0.9, 1.0, 4.0))
+    if side < 12.0:
+        return c
+    offsets = np.linspace(-reach, reach, max(5, int(reach / 0.25) * 2 + 1))
+    ts = np.linspace(0.2, 0.8, samples)
+    lines: list[tuple[np.ndarray, np.ndarray] | None] = []
+    for k in range(4):
+        a, b = c[k], c[(k + 1) % 4]
+        d = (b - a) / np.linalg.norm(b - a)
+        n = np.array([d[1], -d[0]])
+        if n @ (a - centre) < 0:
+            n = -n
+        base = a[None, :] + ts[:, None] * (b - a)[None, :]
+        pts = base[:, None, :] + offsets[None, :, None] * n[None, None, :]
+        prof = cv2.remap(
+            gray,
+            pts[..., 0].astype(np.float32),
+            pts[..., 1].astype(np.float32),
+            cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_REPLICATE,
+        ).astype(float)
+        lo, hi = prof.min(axis=1), prof.max(axis=1)
+        edge_pts = []
+        for j in range(samples):
+            if hi[j] - lo[j] < 20.0:
+                continue
+            half = (lo[j] + hi[j]) / 2.0
+            above = np.nonzero(prof[j] >= half)[0]
+            if len(above) == 0 or above[0] == 0:
+                continue
+            i = above[0]
+            f = (half - prof[j, i - 1]) / (prof[j, i] - prof[j, i - 1])
+            s = offsets[i - 1] + f * (offsets[i] - offsets[i - 1])
+            edge_pts.append(base[j] + s * n)
+        lines.append(_fit_line(np.asarray(edge_pts)) if len(edge_pts) >= 3 else None)
+    out = c.copy()
+    for k in range(4):
+        before, after = lines[(k - 1) % 4], lines[k]
+        if before is None or after is None:
+            continue
+        x = _intersect(before[0], before[1], after[0], after[1])
+        if x is not None and np.linalg.norm(x - c[k]) < reach + 1.0:
+            out[k] = x
+    return out

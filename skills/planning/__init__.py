@@ -1,0 +1,1 @@
+"""Motion generation: jerk-limited trajectories (ruckig) and the human-like fPCA planner."""

@@ -1,0 +1,155 @@
+"""Human-like Cartesian point-to-point planner from an fPCA basis (hybrid paper, eq. 11).
+
+Per Cartesian axis, ``x(t) = x_bar + S0(tau) + sum_{i=1..5} alpha_i S_i(tau)`` with
+``tau = t / T``. The six unknowns ``(x_bar, alpha_1..alpha_5)`` come from the 6 x 6 linear
+boundary-value system: position, velocity and acceleration at ``t = 0`` and ``t = T``
+(velocities scale by ``1/T``, accelerations by ``1/T^2``). The basis is a data file
+(:mod:`skills.planning.fpca`); the orientation follows a minimum-jerk geodesic between the start
+and goal orientations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ambidex.errors import SkillError
+from skills.control.orientation import matrix_from_rotation_vector, rotation_vector
+from skills.planning.fpca import FunctionalBasis, load_basis
+
+
+@dataclass(frozen=True)
+class BoundaryState:
+    """Position [m], velocity [m/s] and acceleration [m/s^2] of one axis at one end."""
+
+    position: float
+    velocity: float = 0.0
+    acceleration: float = 0.0
+
+
+def boundary_system(basis: FunctionalBasis, duration_s: float) -> np.ndarray:
+    """The 6 x 6 matrix of the BVP: rows (x(0), x(T), v(0), v(T), a(0), a(T)), columns
+    (x_bar, alpha_1..alpha_5)."""
+    if basis.n_components != 5:
+        raise SkillError(f"the planner needs 5 principal functions, the basis has {basis.n_components}")
+    A = np.zeros((6, 6))
+    for d in range(3):
+        vals = basis.evaluate(np.array([0.0, 1.0]), d) / duration_s**d
+        A[2 * d : 2 * d + 2, 1:] = vals[1:].T
+    A[0:2, 0] = 1.0
+    return A
+
+
+def solve_axis(
+    basis: FunctionalBasis, start: BoundaryState, goal: BoundaryState, duration_s: float
+) -> np.ndarray:
+    """``(x_bar, alpha_1..alpha_5)`` for one axis (shape (6,))."""
+    if duration_s <= 0:
+        raise SkillError(f"planner: duration must be > 0, got {duration_s}")
+    A = boundary_system(basis, duration_s)
+    b = np.array(
+        [
+            start.position,
+            goal.position,
+            start.velocity,
+            goal.velocity,
+            start.acceleration,
+            goal.acceleration,
+        ]
+    )
+    for d in range(3):
+        s0 = basis.evaluate(np.array([0.0, 1.0]), d)[0] / duration_s**d
+        b[2 * d : 2 * d + 2] -= s0
+    try:
+        return np.linalg.solve(A, b)
+    except np.linalg.LinAlgError as e:
+        raise SkillError("planner: the fPCA basis gives a singular boundary system") from e
+
+
+@dataclass(frozen=True)
+class CartesianSample:
+    """Planned state at one time: position (3,) [m], velocity (3,) [m/s],
+    acceleration (3,) [m/s^2], and the pose (4x4)."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+    pose: np.ndarray
+
+
+class HumanLikePlan:
+    """A planned reach: per-axis weights and the orientation geodesic."""
+
+    def __init__(
+        self,
+        basis: FunctionalBasis,
+        weights: np.ndarray,
+        duration_s: float,
+        R_start: np.ndarray,
+        R_goal: np.ndarray,
+    ) -> None:
+        self._basis = basis
+        self.weights = np.array(weights)  # (3, 6): per axis (x_bar, alpha_1..5)
+        self.weights.setflags(write=False)
+        self.duration_s = float(duration_s)
+        self._R0 = np.array(R_start, dtype=float)
+        self._rotvec = rotation_vector(self._R0.T @ np.asarray(R_goal, dtype=float))
+
+    def axis_values(self, t_s: np.ndarray | float, derivative: int = 0) -> np.ndarray:
+        """d^k x / dt^k of the three axes at times ``t_s``: shape (3, len(t))."""
+        tau = np.clip(np.atleast_1d(np.asarray(t_s, dtype=float)) / self.duration_s, 0.0, 1.0)
+        S = self._basis.evaluate(tau, derivative) / self.duration_s**derivative
+        out = self.weights[:, 1:] @ S[1:] + S[0][None, :]
+        if derivative == 0:
+            out += self.weights[:, :1]
+        return out
+
+    def sample(self, t_s: float) -> CartesianSample:
+        """Planned state at ``t_s`` (clamped to [0, T])."""
+        p = self.axis_values(t_s, 0)[:, 0]
+        v = self.axis_values(t_s, 1)[:, 0]
+        a = self.axis_values(t_s, 2)[:, 0]
+        s = min(max(t_s / self.duration_s, 0.0), 1.0)
+        s = 10 * s**3 - 15 * s**4 + 6 * s**5
+        T = np.eye(4)
+        T[:3, :3] = self._R0 @ matrix_from_rotation_vector(s * self._rotvec)
+        T[:3, 3] = p
+        return CartesianSample(p, v, a, T)
+
+
+class HumanLikePlanner:
+    """Plans reaches with the fPCA basis (default: the shipped synthetic basis)."""
+
+    def __init__(self, basis: FunctionalBasis | None = None) -> None:
+        self.basis = basis if basis is not None else load_basis()
+
+    def plan(
+        self,
+        T_start: np.ndarray,
+        T_goal: np.ndarray,
+        duration_s: float,
+        start_velocity: np.ndarray | None = None,
+        goal_velocity: np.ndarray | None = None,
+    ) -> HumanLikePlan:
+        """A reach from ``T_start`` to ``T_goal`` (4x4) in ``duration_s`` [s].
+
+        Velocities [m/s] default to rest; accelerations at both ends are zero.
+        """
+        v0 = np.zeros(3) if start_velocity is None else np.asarray(start_velocity, dtype=float)
+        v1 = np.zeros(3) if goal_velocity is None else np.asarray(goal_velocity, dtype=float)
+        p0, p1 = np.asarray(T_start)[:3, 3], np.asarray(T_goal)[:3, 3]
+        weights = np.array(
+            [
+                solve_axis(
+                    self.basis,
+                    BoundaryState(float(p0[k]), float(v0[k])),
+                    BoundaryState(float(p1[k]), float(v1[k])),
+                    duration_s,
+                )
+                for k in range(3)
+            ]
+        )
+        return HumanLikePlan(
+            self.basis, weights, duration_s, np.asarray(T_start)[:3, :3], np.asarray(T_goal)[:3, :3]
+        )

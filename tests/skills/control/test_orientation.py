@@ -1,0 +1,55 @@
+"""Quaternion error and its representation Jacobian."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from skills.control.orientation import (
+    matrix_from_quaternion,
+    matrix_from_rotation_vector,
+    orientation_error,
+    quaternion_from_matrix,
+    representation_jacobian,
+    rotation_vector,
+)
+
+vec3 = st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3).map(np.array)
+
+
+@settings(max_examples=50, deadline=None)
+@given(vec3)
+def test_quaternion_round_trips_through_the_matrix(r: np.ndarray) -> None:
+    R = matrix_from_rotation_vector(r)
+    q = quaternion_from_matrix(R)
+    assert q[0] >= 0
+    np.testing.assert_allclose(matrix_from_quaternion(q), R, atol=1e-12)
+    np.testing.assert_allclose(matrix_from_rotation_vector(rotation_vector(R)), R, atol=1e-9)
+
+
+def test_orientation_error_is_zero_only_at_the_target() -> None:
+    R = matrix_from_rotation_vector(np.array([0.3, -0.2, 0.5]))
+    eps, eta = orientation_error(R, R)
+    np.testing.assert_allclose(eps, 0.0, atol=1e-15)
+    assert eta == 1.0
+    Rd = matrix_from_rotation_vector(np.array([0.0, 0.0, 0.4]))
+    eps, _ = orientation_error(R, Rd)
+    assert np.linalg.norm(eps) > 0.05
+
+
+@settings(max_examples=30, deadline=None)
+@given(vec3, vec3, vec3)
+def test_representation_jacobian_matches_finite_differences(
+    r: np.ndarray, rd: np.ndarray, omega: np.ndarray
+) -> None:
+    R = matrix_from_rotation_vector(r)
+    Rd = matrix_from_rotation_vector(rd)
+    eps, eta = orientation_error(R, Rd)
+    if eta < 1e-3:  # the sign flip of the quaternion at 180 degrees
+        return
+    h = 1e-6
+    R_plus = matrix_from_rotation_vector(h * omega) @ R  # world-frame angular velocity
+    R_minus = matrix_from_rotation_vector(-h * omega) @ R
+    fd = (orientation_error(R_plus, Rd)[0] - orientation_error(R_minus, Rd)[0]) / (2 * h)
+    np.testing.assert_allclose(representation_jacobian(eps, eta) @ omega, fd, atol=1e-7)

@@ -1,0 +1,59 @@
+"""Generalized-damper squeeze: asymmetric gain, dead zone, projection, regulation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ambidex.errors import SkillError
+from skills.control.squeeze import (
+    GeneralizedDamperSqueeze,
+    SqueezeParams,
+    damper_rate,
+    projected_squeeze_force,
+    squeeze_axis,
+)
+
+
+def test_squeeze_backs_away_slower_than_it_pushes() -> None:
+    p = SqueezeParams()
+    push = damper_rate(+3.0, p)
+    back = damper_rate(-3.0, p)
+    assert push > 0 > back
+    assert abs(back) == pytest.approx(0.3 * push)
+
+
+def test_squeeze_holds_its_set_point_inside_the_dead_zone() -> None:
+    p = SqueezeParams(dead_zone_n=0.5)
+    assert damper_rate(0.49, p) == 0.0 and damper_rate(-0.49, p) == 0.0
+    assert damper_rate(0.51, p) > 0.0
+    sq = GeneralizedDamperSqueeze(p)
+    for _ in range(100):
+        sq.update(9.7, 0.002)
+    assert sq.offset_m == 0.0
+
+
+def test_force_is_projected_on_the_line_between_the_sensors() -> None:
+    axis = squeeze_axis(np.array([0.5, 0.3, 1.0]), np.array([0.5, -0.3, 1.0]))
+    np.testing.assert_allclose(axis, [0.0, -1.0, 0.0])
+    w_l = np.array([2.0, 10.0, -4.0, 0.1, 0.2, 0.3])  # vertical load and a sideways push do not count
+    w_r = np.array([-1.0, -12.0, -4.0, 0.0, 0.0, 0.0])
+    assert projected_squeeze_force(w_l, w_r, axis) == pytest.approx(11.0)
+    with pytest.raises(SkillError):
+        squeeze_axis(np.zeros(3), np.zeros(3))
+
+
+def test_squeeze_regulates_a_delayed_spring_contact_to_the_desired_force() -> None:
+    # Contact: 1 cm gap, 5 kN/m per side, and the position interface's 120 ms dead time.
+    sq = GeneralizedDamperSqueeze(SqueezeParams(force_n=10.0))
+    dt, delay = 0.002, 60
+    history = [0.0] * delay
+    forces = []
+    for _ in range(int(8.0 / dt)):
+        s_applied = history[-delay]
+        f = 5000.0 * max(0.0, s_applied - 0.01)
+        forces.append(f)
+        history.append(sq.update(f, dt))
+    tail = np.array(forces[-1000:])
+    assert np.all(np.abs(tail - 10.0) < 1.0)
+    assert max(forces) < 15.0
