@@ -29,6 +29,13 @@ class EventView(Protocol):
     def cursor(self) -> int:
         """Position after the newest delivered event."""
 
+    def tick_cursor(self) -> int:
+        """Position before the events delivered for the current tick (``<= cursor()``).
+
+        A leaf that starts on this tick takes ``tick_cursor()`` so that an event delivered
+        just before its first tick still counts.
+        """
+
     def events_after(self, cursor: int, names: Collection[str] | None = None) -> list[Event]:
         """Delivered events after ``cursor``, oldest first, optionally only those named."""
 

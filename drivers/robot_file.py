@@ -1,4 +1,4 @@
-"""Robot files (``drivers/robots/<name>.yaml``): which joint groups, frames, sensors and drives a robot has.
+"""Robot files (``drivers/robots/<name>.yaml``): a robot's joint groups, frames, sensors, drives.
 
 A robot file names everything a tree refers to (arms / joint groups, grippers, cameras, F/T
 sensors) and how the robot is commanded (servo rate, command mode, the drive that realises
@@ -66,9 +66,9 @@ class DriveSpec(_Model):
         "velocity commands through a joint impedance (system B); position: stiff joint position "
         "servo (system C)"
     )
-    dead_time_s: float = Field(0.0, ge=0.0, le=0.5, description="command dead time [s]")
+    dead_time_s: float = Field(default=0.0, ge=0.0, le=0.5, description="command dead time [s]")
     lag_time_constant_s: float = Field(
-        0.0, ge=0.0, le=1.0, description="first-order lag of the trajectory generator [s]"
+        default=0.0, ge=0.0, le=1.0, description="first-order lag of the trajectory generator [s]"
     )
     stiffness: float = Field(
         gt=0.0,
@@ -77,10 +77,12 @@ class DriveSpec(_Model):
     )
     damping: float = Field(ge=0.0, description="position servo damping [N m s/rad]")
     stiffness_scale: list[float] | None = Field(
-        None, description="per-joint factor on stiffness and damping (robot joint order)"
+        default=None, description="per-joint factor on stiffness and damping (robot joint order)"
     )
     armature: float = Field(
-        0.0, ge=0.0, description="reflected rotor inertia added to every driven joint [kg m^2]"
+        default=0.0,
+        ge=0.0,
+        description="reflected rotor inertia added to every driven joint [kg m^2]",
     )
 
 
@@ -91,28 +93,40 @@ class GripperSpec(_Model):
         description="rigid: fixed fingers (open/close have no effect); hand: position-servoed "
         "finger joints"
     )
-    bodies: list[str] = Field(min_length=1, description="bodies whose contacts count as finger contact")
+    bodies: list[str] = Field(
+        min_length=1, description="bodies whose contacts count as finger contact"
+    )
     joints: list[str] = Field(default_factory=list, description="finger joints (kind hand)")
     open: list[float] = Field(default_factory=list, description="open configuration [rad]")
     closed: list[float] = Field(default_factory=list, description="closed configuration [rad]")
-    stiffness: float = Field(2.0, gt=0.0, description="finger servo stiffness [N m/rad]")
-    damping: float = Field(0.05, ge=0.0, description="finger servo damping [N m s/rad]")
-    max_torque_nm: float = Field(0.7, gt=0.0, description="finger joint torque limit [N m]")
+    stiffness: float = Field(default=2.0, gt=0.0, description="finger servo stiffness [N m/rad]")
+    damping: float = Field(default=0.05, ge=0.0, description="finger servo damping [N m s/rad]")
+    max_torque_nm: float = Field(default=0.7, gt=0.0, description="finger joint torque limit [N m]")
+    armature: float = Field(
+        default=0.001, ge=0.0, description="reflected rotor inertia of each finger joint [kg m^2]"
+    )
 
 
 class CameraSpec(_Model):
     """An RGB-D camera, mounted on a frame of the robot or fixed in the scene."""
 
     frame: str | None = Field(
-        None, description="optical frame name (x right, y down, z forward) for a mounted camera"
+        default=None,
+        description="optical frame name (x right, y down, z forward) for a mounted camera",
     )
-    position_m: Vec3 | None = Field(None, description="fixed camera position in the world [m]")
-    look_at_m: Vec3 | None = Field(None, description="point a fixed camera looks at [m]")
-    width_px: int = Field(640, gt=0, le=4096, description="image width [px]")
-    height_px: int = Field(480, gt=0, le=4096, description="image height [px]")
-    fovy_deg: float = Field(60.0, gt=1.0, lt=170.0, description="vertical field of view [deg]")
+    position_m: Vec3 | None = Field(
+        default=None, description="fixed camera position in the world [m]"
+    )
+    look_at_m: Vec3 | None = Field(default=None, description="point a fixed camera looks at [m]")
+    width_px: int = Field(default=640, gt=0, le=4096, description="image width [px]")
+    height_px: int = Field(default=480, gt=0, le=4096, description="image height [px]")
+    fovy_deg: float = Field(
+        default=60.0, gt=1.0, lt=170.0, description="vertical field of view [deg]"
+    )
     far_m: float = Field(
-        5.0, gt=0.0, description="depth range [m]: farther (and background) pixels read 0 (invalid)"
+        default=5.0,
+        gt=0.0,
+        description="depth range [m]: farther (and background) pixels read 0 (invalid)",
     )
 
 
@@ -125,10 +139,10 @@ class FtSensorSpec(_Model):
 class JointLimitOverride(_Model):
     """Tightened limits of one joint (any field left out keeps the description's value)."""
 
-    q_min: float | None = Field(None, description="lower position limit [rad]")
-    q_max: float | None = Field(None, description="upper position limit [rad]")
-    dq_max: float | None = Field(None, gt=0.0, description="velocity limit [rad/s]")
-    tau_max: float | None = Field(None, gt=0.0, description="torque limit [N m]")
+    q_min: float | None = Field(default=None, description="lower position limit [rad]")
+    q_max: float | None = Field(default=None, description="upper position limit [rad]")
+    dq_max: float | None = Field(default=None, gt=0.0, description="velocity limit [rad/s]")
+    tau_max: float | None = Field(default=None, gt=0.0, description="torque limit [N m]")
 
 
 class RobotFile(_Model):
@@ -141,8 +155,9 @@ class RobotFile(_Model):
     command_mode: CommandMode = Field(description="native command mode of the joints")
     drive: DriveSpec
     gravity_compensation: bool = Field(
-        True, description="the drive compensates the robot's own gravity (as industrial "
-        "controllers and the Franka do)"
+        default=True,
+        description="the drive compensates the robot's own gravity (as industrial "
+        "controllers and the Franka do)",
     )
     groups: dict[str, GroupSpec] = Field(min_length=1, description="arms / joint groups by name")
     home: dict[str, float] = Field(
@@ -179,10 +194,10 @@ def _check_cross_refs(robot: RobotFile) -> list[str]:
         if cam.position_m is not None and cam.look_at_m is None:
             problems.append(f"cameras.{name}.look_at_m: required with position_m")
     for name, grip in robot.grippers.items():
-        if grip.kind == "hand" and not (
-            len(grip.joints) == len(grip.open) == len(grip.closed) > 0
-        ):
-            problems.append(f"grippers.{name}: a hand needs joints, open and closed of equal length")
+        if grip.kind == "hand" and not (len(grip.joints) == len(grip.open) == len(grip.closed) > 0):
+            problems.append(
+                f"grippers.{name}: a hand needs joints, open and closed of equal length"
+            )
     for name, group in robot.groups.items():
         for role, frame in group.frames.items():
             if role.startswith("ft") and frame not in {s.frame for s in robot.ft_sensors.values()}:

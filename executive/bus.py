@@ -54,6 +54,7 @@ class EventBus:
         self._events: list[Event] = []
         self._commands: dict[str, Command] = {}
         self._counts: dict[str, int] = {}
+        self._tick_cursor = 0
 
     def publish_event(self, event: Event) -> None:
         """Queue an event for delivery before the next tick."""
@@ -70,6 +71,7 @@ class EventBus:
             What was delivered (the recorder writes it to the run directory).
         """
         self._now_s = now_s
+        self._tick_cursor = len(self._events)
         if not self._queue:
             return Delivery(now_s, ())
         items = tuple(self._queue)
@@ -95,6 +97,10 @@ class EventBus:
     def cursor(self) -> int:
         """Position after the newest delivered event."""
         return len(self._events)
+
+    def tick_cursor(self) -> int:
+        """Position before the events delivered by the latest ``deliver``."""
+        return self._tick_cursor
 
     def events_after(self, cursor: int, names: Collection[str] | None = None) -> list[Event]:
         """Delivered events after ``cursor``, oldest first, optionally only those named."""

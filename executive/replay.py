@@ -46,12 +46,13 @@ class Recording:
     def state_at(self, t_s: float | None = None) -> tuple[list[str], list[str]]:
         """Status and feedback of every node after the last tick at or before ``t_s``.
 
-        ``None`` is the end of the run, halting included.
+        ``None`` is the last tick. The final halt (nodes stopped when the run ended) is not
+        applied, so the drawing shows what was running when the run stopped.
         """
         statuses = ["INVALID"] * len(self.rows)
         feedback = [""] * len(self.rows)
         for line in self.ticks:
-            if t_s is not None and (line["t"] > t_s + 1e-9 or line.get("halt")):
+            if line.get("halt") or (t_s is not None and line["t"] > t_s + 1e-9):
                 break
             for node_id, status, message in line["s"]:
                 statuses[node_id] = status

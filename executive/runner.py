@@ -160,7 +160,7 @@ class Runner:
         self._stop_reason = Outcome.INTERRUPTED
 
     def statuses(self) -> list[str]:
-        """Current status name of every node, by id."""
+        """Status name of every node, by id, after the latest tick (before the final halt)."""
         return [s.name for s in self._last]
 
     def setup(self) -> None:
@@ -265,7 +265,7 @@ class Runner:
             final = outcome or Outcome.ERROR
             result = RunResult(
                 outcome=final,
-                root_status=self.root.status.name if not halted else "INVALID",
+                root_status=self._last[0].name,
                 sim_time_s=self.now_s,
                 wall_time_s=time.perf_counter() - wall_start,
                 tick_stats=stats.summary(),
@@ -285,7 +285,12 @@ class Runner:
             if any(n.status is Status.RUNNING for n in self.nodes):
                 halted = True
                 self.root.stop(Status.INVALID)
-                self._record(self.tick_index, self.now_s, self._changes(), None, halt=True)
+                changes = [
+                    (i, n.status.name, n.feedback_message)
+                    for i, n in enumerate(self.nodes)
+                    if n.status is not self._last[i]
+                ]
+                self._record(self.tick_index, self.now_s, changes or None, None, halt=True)
         finally:
             if self.world is not None:
                 self.world.close()

@@ -74,7 +74,9 @@ def phase_delay(reference: np.ndarray, response: np.ndarray, dt_s: float) -> flo
     r = np.asarray(reference, dtype=float).reshape(-1)
     y = np.asarray(response, dtype=float).reshape(-1)
     if r.shape != y.shape or r.size < 3 or dt_s <= 0:
-        raise SkillError(f"phase_delay: need equal 1-D signals of >= 3 samples, got {r.shape}, {y.shape}")
+        raise SkillError(
+            f"phase_delay: need equal 1-D signals of >= 3 samples, got {r.shape}, {y.shape}"
+        )
     r, y = r - r.mean(), y - y.mean()
     c = np.correlate(y, r, mode="full")
     k = int(np.argmax(c))

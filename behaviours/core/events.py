@@ -57,7 +57,7 @@ class WaitForEvent(py_trees.behaviour.Behaviour):
     def initialise(self) -> None:
         """Only events delivered from now on count."""
         view = _events(self, self._view)
-        self._cursor = view.cursor()
+        self._cursor = view.tick_cursor()
         self._start_s = view.now_s()
 
     def update(self) -> Status:
@@ -89,7 +89,11 @@ class EventReceivedParams(BaseModel):
 
 @register_leaf("event_received", EventReceivedParams, category="core")
 class EventReceived(py_trees.behaviour.Behaviour):
-    """Succeed if the named event was delivered since this node's previous tick, else fail."""
+    """Succeed if the named event was delivered since this node's previous tick, else fail.
+
+    When the node is (re)started after its parent halted or reset it, only events delivered
+    for the current tick count, so an old event does not fire a branch reached later.
+    """
 
     def __init__(self, name: str, params: EventReceivedParams) -> None:
         super().__init__(name)
@@ -100,10 +104,14 @@ class EventReceived(py_trees.behaviour.Behaviour):
         self._names = (params.event,)
 
     def setup(self, **kwargs: Any) -> None:
-        """Take the event view; events delivered before setup do not count."""
+        """Take the event view."""
         self._view = context_from_kwargs(kwargs, self.name).events
-        self._cursor = self._view.cursor()
         self._latched = False
+
+    def initialise(self) -> None:
+        """After a reset (status INVALID), count only events delivered for this tick."""
+        if self.status is Status.INVALID:
+            self._cursor = _events(self, self._view).tick_cursor()
 
     def update(self) -> Status:
         """Success on a new event of the name (or when latched), failure otherwise."""

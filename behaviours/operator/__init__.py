@@ -1,1 +1,1 @@
-"""Operator leaves: wait for gestures and EMG commands, follow the hands, EMG correction, dead-man."""
+"""Operator leaves: wait for gestures and EMG commands, follow the hands, EMG correction."""

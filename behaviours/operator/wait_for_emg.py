@@ -8,6 +8,7 @@ import py_trees
 from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
 
+from ambidex.errors import BehaviourError
 from behaviours.context import EventView, context_from_kwargs
 from behaviours.registry import bb_write, register_leaf
 from skills.operator.emg_classes import EmgClass, class_of_event
@@ -36,7 +37,7 @@ class WaitForEmgParams(BaseModel):
 
 @register_leaf("wait_for_emg", WaitForEmgParams, category="operator")
 class WaitForEmg(py_trees.behaviour.Behaviour):
-    """Run until an EMG command of the chosen class arrives (``adjust`` / ``grasp``), then succeed."""
+    """Run until an EMG command (adjust or grasp) of the chosen class arrives, then succeed."""
 
     def __init__(self, name: str, params: WaitForEmgParams) -> None:
         super().__init__(name)
@@ -54,7 +55,7 @@ class WaitForEmg(py_trees.behaviour.Behaviour):
 
     def _events(self) -> EventView:
         if self._view is None:
-            raise py_trees.behaviour.BehaviourError(f"{self.name}: ticked before setup()")
+            raise BehaviourError(f"{self.name}: ticked before setup()")
         return self._view
 
     def initialise(self) -> None:
@@ -80,7 +81,9 @@ class WaitForEmg(py_trees.behaviour.Behaviour):
                 continue
             if p.payload_to:
                 self._bb.set(p.payload_to, dict(event.payload) | {"emg_class": emg_class.value})
-            self.feedback_message = f"{emg_class.value} from {event.source} at {event.stamp_s:.3f} s"
+            self.feedback_message = (
+                f"{emg_class.value} from {event.source} at {event.stamp_s:.3f} s"
+            )
             return Status.SUCCESS
         self._cursor = view.cursor()
         waited = view.now_s() - self._start_s

@@ -8,6 +8,7 @@ import py_trees
 from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
 
+from ambidex.errors import BehaviourError
 from ambidex.events import Event
 from behaviours.context import EventView, context_from_kwargs
 from behaviours.registry import bb_write, register_leaf
@@ -65,7 +66,7 @@ class WaitForGesture(py_trees.behaviour.Behaviour):
 
     def _events(self) -> EventView:
         if self._view is None:
-            raise py_trees.behaviour.BehaviourError(f"{self.name}: ticked before setup()")
+            raise BehaviourError(f"{self.name}: ticked before setup()")
         return self._view
 
     def initialise(self) -> None:
@@ -84,7 +85,9 @@ class WaitForGesture(py_trees.behaviour.Behaviour):
             if p.payload_to:
                 self._bb.set(p.payload_to, dict(event.payload))
             gesture = event.payload.get("gesture", event.name)
-            self.feedback_message = f"'{p.event}' ({gesture}) from {event.source} at {event.stamp_s:.3f} s"
+            self.feedback_message = (
+                f"'{p.event}' ({gesture}) from {event.source} at {event.stamp_s:.3f} s"
+            )
             return Status.SUCCESS
         self._cursor = view.cursor()
         waited = view.now_s() - self._start_s

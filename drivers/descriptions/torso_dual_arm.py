@@ -2,8 +2,8 @@
 
 THIS IS AN APPROXIMATION written for ambidex (system A), not a manufacturer description: the
 kinematic structure (one torso yaw joint, two 7-DoF S-L-E-U-R-B-T arms), the joint ranges and
-speeds follow the SDA10's data sheet; link lengths masses and
-inertias are round numbers of the right size (0.74 m from S to the wrist centre), and the links are simple cylinders. Each arm ends
+speeds follow the SDA10's data sheet; link lengths, masses and inertias are round numbers of the
+right size (0.74 m from S to the wrist centre), and the links are simple cylinders. Each arm ends
 in a wrist force/torque sensor (the ``arm_<side>_palm`` body hangs on it, so MuJoCo's force
 sensor between ``arm_<side>_link_7_t`` and the palm is the wrist sensor) and a palm carrying three
 rigid fingers held in their collinear pose, with a flat rubber pad across the fingertips that
@@ -16,7 +16,8 @@ sideways (left along +y, right along -y) from shoulders 1.20 m above the floor.
 Named frames (FrameSpec, == MuJoCo sites) per side ``s`` in {left, right}:
 ``s_gripper`` (centre of the fingertip pad surface, z along the approach direction, x along the
 finger line), ``s_ft`` (wrist sensor origin, z along the arm), ``s_wrist_camera`` (optical frame:
-x right, y down, z forward).
+x right, y down, z forward; 10 cm off the arm axis on the palm, tilted 6 deg toward the axis,
+image down along the finger line so that at home the image is upright).
 
 Home pose (:data:`Q_HOME`): torso straight, the grippers 0.70 m apart at (0.50, +-0.35, 1.00) m,
 facing each other (approach along -+y), finger lines vertical; the two arms are mirror images.
@@ -46,9 +47,9 @@ FINGER_LENGTH_M = 0.07
 PAD_THICKNESS_M = 0.01
 FT_THICKNESS_M = 0.035
 """Wrist F/T sensor body between flange and palm [m]."""
-CAMERA_OFFSET_M = 0.075
+CAMERA_OFFSET_M = 0.10
 """Wrist camera offset from the arm axis, perpendicular to the finger line [m]."""
-CAMERA_TILT_RAD = np.deg2rad(15.0)
+CAMERA_TILT_RAD = np.deg2rad(6.0)
 """Wrist camera tilt toward the arm axis [rad]."""
 
 
@@ -154,9 +155,8 @@ def _fixed(name: str, parent: str, child: str, xyz: tuple[float, float, float]) 
 
 def joint_names() -> tuple[str, ...]:
     """All 15 joints: torso, then the left arm S..T, then the right arm S..T."""
-    return (TORSO_JOINT,) + tuple(
-        f"arm_{side}_joint_{suffix}" for side in SIDES for suffix in ARM_JOINT_SUFFIXES
-    )
+    arms = [f"arm_{side}_joint_{suffix}" for side in SIDES for suffix in ARM_JOINT_SUFFIXES]
+    return (TORSO_JOINT, *arms)
 
 
 def _arm(side: str) -> list[str]:
@@ -265,13 +265,15 @@ def frames() -> tuple[FrameSpec, ...]:
     out: list[FrameSpec] = []
     pad_surface = PALM_THICKNESS_M + FINGER_LENGTH_M + PAD_THICKNESS_M
     c, s = np.cos(CAMERA_TILT_RAD), np.sin(CAMERA_TILT_RAD)
-    # Optical frame on the palm at -y offset, looking along palm z and tilted by a rotation
-    # about palm x toward the arm axis (+y); optical x runs along the finger line.
-    R_cam = np.array([[1.0, 0.0, 0.0], [0.0, c, s], [0.0, -s, c]])
+    z_opt = np.array([0.0, s, c])  # along palm z, tilted toward the arm axis (+y)
     for side in SIDES:
         palm = f"arm_{side}_palm"
         out.append(FrameSpec(f"{side}_gripper", palm, _T(np.eye(3), (0.0, 0.0, pad_surface))))
         out.append(FrameSpec(f"{side}_ft", palm, np.eye(4)))
+        # Image "down" along the finger line, toward the floor at home (the right palm is
+        # turned half a turn about its z there, so its finger line points the other way).
+        y_opt = np.array([-1.0, 0.0, 0.0]) if side == "left" else np.array([1.0, 0.0, 0.0])
+        R_cam = np.column_stack([np.cross(y_opt, z_opt), y_opt, z_opt])
         out.append(
             FrameSpec(
                 f"{side}_wrist_camera",

@@ -48,8 +48,9 @@ class MujocoArm:
         self._limits = limits
         self._mode = mode
         self._frames = MappingProxyType(dict(frames))
-        ft = frames.get("ft")
-        self._ft_sensor = None if ft is None else ft_sensor_by_frame[ft]
+        self._ft_sensors = tuple(
+            ft_sensor_by_frame[f] for role, f in frames.items() if role.split("_")[0] == "ft"
+        )
         self._frame_pose = frame_pose
         self._home = np.array(home, dtype=float)
         self._home.setflags(write=False)
@@ -103,12 +104,18 @@ class MujocoArm:
     def wrench(self) -> np.ndarray | None:
         """Wrist wrench (force [N], torque [N m]) in world axes at the sensor origin.
 
-        None without a sensor (role ``ft``) or while the sensor has dropped out.
+        For a group with several sensors (``ft_left``, ``ft_right``) the one with the largest
+        force. None without a sensor or while every sensor of the group has dropped out.
         """
-        if self._ft_sensor is None:
+        readings = self.wrenches()
+        if not readings:
             return None
-        w = self._loop.measurement().wrenches.get(self._ft_sensor)
-        return None if w is None else w.copy()
+        return max(readings.values(), key=lambda w: float(np.linalg.norm(w[:3])))
+
+    def wrenches(self) -> dict[str, np.ndarray]:
+        """Wrench per F/T sensor of this group (sensor name -> (force, torque)), dropped ones left out."""
+        measured = self._loop.measurement().wrenches
+        return {n: measured[n].copy() for n in self._ft_sensors if n in measured}
 
     def frame_pose(self, frame: str) -> np.ndarray:
         """``T_world_frame`` of a named frame (or link) at the measured configuration."""
@@ -151,5 +158,7 @@ class MujocoArm:
             DriverError: the robot is not torque controlled.
         """
         if CommandMode.TORQUE not in self._loop.drive.supported:
-            raise DriverError(f"{self._name}: this robot is position controlled; no torque commands")
+            raise DriverError(
+                f"{self._name}: this robot is position controlled; no torque commands"
+            )
         self.install(ConstantCommand(CommandMode.TORQUE, tau, len(self._joints)))

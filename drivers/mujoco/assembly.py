@@ -46,7 +46,9 @@ def driven_joints(robot: RobotFile) -> tuple[str, ...]:
 def joint_gains(robot: RobotFile) -> tuple[np.ndarray, np.ndarray]:
     """Servo stiffness [N m/rad] and damping [N m s/rad] per driven joint."""
     n = len(driven_joints(robot))
-    scale = np.ones(n) if robot.drive.stiffness_scale is None else np.array(robot.drive.stiffness_scale)
+    scale = (
+        np.ones(n) if robot.drive.stiffness_scale is None else np.array(robot.drive.stiffness_scale)
+    )
     return robot.drive.stiffness * scale, robot.drive.damping * scale
 
 
@@ -57,7 +59,7 @@ def _quat(R: np.ndarray) -> list[float]:
 
 
 def look_at(position_m: Sequence[float], target_m: Sequence[float]) -> np.ndarray:
-    """``T_world_optical`` of a camera at ``position_m`` looking at ``target_m``, image up ~ world z."""
+    """``T_world_optical`` of a camera at ``position_m`` looking at ``target_m``, up = z."""
     p = np.asarray(position_m, dtype=float)
     z = np.asarray(target_m, dtype=float) - p
     if np.linalg.norm(z) < 1e-9:
@@ -73,9 +75,7 @@ def look_at(position_m: Sequence[float], target_m: Sequence[float]) -> np.ndarra
     return T
 
 
-def add_camera(
-    spec: mujoco.MjSpec, name: str, cam: CameraSpec, description: Description
-) -> None:
+def add_camera(spec: mujoco.MjSpec, name: str, cam: CameraSpec, description: Description) -> None:
     """Add a MuJoCo camera at a mounted camera's optical frame or at a fixed camera's pose."""
     if cam.frame is not None:
         frame = description.frame(cam.frame)
@@ -85,7 +85,10 @@ def add_camera(
         body = spec.worldbody
         T = look_at(cam.position_m or (0, 0, 0), cam.look_at_m or (1, 0, 0))
     body.add_camera(
-        name=name, pos=T[:3, 3].tolist(), quat=_quat(T[:3, :3] @ MJCAM_FROM_OPTICAL), fovy=cam.fovy_deg
+        name=name,
+        pos=T[:3, 3].tolist(),
+        quat=_quat(T[:3, :3] @ MJCAM_FROM_OPTICAL),
+        fovy=cam.fovy_deg,
     )
 
 
@@ -108,6 +111,9 @@ def robot_spec(
         ConfigError: a joint, frame or body named in the robot file is not in the description.
     """
     spec = urdf_to_mjspec(description.urdf, description.mesh_dirs, description.frames)
+    # The URDF parser already dropped the URDF's visuals; keep the scene's visual-only geoms
+    # (tag decals, fault occluders), which the compiler would otherwise discard.
+    spec.compiler.discardvisual = False
     spec.option.timestep = robot.physics_dt_s
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
@@ -145,6 +151,7 @@ def robot_spec(
             if joint is None:
                 raise ConfigError(f"robot file {robot.name}: grippers.{gname}: unknown joint {j!r}")
             joint.actgravcomp = robot.gravity_compensation
+            joint.armature = grip.armature
             act = spec.add_actuator(name=actuator_name(j), target=j)
             act.trntype = mujoco.mjtTrn.mjTRN_JOINT
             act.set_to_position(kp=grip.stiffness, kv=grip.damping)
@@ -152,10 +159,18 @@ def robot_spec(
             act.forcerange = [-grip.max_torque_nm, grip.max_torque_nm]
     for sname, sensor in robot.ft_sensors.items():
         if spec.site(sensor.frame) is None:
-            raise ConfigError(f"robot file {robot.name}: ft_sensors.{sname}: unknown frame {sensor.frame!r}")
-        for kind, suffix in ((mujoco.mjtSensor.mjSENS_FORCE, "force"), (mujoco.mjtSensor.mjSENS_TORQUE, "torque")):
+            raise ConfigError(
+                f"robot file {robot.name}: ft_sensors.{sname}: unknown frame {sensor.frame!r}"
+            )
+        for kind, suffix in (
+            (mujoco.mjtSensor.mjSENS_FORCE, "force"),
+            (mujoco.mjtSensor.mjSENS_TORQUE, "torque"),
+        ):
             spec.add_sensor(
-                name=f"{sname}_{suffix}", type=kind, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=sensor.frame
+                name=f"{sname}_{suffix}",
+                type=kind,
+                objtype=mujoco.mjtObj.mjOBJ_SITE,
+                objname=sensor.frame,
             )
     for cname, cam in robot.cameras.items():
         if cam.frame is not None:
@@ -173,7 +188,11 @@ def add_environment(spec: mujoco.MjSpec) -> None:
         contype=WORLD_CONTYPE,
         conaffinity=WORLD_CONAFFINITY,
     )
-    spec.worldbody.add_light(name="key", pos=[0.5, 0.0, 3.0], dir=[0.0, 0.0, -1.0], castshadow=False)
-    spec.worldbody.add_light(name="fill", pos=[-1.5, 1.5, 2.5], dir=[0.5, -0.5, -0.7], castshadow=False)
+    spec.worldbody.add_light(
+        name="key", pos=[0.5, 0.0, 3.0], dir=[0.0, 0.0, -1.0], castshadow=False
+    )
+    spec.worldbody.add_light(
+        name="fill", pos=[-1.5, 1.5, 2.5], dir=[0.5, -0.5, -0.7], castshadow=False
+    )
     spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
     spec.visual.headlight.diffuse = [0.4, 0.4, 0.4]

@@ -12,11 +12,14 @@ optical axis passes through the image centre: ``fx = fy = (H / 2) / tan(fovy / 2
 
 from __future__ import annotations
 
+import atexit
+import os
 from collections.abc import Callable
 
 import mujoco
 import numpy as np
 
+from ambidex.errors import DriverError
 from drivers.interfaces import CameraIntrinsics, RGBDFrame
 from drivers.mujoco.faults import FaultInjector
 
@@ -32,6 +35,23 @@ def intrinsics_from_fovy(width_px: int, height_px: int, fovy_deg: float) -> Came
     return CameraIntrinsics(width_px=width_px, height_px=height_px, K=K)
 
 
+def _headless_backend() -> None:
+    """Use osmesa when there is no display, even if ``mujoco`` was imported before this package.
+
+    MuJoCo picks its GL backend from ``MUJOCO_GL`` when ``mujoco`` is first imported; a program
+    that imported it before ``drivers.mujoco`` set the variable would get GLFW, which needs a
+    display. Only then is the backend switched (an explicit ``MUJOCO_GL`` is always respected).
+    """
+    from mujoco.rendering.classic import gl_context
+
+    chosen = getattr(gl_context, "_MUJOCO_GL", "")
+    if chosen == "" and not os.environ.get("DISPLAY") and os.environ.get("MUJOCO_GL") == "osmesa":
+        from mujoco.osmesa import GLContext
+
+        gl_context.GLContext = GLContext  # type: ignore[attr-defined]
+        gl_context._MUJOCO_GL = "osmesa"  # type: ignore[attr-defined]
+
+
 class RendererPool:
     """One offscreen renderer per image size for a model (created on first use)."""
 
@@ -39,11 +59,26 @@ class RendererPool:
         self._model = model
         self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
 
+    @property
+    def model(self) -> mujoco.MjModel:
+        """The model rendered."""
+        return self._model
+
     def get(self, width_px: int, height_px: int) -> mujoco.Renderer:
         """The renderer for ``width_px`` x ``height_px`` images."""
         key = (width_px, height_px)
         if key not in self._renderers:
-            r = mujoco.Renderer(self._model, height=height_px, width=width_px)
+            _headless_backend()
+            try:
+                r = mujoco.Renderer(self._model, height=height_px, width=width_px)
+            except Exception as e:  # the GL backends raise assorted errors
+                raise DriverError(
+                    f"cannot create a {width_px}x{height_px} MuJoCo renderer (MUJOCO_GL="
+                    f"{os.environ.get('MUJOCO_GL')!r}; headless rendering needs Debian "
+                    f"libosmesa6): {e}"
+                ) from e
+            if not self._renderers:
+                atexit.register(self.close)  # GL contexts must go before the interpreter does
             r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
             r.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
             self._renderers[key] = r
@@ -106,6 +141,8 @@ class MujocoCamera:
 
     def rendered_pose(self) -> np.ndarray:
         """The optical-frame pose the renderer uses (true state; for tests and metrics)."""
+        mujoco.mj_kinematics(self._pool.model, self._data)
+        mujoco.mj_camlight(self._pool.model, self._data)
         T = np.eye(4)
         T[:3, :3] = self._data.cam_xmat[self._cam].reshape(3, 3) @ MJCAM_FROM_OPTICAL
         T[:3, 3] = self._data.cam_xpos[self._cam]
@@ -124,13 +161,16 @@ class MujocoCamera:
                 T_world_camera=self.pose(),
             )
         r = self._pool.get(w, h)
+        # mj_step leaves positions of the state before its last integration: bring them (and the
+        # cameras) up to qpos so the image shows the present; this does not change the dynamics.
+        mujoco.mj_kinematics(self._pool.model, self._data)
+        mujoco.mj_camlight(self._pool.model, self._data)
         r.update_scene(self._data, camera=self._cam)
         rgb = r.render().copy()
         depth_m: np.ndarray | None = None
         if depth:
             r.enable_depth_rendering()
-            r.update_scene(self._data, camera=self._cam)
-            z = r.render().astype(np.float32)
+            z = r.render().astype(np.float32)  # same scene as the colour image
             r.disable_depth_rendering()
             z[~(z < self._far)] = 0.0
             std = self._faults.options.noise.depth_std_m

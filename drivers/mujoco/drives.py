@@ -144,7 +144,9 @@ class ImpedanceDrive:
         """Write this servo period's motor torques (gravity compensation is added by MuJoCo)."""
         # A joint leaving torque mode starts its impedance at the measured position.
         base = np.where(self._last_modes == _TRQ, q, self._target)
-        self._target = np.where(modes == _POS, values, np.where(modes == _VEL, base + values * self._dt, q))
+        self._target = np.where(
+            modes == _POS, values, np.where(modes == _VEL, base + values * self._dt, q)
+        )
         dq_d = np.where(modes == _VEL, values, 0.0)
         tau_imp = self._K * (self._target - q) + self._D * (dq_d - dq)
         tau = np.where(modes == _TRQ, values, tau_imp)

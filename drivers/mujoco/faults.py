@@ -40,21 +40,25 @@ class _Model(BaseModel):
 class NoiseOptions(_Model):
     """Measurement noise standard deviations (0: none)."""
 
-    q_std_rad: float = Field(0.0, ge=0.0, description="joint position noise [rad]")
-    dq_std_rad_s: float = Field(0.0, ge=0.0, description="joint velocity noise [rad/s]")
-    tau_std_nm: float = Field(0.0, ge=0.0, description="joint torque noise [N m]")
-    force_std_n: float = Field(0.0, ge=0.0, description="F/T force noise per axis [N]")
-    torque_std_nm: float = Field(0.0, ge=0.0, description="F/T torque noise per axis [N m]")
-    depth_std_m: float = Field(0.0, ge=0.0, description="depth image noise [m]")
+    q_std_rad: float = Field(default=0.0, ge=0.0, description="joint position noise [rad]")
+    dq_std_rad_s: float = Field(default=0.0, ge=0.0, description="joint velocity noise [rad/s]")
+    tau_std_nm: float = Field(default=0.0, ge=0.0, description="joint torque noise [N m]")
+    force_std_n: float = Field(default=0.0, ge=0.0, description="F/T force noise per axis [N]")
+    torque_std_nm: float = Field(default=0.0, ge=0.0, description="F/T torque noise per axis [N m]")
+    depth_std_m: float = Field(default=0.0, ge=0.0, description="depth image noise [m]")
 
 
 class _Window(_Model):
-    start_s: float = Field(0.0, ge=0.0, description="time the fault begins [s]")
-    duration_s: float | None = Field(None, gt=0.0, description="how long it lasts [s]; None: to the end")
+    start_s: float = Field(default=0.0, ge=0.0, description="time the fault begins [s]")
+    duration_s: float | None = Field(
+        default=None, gt=0.0, description="how long it lasts [s]; None: to the end"
+    )
 
     def active(self, t_s: float) -> bool:
         """Whether the fault acts at time ``t_s`` [s]."""
-        return t_s >= self.start_s and (self.duration_s is None or t_s < self.start_s + self.duration_s)
+        return t_s >= self.start_s and (
+            self.duration_s is None or t_s < self.start_s + self.duration_s
+        )
 
 
 class DropoutOptions(_Window):
@@ -66,18 +70,26 @@ class DropoutOptions(_Window):
 class SlipOptions(_Window):
     """Friction drop on an object (the held box slips)."""
 
-    object: str = Field("box", description="object body name")
-    friction_scale: float = Field(0.1, gt=0.0, le=1.0, description="factor on sliding friction")
+    object: str = Field(default="box", description="object body name")
+    friction_scale: float = Field(
+        default=0.1, gt=0.0, le=1.0, description="factor on sliding friction"
+    )
 
 
 class OccluderOptions(_Window):
     """A visual plate in front of an object face."""
 
-    object: str = Field("box", description="box body name")
-    face: Literal["+x", "-x", "+y", "-y", "+z", "-z"] = Field("+y", description="face by normal")
-    center_on_face_m: tuple[float, float] = Field((0.0, 0.0), description="plate centre on the face [m]")
-    size_m: float = Field(0.08, gt=0.0, le=1.0, description="plate side [m]")
-    distance_m: float = Field(0.03, gt=0.0, le=0.5, description="distance in front of the face [m]")
+    object: str = Field(default="box", description="box body name")
+    face: Literal["+x", "-x", "+y", "-y", "+z", "-z"] = Field(
+        default="+y", description="face by normal"
+    )
+    center_on_face_m: tuple[float, float] = Field(
+        default=(0.0, 0.0), description="plate centre on the face [m]"
+    )
+    size_m: float = Field(default=0.08, gt=0.0, le=1.0, description="plate side [m]")
+    distance_m: float = Field(
+        default=0.03, gt=0.0, le=0.5, description="distance in front of the face [m]"
+    )
 
 
 class StuckJointOptions(_Window):
@@ -91,7 +103,9 @@ class FaultOptions(_Model):
 
     noise: NoiseOptions = Field(default_factory=NoiseOptions)
     dropouts: list[DropoutOptions] = Field(default_factory=list)
-    latency_s: float = Field(0.0, ge=0.0, le=1.0, description="added measurement latency [s]")
+    latency_s: float = Field(
+        default=0.0, ge=0.0, le=1.0, description="added measurement latency [s]"
+    )
     slip: SlipOptions | None = None
     occluders: list[OccluderOptions] = Field(default_factory=list)
     stuck_joints: list[StuckJointOptions] = Field(default_factory=list)
@@ -123,7 +137,8 @@ def add_fault_elements(
     for k, occ in enumerate(faults.occluders):
         if occ.object not in face_poses or spec.body(occ.object) is None:
             raise ConfigError(
-                f"faults.occluders[{k}].object: unknown box {occ.object!r}; boxes are {sorted(face_poses)}"
+                f"faults.occluders[{k}].object: unknown box {occ.object!r}; "
+                f"boxes are {sorted(face_poses)}"
             )
         T = face_poses[occ.object][occ.face]
         u, v = occ.center_on_face_m
@@ -150,6 +165,8 @@ def add_fault_elements(
             type=mujoco.mjtEq.mjEQ_JOINT,
             name1=stuck.joint,
             active=False,
+            solref=[0.004, 1.0],  # a stiff lock: the drive's full torque deflects it < 2 mrad
+            solimp=[0.99, 0.999, 0.001, 0.5, 2.0],
         )
 
 
@@ -184,10 +201,14 @@ class FaultInjector:
             try:
                 body = model.body(faults.slip.object).id
             except KeyError as e:
-                raise ConfigError(f"faults.slip.object: unknown object {faults.slip.object!r}") from e
+                raise ConfigError(
+                    f"faults.slip.object: unknown object {faults.slip.object!r}"
+                ) from e
             self._slip_geoms = np.flatnonzero(model.geom_bodyid == body)
             self._slip_friction = model.geom_friction[self._slip_geoms].copy()
-        self._occluders = [model.geom(occluder_geom_name(k)).id for k in range(len(faults.occluders))]
+        self._occluders = [
+            model.geom(occluder_geom_name(k)).id for k in range(len(faults.occluders))
+        ]
         self._stuck = [
             (
                 model.equality(stuck_equality_name(s.joint)).id,

@@ -1,4 +1,4 @@
-"""Wrist force/torque sensor: MuJoCo's force and torque sensors reported as a calibrated sensor would.
+"""Wrist force/torque sensor: MuJoCo's force/torque sensors read as a calibrated sensor reports.
 
 MuJoCo's ``force``/``torque`` sensors on a site give the interaction wrench between the site's body
 (the first body beyond the sensor: the palm) and its parent, in the site frame. A calibrated

@@ -1,4 +1,4 @@
-"""A MuJoCo robot: arms, grippers and cameras by name, plus the pinocchio model of its description."""
+"""A MuJoCo robot: arms, grippers and cameras by name, plus its pinocchio model."""
 
 from __future__ import annotations
 
@@ -24,7 +24,9 @@ class JointLimit:
     tau_max: float
 
 
-def joint_limits(model: RobotModel, robot: RobotFile, joints: tuple[str, ...]) -> dict[str, JointLimit]:
+def joint_limits(
+    model: RobotModel, robot: RobotFile, joints: tuple[str, ...]
+) -> dict[str, JointLimit]:
     """Limits of ``joints`` from the description (URDF ``<limit>``), tightened by the robot file.
 
     Raises:
@@ -38,7 +40,10 @@ def joint_limits(model: RobotModel, robot: RobotFile, joints: tuple[str, ...]) -
     out: dict[str, JointLimit] = {}
     for name, k in zip(joints, idx, strict=True):
         base = JointLimit(
-            float(model.q_min[k]), float(model.q_max[k]), float(model.dq_max[k]), float(model.tau_max[k])
+            float(model.q_min[k]),
+            float(model.q_max[k]),
+            float(model.dq_max[k]),
+            float(model.tau_max[k]),
         )
         if base.dq_max <= 0 or base.tau_max <= 0:
             raise ConfigError(f"{robot.description}: joint {name} has no velocity or effort limit")
@@ -52,8 +57,15 @@ def joint_limits(model: RobotModel, robot: RobotFile, joints: tuple[str, ...]) -
             base.dq_max if o.dq_max is None else o.dq_max,
             base.tau_max if o.tau_max is None else o.tau_max,
         )
-        if lim.q_min < base.q_min or lim.q_max > base.q_max or lim.dq_max > base.dq_max or lim.tau_max > base.tau_max:
-            raise ConfigError(f"robot file {robot.name}: limits.{name} must tighten {base}, got {lim}")
+        if (
+            lim.q_min < base.q_min
+            or lim.q_max > base.q_max
+            or lim.dq_max > base.dq_max
+            or lim.tau_max > base.tau_max
+        ):
+            raise ConfigError(
+                f"robot file {robot.name}: limits.{name} must tighten {base}, got {lim}"
+            )
         out[name] = lim
     return out
 
@@ -66,7 +78,9 @@ def group_limits(limits: Mapping[str, JointLimit], joints: tuple[str, ...]) -> J
         a.setflags(write=False)
         return a
 
-    return JointLimits(q_min=arr("q_min"), q_max=arr("q_max"), dq_max=arr("dq_max"), tau_max=arr("tau_max"))
+    return JointLimits(
+        q_min=arr("q_min"), q_max=arr("q_max"), dq_max=arr("dq_max"), tau_max=arr("tau_max")
+    )
 
 
 class MujocoRobot:

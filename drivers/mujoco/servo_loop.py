@@ -32,7 +32,9 @@ class Drive(Protocol):
     @property
     def supported(self) -> frozenset[CommandMode]: ...
     def reset(self, q: np.ndarray) -> None: ...
-    def apply(self, modes: np.ndarray, values: np.ndarray, q: np.ndarray, dq: np.ndarray) -> None: ...
+    def apply(
+        self, modes: np.ndarray, values: np.ndarray, q: np.ndarray, dq: np.ndarray
+    ) -> None: ...
     def applied_torque(self) -> np.ndarray: ...
 
 
@@ -131,7 +133,9 @@ class ServoLoop:
         try:
             return np.array([self._index[j] for j in joints], dtype=int)
         except KeyError as e:
-            raise DriverError(f"joint {e.args[0]!r} is not driven; joints are {self.joint_names}") from e
+            raise DriverError(
+                f"joint {e.args[0]!r} is not driven; joints are {self.joint_names}"
+            ) from e
 
     def true_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Noise- and latency-free joint positions and velocities now."""
@@ -152,7 +156,9 @@ class ServoLoop:
             stamp_s=t,
             q=self.faults.noisy(self._data.qpos[self._qadr], noise.q_std_rad),
             dq=self.faults.noisy(self._data.qvel[self._dofadr], noise.dq_std_rad_s),
-            tau_measured=self.faults.noisy(self._data.qfrc_actuator[self._dofadr], noise.tau_std_nm),
+            tau_measured=self.faults.noisy(
+                self._data.qfrc_actuator[self._dofadr], noise.tau_std_nm
+            ),
             tau_commanded=self.drive.applied_torque(),
             wrenches=wrenches,
         )

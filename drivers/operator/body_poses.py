@@ -61,10 +61,30 @@ def _march() -> dict[str, tuple[float, float, float]]:
     return pose
 
 
+def _swap_sides(
+    p: Mapping[str, tuple[float, float, float]],
+) -> dict[str, tuple[float, float, float]]:
+    out = dict(p)
+    for name, (x, y, z) in p.items():
+        if name.startswith("left_"):
+            out["right_" + name[5:]] = (x, -y, z)
+        elif name.startswith("right_"):
+            out["left_" + name[6:]] = (x, -y, z)
+    return out
+
+
 POSES: Mapping[str, Mapping[str, tuple[float, float, float]]] = {
     "standing": STANDING,
     "kick": _kick(),
+    "kick_right": _swap_sides(_kick()),
     "march_left": _march(),
+    "march_right": _swap_sides(_march()),
+    "reach_forward": {
+        **STANDING,
+        "right_elbow": (0.28, -0.20, 1.38),
+        "right_wrist": (0.52, -0.20, 1.33),
+        "right_hand": (0.60, -0.20, 1.32),
+    },
     "hands_together": {
         **STANDING,
         **_mirror(
@@ -104,9 +124,9 @@ POSES: Mapping[str, Mapping[str, tuple[float, float, float]]] = {
                 "left_hand": (0.0, 0.20, 0.80),
             }
         ),
-        "right_elbow": (0.0, -0.48, 1.42),
-        "right_wrist": (0.0, -0.73, 1.42),
-        "right_hand": (0.0, -0.80, 1.42),
+        "right_elbow": (0.0, -0.50, 1.42),
+        "right_wrist": (0.0, -0.78, 1.42),
+        "right_hand": (0.0, -0.85, 1.42),
     },
 }
 """Pose name -> canonical joint -> position [m] in the operator frame."""

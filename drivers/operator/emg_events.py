@@ -9,6 +9,7 @@ the window that decided them.
 from __future__ import annotations
 
 from collections import deque
+from dataclasses import replace
 
 import numpy as np
 
@@ -60,13 +61,8 @@ class EmgEventSource:
         self, rate_hz: float, channels: tuple[str, ...]
     ) -> tuple[EmgEnvelope, EmgClassifier]:
         ep, cp = self._envelope_params, self._classifier_params
-        envelope = EmgEnvelope(
-            2,
-            EmgEnvelopeParams(rate_hz, ep.lowpass_hz, ep.highpass_hz, ep.filter_order, ep.window_s),
-        )
-        classifier = EmgClassifier(
-            self.thresholds, EmgClassifierParams(rate_hz, cp.window_s, cp.n_subwindows)
-        )
+        envelope = EmgEnvelope(2, replace(ep, rate_hz=rate_hz))
+        classifier = EmgClassifier(self.thresholds, replace(cp, rate_hz=rate_hz))
         wanted = self.thresholds.channels
         if all(c in channels for c in wanted):
             self._columns = [channels.index(c) for c in wanted]

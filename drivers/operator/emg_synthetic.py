@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from drivers.interfaces import EmgChunk
 from skills.operator.emg_calibration import EmgThresholds, calibrate_thresholds
 from skills.operator.emg_classes import EmgClass
@@ -80,8 +82,5 @@ def calibrate_synthetic(
     synth = EmgSynthesizer(ActivationProfile.from_classes(schedule), p, seed)
     raw = synth.generate(round(t * p.rate_hz))
     ep = envelope or EmgEnvelopeParams()
-    env_params = EmgEnvelopeParams(
-        p.rate_hz, ep.lowpass_hz, ep.highpass_hz, ep.filter_order, ep.window_s
-    )
-    env = EmgEnvelope(2, env_params).process(raw)
+    env = EmgEnvelope(2, replace(ep, rate_hz=p.rate_hz)).process(raw)
     return calibrate_thresholds(env, p.rate_hz, segments, operator)

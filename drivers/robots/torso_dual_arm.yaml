@@ -44,5 +44,5 @@ grippers:
   left: {kind: rigid, bodies: [arm_left_palm]}
   right: {kind: rigid, bodies: [arm_right_palm]}
 cameras:
-  left_wrist: {frame: left_wrist_camera, width_px: 640, height_px: 480, fovy_deg: 60.0}
-  right_wrist: {frame: right_wrist_camera, width_px: 640, height_px: 480, fovy_deg: 60.0}
+  left_wrist: {frame: left_wrist_camera, width_px: 640, height_px: 480, fovy_deg: 55.0}
+  right_wrist: {frame: right_wrist_camera, width_px: 640, height_px: 480, fovy_deg: 55.0}

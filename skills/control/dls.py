@@ -23,6 +23,7 @@ which keeps the loop free of the interface delay; ``"measured"`` closes it on me
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal, Protocol
@@ -31,6 +32,7 @@ import numpy as np
 
 from ambidex.errors import SkillError
 from ambidex.servo import CommandMode, ServoInput
+from skills.control.monitor import MonitorList
 from skills.control.orientation import orientation_error, representation_jacobian
 from skills.control.potentials import Potential
 from skills.control.squeeze import GeneralizedDamperSqueeze, projected_squeeze_force, squeeze_axis
@@ -81,19 +83,21 @@ class DlsParams:
         if self.damping < 0 or self.max_joint_speed_rad_s <= 0:
             raise SkillError(f"DLS: invalid damping or speed limit in {self}")
         if self.kinematics not in ("command", "measured"):
-            raise SkillError(f"DLS: kinematics must be 'command' or 'measured', got {self.kinematics}")
+            raise SkillError(
+                f"DLS: kinematics must be 'command' or 'measured', got {self.kinematics}"
+            )
 
 
 def saturate_norm(v: np.ndarray, max_norm: float) -> np.ndarray:
     """``v`` scaled down to norm ``max_norm`` if longer."""
-    n = float(np.linalg.norm(v))
+    n = math.sqrt(float(v @ v))
     return v * (max_norm / n) if n > max_norm else v
 
 
 def dls_rates(J: np.ndarray, e: np.ndarray, K: np.ndarray, damping: float) -> np.ndarray:
     """``-J^T (J J^T + beta I)^-1 K e`` (eq. 3); ``K`` a vector of per-row gains [1/s]."""
     A = J @ J.T
-    A[np.diag_indices_from(A)] += damping
+    A.flat[:: A.shape[0] + 1] += damping
     return -J.T @ np.linalg.solve(A, K * e)
 
 
@@ -140,6 +144,7 @@ class DlsStatus:
         squeeze_force_n: projected squeeze force [N] (NaN when not squeezing or no reading).
         squeeze_offset_m: inward set-point travel of the squeeze [m].
         missing_sensors: F/T sensors absent from the latest input.
+        frame_positions_m: task frames' positions at the kinematics configuration [m].
     """
 
     stamp_s: float = float("nan")
@@ -148,6 +153,34 @@ class DlsStatus:
     squeeze_force_n: float = float("nan")
     squeeze_offset_m: float = 0.0
     missing_sensors: tuple[str, ...] = field(default_factory=tuple)
+    frame_positions_m: tuple[np.ndarray, ...] = ()
+
+
+class _StepKinematics:
+    """Poses and Jacobians of every frame a step needs, from one kinematics pass.
+
+    Stands in for the model when the potentials are evaluated, so each step runs forward
+    kinematics and the joint Jacobians once, whatever the number of frames.
+    """
+
+    def __init__(self, model: DlsModel, frames: Sequence[str]) -> None:
+        self._model = model
+        self._frames = tuple(frames)
+        self._row = {f: k for k, f in enumerate(self._frames)}
+        self.poses: list[np.ndarray] = []
+        self.J = np.zeros((0, 0))
+
+    def update(self, q: np.ndarray) -> None:
+        self.poses = self._model.frame_poses(q, self._frames)
+        self.J = self._model.stacked_jacobian(q, self._frames)
+
+    def frame_pose(self, q: np.ndarray, frame: str) -> np.ndarray:
+        k = self._row.get(frame)
+        return self._model.frame_pose(q, frame) if k is None else self.poses[k]
+
+    def frame_jacobian(self, q: np.ndarray, frame: str) -> np.ndarray:
+        k = self._row.get(frame)
+        return self._model.frame_jacobian(q, frame) if k is None else self.J[6 * k : 6 * k + 6]
 
 
 class TaskSpaceDls:
@@ -204,6 +237,62 @@ class TaskSpaceDls:
         self._last_shifts: list[np.ndarray] = [np.zeros(3) for _ in self._frames]
         self._q_cmd: np.ndarray | None = None
         self.status = DlsStatus()
+        extra = [getattr(p, "frame", None) for p in self._potentials]
+        if squeeze_setup is not None:
+            extra += list(squeeze_setup.sensor_frames)
+        all_frames = list(self._frames)
+        for f in extra:
+            if isinstance(f, str) and f not in all_frames:
+                all_frames.append(f)
+        self._kin = _StepKinematics(model, all_frames)
+        self.monitors = MonitorList()
+
+    def set_rest_configuration(self, q_full: np.ndarray) -> None:
+        """Positions of the model's joints outside the servo group (default: neutral) [rad]."""
+        q_full = np.array(q_full, dtype=float)
+        if q_full.shape != self._q_full.shape:
+            raise SkillError(f"DLS: rest configuration must have shape {self._q_full.shape}")
+        self._q_full = q_full
+
+    def setpoint_poses(self) -> list[np.ndarray]:
+        """The targets shifted by the running squeeze: where the set points are driven."""
+        if self._targets is None:
+            return []
+        return [_shifted(T, dp) for T, dp in zip(self._targets, self._last_shifts, strict=True)]
+
+    def hold_setpoints(self) -> None:
+        """Safe state without removing the controller: stop where the set points are now.
+
+        The targets become the current poses (at the integrated set point) and the squeeze
+        integrator stops (zero squeeze increment), so a held object stays held.
+        """
+        if self._squeeze is not None:
+            self._squeeze.freeze()
+        k = len(self._frames)
+        if len(self._kin.poses) < k:
+            return
+        poses = [
+            _shifted(T, -dp) for T, dp in zip(self._kin.poses[:k], self._last_shifts, strict=True)
+        ]
+        if self._T_object_frames is not None:
+            self.set_object_target(poses[0] @ np.linalg.inv(self._T_object_frames[0]))
+        else:
+            self._targets = poses
+
+    def object_pose_estimate(self) -> np.ndarray:
+        """The held object's pose implied by task frame 0 at the integrated set point."""
+        if self._T_object_frames is None:
+            raise SkillError("DLS: no object is held")
+        k = len(self._frames)
+        if len(self._kin.poses) < k:
+            return self._targets[0] @ np.linalg.inv(self._T_object_frames[0])  # type: ignore[index]
+        T0 = _shifted(self._kin.poses[0], -self._last_shifts[0])
+        return T0 @ np.linalg.inv(self._T_object_frames[0])
+
+    @property
+    def holding_object(self) -> bool:
+        """Whether the held-object task is active."""
+        return self._T_object_frames is not None
 
     @property
     def frames(self) -> tuple[str, ...]:
@@ -244,11 +333,11 @@ class TaskSpaceDls:
         if T_world_frames is None:
             if self._targets is None:
                 raise SkillError("DLS: hold_object needs frame poses or targets set before")
-            T_world_frames = [
-                _shifted(T, dp) for T, dp in zip(self._targets, self._last_shifts, strict=True)
-            ]
+            T_world_frames = self.setpoint_poses()
         if len(T_world_frames) != len(self._frames):
-            raise SkillError(f"DLS: need {len(self._frames)} frame poses, got {len(T_world_frames)}")
+            raise SkillError(
+                f"DLS: need {len(self._frames)} frame poses, got {len(T_world_frames)}"
+            )
         T_o = np.array(T_world_object, dtype=float)
         T_o_inv = np.linalg.inv(T_o)
         self._T_object_frames = [T_o_inv @ np.asarray(T, dtype=float) for T in T_world_frames]
@@ -289,13 +378,15 @@ class TaskSpaceDls:
             raise SkillError("DLS: no targets set")
         qf = self._q_full
         qf[self._idx] = q
-        poses = self._model.frame_poses(qf, self._frames)
-        J = self._model.stacked_jacobian(qf, self._frames)[:, self._idx]
+        kin = self._kin
+        kin.update(qf)
+        k = len(self._frames)
+        poses = kin.poses[:k]
+        J = kin.J[: 6 * k, self._idx]
         targets = self._targets
         offsets = self._squeeze_offsets(qf, inp)
         if offsets is not None:
             self._last_shifts = offsets
-        k = len(self._frames)
         e = np.empty(6 * k)
         J_reps = []
         pos_err, ang_err = [], []
@@ -303,18 +394,21 @@ class TaskSpaceDls:
             T_d = T_d if offsets is None else _shifted(T_d, offsets[i])
             e[6 * i : 6 * i + 6], Jr = pose_error(T, T_d, self.params.max_position_error_m)
             J_reps.append(Jr)
-            pos_err.append(float(np.linalg.norm(T[:3, 3] - T_d[:3, 3])))
+            d = T[:3, 3] - T_d[:3, 3]
+            pos_err.append(math.sqrt(float(d @ d)))
             eps = e[6 * i + 3 : 6 * i + 6]
-            ang_err.append(float(2.0 * np.arcsin(min(1.0, float(np.linalg.norm(eps))))))
+            ang_err.append(2.0 * math.asin(min(1.0, math.sqrt(float(eps @ eps)))))
         Ja = analytic_jacobian(J, J_reps)
         dq = dls_rates(Ja, e, self._K, self.params.damping)
         for pot in self._potentials:
-            term = pot.compute(qf, self._model)
+            term = pot.compute(qf, kin)
             if term.value > 0.0:
                 dq -= pot.gain * term.gradient[self._idx]
+        self.status.frame_positions_m = tuple(T[:3, 3].copy() for T in poses)
         self.status.position_error_m = tuple(pos_err)
         self.status.orientation_error_rad = tuple(ang_err)
-        return np.clip(dq, -self.params.max_joint_speed_rad_s, self.params.max_joint_speed_rad_s)
+        v_max = self.params.max_joint_speed_rad_s
+        return np.minimum(np.maximum(dq, -v_max), v_max)
 
     def step(self, inp: ServoInput) -> np.ndarray:
         """One servo period: integrate the rates into the joint set point [rad]."""
@@ -323,16 +417,16 @@ class TaskSpaceDls:
         q_kin = self._q_cmd if self.params.kinematics == "command" else np.asarray(inp.q)
         self.status.stamp_s = inp.stamp_s
         dq = self.compute_rates(q_kin, inp)
-        self._q_cmd = np.clip(self._q_cmd + dq * inp.dt_s, self._q_min, self._q_max)
+        self._q_cmd = np.minimum(np.maximum(self._q_cmd + dq * inp.dt_s, self._q_min), self._q_max)
+        self.monitors.observe(inp, self.status)
         return self._q_cmd.copy()
 
-    def _squeeze_offsets(
-        self, qf: np.ndarray, inp: ServoInput | None
-    ) -> list[np.ndarray] | None:
+    def _squeeze_offsets(self, qf: np.ndarray, inp: ServoInput | None) -> list[np.ndarray] | None:
         if self._squeeze is None or self._squeeze_setup is None:
             return None
         setup = self._squeeze_setup
-        T_l, T_r = self._model.frame_poses(qf, setup.sensor_frames)
+        T_l = self._kin.frame_pose(qf, setup.sensor_frames[0])
+        T_r = self._kin.frame_pose(qf, setup.sensor_frames[1])
         axis = squeeze_axis(T_l[:3, 3], T_r[:3, 3])
         missing = tuple(n for n in setup.sensor_names if inp is None or n not in inp.wrenches)
         self.status.missing_sensors = missing

@@ -29,8 +29,6 @@ def grasp_matrix(p_object: np.ndarray, p_grippers: Sequence[np.ndarray]) -> np.n
     return np.hstack(blocks)
 
 
-def gripper_errors_from_object(
-    G: np.ndarray, object_error: np.ndarray
-) -> np.ndarray:
+def gripper_errors_from_object(G: np.ndarray, object_error: np.ndarray) -> np.ndarray:
     """Stacked gripper task errors ``G^T e_b`` (6k,) for an object pose error ``e_b`` (6,)."""
     return G.T @ np.asarray(object_error, dtype=float)

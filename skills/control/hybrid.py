@@ -4,6 +4,7 @@ Around a point of interest ``cr`` rigidly attached to the tip (offset ``r`` in t
 ``J_cr = [[I, -[R r]x], [0, I]] J_tip`` (eq. 1) and ``z`` the tip's z axis (into the object)::
 
     F_imp = -K_C(rho_imp) e - D_C v                        impedance, eq. 2-6
+                                     (e: position error; sin(angle) times axis of R R_d^T)
     F_frc = rho_frc (f_d + kp e_f + ki int e_f + kd de_f/dt) z            force PID, eq. 7-9
     tau   = J_cr^T (F_imp + F_frc) + N tau_null (+ g(q))
 
@@ -15,6 +16,8 @@ Around a point of interest ``cr`` rigidly attached to the tip (offset ``r`` in t
   the force loop alone sets the squeeze.
 - ``rho_frc`` (disabling factor) fades the force command from 1 at the target to 0 when the point
   is ``delta_frc`` (5 cm) or more away from it, so an arm pulled off the object stops pushing.
+- The Cartesian inertia, its square root, the null-space projector and ``(J^T)^+`` are
+  refreshed every ``inertia_update_steps`` servo steps (5 ms by default; they change slowly).
 - ``e_f = f_d - f`` with ``f = -F_ext . z`` the compressive contact force from the momentum
   observer (:mod:`skills.control.observer`); the integral runs only while ``rho_frc > 0``.
 
@@ -23,6 +26,7 @@ Both fades are the smooth cosine step ``1/2 (1 - cos(pi s))`` on ``s`` clipped t
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -31,8 +35,9 @@ import numpy as np
 
 from ambidex.errors import SkillError
 from ambidex.servo import CommandMode, ServoInput
-from skills.control.observer import MomentumObserver, ObserverParams, contact_wrench
-from skills.control.orientation import orientation_error, skew
+from skills.control.monitor import MonitorList
+from skills.control.observer import MomentumObserver, ObserverParams
+from skills.control.orientation import skew
 
 
 class DynamicsModel(Protocol):
@@ -65,6 +70,9 @@ class HybridParams:
         gravity_compensation: add g(q) to the command (False where the driver compensates).
         observer_gain_per_s: K_O of the momentum observer [1/s].
         tip_offset_m: point of interest in tip axes (the ``r`` of J_cr) [m].
+        inertia_update_steps: recompute the Cartesian inertia, its square root (damping
+            design) and the null-space projector every this many steps (they change slowly;
+            1 = every step) [1].
     """
 
     translational_stiffness_n_m: float = 600.0
@@ -82,6 +90,7 @@ class HybridParams:
     gravity_compensation: bool = True
     observer_gain_per_s: float = 100.0
     tip_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    inertia_update_steps: int = 5
 
     def __post_init__(self) -> None:
         for name in (
@@ -93,6 +102,10 @@ class HybridParams:
         ):
             if getattr(self, name) <= 0:
                 raise SkillError(f"hybrid: {name} must be > 0, got {getattr(self, name)}")
+        if self.inertia_update_steps < 1:
+            raise SkillError(
+                f"hybrid: inertia_update_steps must be >= 1, got {self.inertia_update_steps}"
+            )
         for name in ("damping_ratio", "force_n", "kp", "ki", "kd", "integral_limit_n"):
             if getattr(self, name) < 0:
                 raise SkillError(f"hybrid: {name} must be >= 0, got {getattr(self, name)}")
@@ -121,6 +134,10 @@ def shift_jacobian(J_tip: np.ndarray, r_world: np.ndarray) -> np.ndarray:
     return J
 
 
+_I6 = np.eye(6)
+_I3 = np.eye(3)
+
+
 def _sqrt_spd(A: np.ndarray) -> np.ndarray:
     w, V = np.linalg.eigh(0.5 * (A + A.T))
     return (V * np.sqrt(np.maximum(w, 0.0))) @ V.T
@@ -136,6 +153,7 @@ class HybridStatus:
         wrench_ext: estimated external wrench at the tip (force [N], torque [N m]), world axes.
         position_error_m: distance of the point of interest from its target [m].
         force_command_n: commanded force along z [N].
+        frame_positions_m: the point of interest's position [m] (for workspace guards).
     """
 
     stamp_s: float = float("nan")
@@ -145,6 +163,7 @@ class HybridStatus:
     wrench_ext: np.ndarray | None = None
     position_error_m: float = float("nan")
     force_command_n: float = 0.0
+    frame_positions_m: tuple[np.ndarray, ...] = ()
 
 
 class HybridForceImpedance:
@@ -176,6 +195,7 @@ class HybridForceImpedance:
                 f"(use RobotModel.reduced), it has {self._q_full.shape[0]}"
             )
         self._tip = tip_frame
+        self._in_order = bool(np.array_equal(self._idx, np.arange(self._n)))
         self._r_tip = np.array(self.params.tip_offset_m, dtype=float)
         self._target: np.ndarray | None = None
         self._force_n = self.params.force_n
@@ -183,8 +203,13 @@ class HybridForceImpedance:
         self._integral_n = 0.0
         self._last_ef: float | None = None
         self._q_null: np.ndarray | None = None
+        self._steps = 0
+        self._Lam_sqrt = np.eye(6)
+        self._N = np.eye(self._n)
+        self._J_pinv_T = np.zeros((6, self._n))
         self.observer = MomentumObserver(self._n, ObserverParams(self.params.observer_gain_per_s))
         self.status = HybridStatus()
+        self.monitors = MonitorList()
 
     def set_target(self, T_world_point: np.ndarray) -> None:
         """Retarget the point of interest's pose (4x4, copied; z into the object)."""
@@ -222,22 +247,23 @@ class HybridForceImpedance:
     def step(self, inp: ServoInput) -> np.ndarray:
         """One servo period: joint torques [N m] in ``inp.joint_names`` order."""
         p = self.params
-        q = self._order(np.asarray(inp.q)).copy()
-        dq = np.empty(self._n)
-        dq[self._idx] = inp.dq
-        T_tip = self._model.frame_pose(q, self._tip)
+        if self._in_order:
+            q = np.asarray(inp.q, dtype=float)
+            dq = np.asarray(inp.dq, dtype=float)
+            tau_prev = np.asarray(inp.tau_commanded, dtype=float)
+        else:
+            q, dq, tau_prev = (np.empty(self._n) for _ in range(3))
+            q[self._idx], dq[self._idx], tau_prev[self._idx] = inp.q, inp.dq, inp.tau_commanded
+        model = self._model
+        T_tip = model.frame_pose(q, self._tip)
         R = T_tip[:3, :3]
         r_world = R @ self._r_tip
         x = T_tip[:3, 3] + r_world
-        J = shift_jacobian(self._model.frame_jacobian(q, self._tip), r_world)
-        M = self._model.mass_matrix(q)
-        C = self._model.coriolis(q, dq)
-        g = self._model.gravity(q)
-        tau_prev = np.empty(self._n)
-        tau_prev[self._idx] = inp.tau_commanded
+        J = shift_jacobian(model.frame_jacobian(q, self._tip), r_world)
+        M = model.mass_matrix(q)
+        g = model.gravity(q)
         tau_motor = tau_prev if p.gravity_compensation else tau_prev + g
-        r = self.observer.update(M, C, g, dq, tau_motor, inp.dt_s)
-        wrench = contact_wrench(J, r)
+        r = self.observer.update(M, model.coriolis(q, dq), g, dq, tau_motor, inp.dt_s)
         z = R[:, 2]
         if self._target is None:
             self._target = np.eye(4)
@@ -246,47 +272,48 @@ class HybridForceImpedance:
         if self._q_null is None:
             self._q_null = q.copy()
         T_d = self._target
-        e = np.empty(6)
-        e[:3] = x - T_d[:3, 3]
-        eps, _ = orientation_error(R, T_d[:3, :3])
-        e[3:] = 2.0 * eps
-        to_go_z = float((T_d[:3, 3] - x) @ z)
-        dist = float(np.linalg.norm(e[:3]))
-        r_imp = rho_imp(to_go_z, p.delta_imp_m)
+        e_p = x - T_d[:3, 3]
+        Re = R @ T_d[:3, :3].T
+        e_o = 0.5 * np.array([Re[2, 1] - Re[1, 2], Re[0, 2] - Re[2, 0], Re[1, 0] - Re[0, 1]])
+        dist = math.sqrt(float(e_p @ e_p))
+        r_imp = rho_imp(-float(e_p @ z), p.delta_imp_m)
         r_frc = rho_frc(dist, p.delta_frc_m) if self._force_enabled else 0.0
-        Kt = np.array([p.translational_stiffness_n_m] * 2 + [r_imp * p.translational_stiffness_n_m])
-        K = np.zeros((6, 6))
-        K[:3, :3] = (R * Kt) @ R.T
-        K[3:, 3:] = p.rotational_stiffness_nm_rad * np.eye(3)
-        Minv_Jt = np.linalg.solve(M, J.T)
-        Lam = np.linalg.inv(J @ Minv_Jt + 1e-6 * np.eye(6))
-        A = _sqrt_spd(Lam)
-        K1 = np.zeros((6, 6))
-        K1[:3, :3] = (R * np.sqrt(Kt)) @ R.T
-        K1[3:, 3:] = np.sqrt(p.rotational_stiffness_nm_rad) * np.eye(3)
-        D = p.damping_ratio * (A @ K1 + K1 @ A)
+        k_t, k_r = p.translational_stiffness_n_m, p.rotational_stiffness_nm_rad
+        Kt = np.array([k_t, k_t, r_imp * k_t])
+        sKt = np.sqrt(Kt)
+        sk_r = math.sqrt(k_r)
+        if self._steps % p.inertia_update_steps == 0:
+            Minv_Jt = np.linalg.solve(M, J.T)
+            Lam = np.linalg.inv(J @ Minv_Jt + 1e-6 * _I6)
+            self._Lam_sqrt = _sqrt_spd(Lam)
+            self._N = np.eye(self._n) - J.T @ (Lam @ Minv_Jt.T)
+            JJt = J @ J.T
+            JJt.flat[::7] += 1e-8
+            self._J_pinv_T = np.linalg.solve(JJt, J)  # (J^T)^+ = (J J^T)^-1 J
+        self._steps += 1
+        wrench = self._J_pinv_T @ r  # the observer's contact wrench, eq. 10
+        A = self._Lam_sqrt
         v = J @ dq
-        F = -K @ e - D @ v
+        # D v = zeta (A K^1/2 + K^1/2 A) v, with K^1/2 applied blockwise in the tip axes
+        Av = A @ v
+        K1v = np.concatenate([R @ (sKt * (R.T @ v[:3])), sk_r * v[3:]])
+        K1Av = np.concatenate([R @ (sKt * (R.T @ Av[:3])), sk_r * Av[3:]])
+        F = -p.damping_ratio * (A @ K1v + K1Av)
+        F[:3] -= R @ (Kt * (R.T @ e_p))
+        F[3:] -= k_r * e_o
         f_contact = -float(wrench[:3] @ z)
         f_cmd = 0.0
         if r_frc > 0.0:
             ef = self._force_n - f_contact
-            self._integral_n = float(
-                np.clip(
-                    self._integral_n + p.ki * r_frc * ef * inp.dt_s,
-                    -p.integral_limit_n,
-                    p.integral_limit_n,
-                )
-            )
+            lim = p.integral_limit_n
+            self._integral_n = min(lim, max(-lim, self._integral_n + p.ki * r_frc * ef * inp.dt_s))
             d_ef = 0.0 if self._last_ef is None else (ef - self._last_ef) / inp.dt_s
             self._last_ef = ef
             f_cmd = r_frc * (self._force_n + p.kp * ef + self._integral_n + p.kd * d_ef)
         else:
             self._last_ef = None
         F[:3] += f_cmd * z
-        tau = J.T @ F
-        N = np.eye(self._n) - J.T @ (Lam @ Minv_Jt.T)
-        tau += N @ (
+        tau = J.T @ F + self._N @ (
             -p.nullspace_stiffness_nm_rad * (q - self._q_null) - p.nullspace_damping_nms_rad * dq
         )
         if p.gravity_compensation:
@@ -295,4 +322,6 @@ class HybridForceImpedance:
         st.stamp_s, st.rho_imp, st.rho_frc = inp.stamp_s, r_imp, r_frc
         st.contact_force_n, st.wrench_ext, st.position_error_m = f_contact, wrench, dist
         st.force_command_n = f_cmd
-        return tau[self._idx]
+        st.frame_positions_m = (x.copy(),)
+        self.monitors.observe(inp, st)
+        return tau if self._in_order else tau[self._idx]

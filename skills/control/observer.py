@@ -36,9 +36,15 @@ class ObserverParams:
             raise SkillError(f"observer gain must be > 0, got {self.gain_per_s}")
 
 
-def contact_wrench(J_tip: np.ndarray, tau_ext: np.ndarray, rcond: float = 1e-4) -> np.ndarray:
-    """Tip wrench (6,) ``(J^T)^+ tau_ext``: force [N] then torque [N m], world axes at the tip."""
-    return np.linalg.pinv(J_tip.T, rcond=rcond) @ tau_ext
+def contact_wrench(J_tip: np.ndarray, tau_ext: np.ndarray, damping: float = 1e-8) -> np.ndarray:
+    """Tip wrench (6,) ``(J^T)^+ tau_ext``: force [N] then torque [N m], world axes at the tip.
+
+    Computed as ``(J J^T + damping I)^-1 J tau_ext``, the pseudo-inverse for a full-rank
+    6 x n Jacobian (n >= 6), damped so that it stays bounded near singularities.
+    """
+    A = J_tip @ J_tip.T
+    A.flat[:: A.shape[0] + 1] += damping
+    return np.linalg.solve(A, J_tip @ tau_ext)
 
 
 def contact_force(J_tip: np.ndarray, tau_ext: np.ndarray, rcond: float = 1e-4) -> np.ndarray:

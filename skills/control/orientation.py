@@ -11,6 +11,8 @@ so the analytic Jacobian of the task ``[p; eps]`` is ``[J_v; J_rep J_omega]``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ambidex.errors import SkillError
@@ -30,7 +32,7 @@ def quaternion_from_matrix(R: np.ndarray) -> np.ndarray:
         raise SkillError(f"rotation must be 3x3, got shape {R.shape}")
     tr = R[0, 0] + R[1, 1] + R[2, 2]
     if tr > 0.0:
-        s = 2.0 * np.sqrt(tr + 1.0)
+        s = 2.0 * math.sqrt(tr + 1.0)
         q = np.array(
             [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
         )
@@ -49,7 +51,7 @@ def quaternion_from_matrix(R: np.ndarray) -> np.ndarray:
         q = np.array(
             [(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s]
         )
-    q /= np.linalg.norm(q)
+    q /= math.sqrt(float(q @ q))
     return q if q[0] >= 0.0 else -q
 
 
@@ -63,6 +65,9 @@ def matrix_from_quaternion(q: np.ndarray) -> np.ndarray:
             [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
         ]
     )
+
+
+_I3 = np.eye(3)
 
 
 def skew(v: np.ndarray) -> np.ndarray:
@@ -84,7 +89,7 @@ def orientation_error(R: np.ndarray, R_desired: np.ndarray) -> tuple[np.ndarray,
 
 def representation_jacobian(eps: np.ndarray, eta: float) -> np.ndarray:
     """``J_rep`` (3x3) with ``d eps/dt = J_rep omega`` for world-frame angular velocity omega."""
-    return 0.5 * (eta * np.eye(3) - skew(eps))
+    return 0.5 * (eta * _I3 - skew(eps))
 
 
 def rotation_vector(R: np.ndarray) -> np.ndarray:

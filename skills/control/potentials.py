@@ -17,6 +17,7 @@ finite differences.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -87,7 +88,7 @@ def view_potential(
     """
     z = T_world_camera[:3, 2]
     d = target - T_world_camera[:3, 3]
-    r = float(np.linalg.norm(d))
+    r = math.sqrt(float(d @ d))
     if r < 1e-9:
         return 0.0, np.zeros(6)
     u = d / r

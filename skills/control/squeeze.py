@@ -14,6 +14,7 @@ grasp from opening abruptly when the force overshoots (the paper's asymmetry).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,7 +28,12 @@ class SqueezeParams:
 
     Attributes:
         force_n: desired squeeze force f_d [N].
-        gain_m_per_n_s: K_f, set-point rate per newton of force error [m/(N s)].
+        gain_m_per_n_s: K_f, set-point rate per newton of force error [m/(N s)]. The loop
+            gain is ``K_f k tau`` with ``k`` the contact-plus-servo stiffness and ``tau`` the
+            interface delay; the default keeps it near 0.45 for system A's position interface
+            (k about 1e5 N/m measured in the torso scene, tau about 0.15 s: dead time plus lag).
+            It also sets the closing speed before contact, ``K_f f_d`` (0.3 mm/s at 10 N), so
+            the palms should start the squeeze a few millimetres from the faces.
         beta_in: gain factor when the force is too low and the grippers push in [1].
         beta_out: gain factor when the force is too high and the grippers back away [1].
         dead_zone_n: half-width of the force-error band with no set-point motion [N].
@@ -35,7 +41,7 @@ class SqueezeParams:
     """
 
     force_n: float = 10.0
-    gain_m_per_n_s: float = 4e-4
+    gain_m_per_n_s: float = 3e-5
     beta_in: float = 1.0
     beta_out: float = 0.3
     dead_zone_n: float = 0.3
@@ -44,7 +50,7 @@ class SqueezeParams:
     def __post_init__(self) -> None:
         if self.force_n < 0 or self.gain_m_per_n_s <= 0 or self.dead_zone_n < 0:
             raise SkillError(f"squeeze: invalid parameters {self}")
-        if not (0 < self.beta_in and 0 < self.beta_out):
+        if not (self.beta_in > 0 and self.beta_out > 0):
             raise SkillError(f"squeeze: beta_in and beta_out must be > 0, got {self}")
         if self.max_offset_m <= 0:
             raise SkillError(f"squeeze: max_offset_m must be > 0, got {self.max_offset_m}")
@@ -53,7 +59,7 @@ class SqueezeParams:
 def squeeze_axis(p_left: np.ndarray, p_right: np.ndarray) -> np.ndarray:
     """Unit vector from the left sensor to the right sensor."""
     d = np.asarray(p_right, dtype=float) - np.asarray(p_left, dtype=float)
-    n = float(np.linalg.norm(d))
+    n = math.sqrt(float(d @ d))
     if n < 1e-9:
         raise SkillError("squeeze: the two F/T sensors coincide; the squeeze line is undefined")
     return d / n
@@ -89,6 +95,20 @@ class GeneralizedDamperSqueeze:
         self._force_n = self.params.force_n
         self._offset_m = 0.0
         self._last_force_n = float("nan")
+        self._frozen = False
+
+    @property
+    def frozen(self) -> bool:
+        """Whether the integrator is stopped (zero squeeze increment)."""
+        return self._frozen
+
+    def freeze(self) -> None:
+        """Stop integrating: the set point holds where it is (the safe state of a squeeze)."""
+        self._frozen = True
+
+    def resume(self) -> None:
+        """Integrate the force error again."""
+        self._frozen = False
 
     @property
     def offset_m(self) -> float:
@@ -110,6 +130,7 @@ class GeneralizedDamperSqueeze:
         if force_n < 0:
             raise SkillError(f"squeeze force must be >= 0, got {force_n}")
         self._force_n = float(force_n)
+        self._frozen = False
 
     def reset(self, offset_m: float = 0.0) -> None:
         """Restart the integrator at ``offset_m`` [m]."""
@@ -118,7 +139,9 @@ class GeneralizedDamperSqueeze:
     def update(self, measured_force_n: float, dt_s: float) -> float:
         """One servo period: integrate the force error, return the new offset [m]."""
         self._last_force_n = float(measured_force_n)
+        if self._frozen:
+            return self._offset_m
         p = self.params
         rate = damper_rate(self._force_n - measured_force_n, p)
-        self._offset_m = float(np.clip(self._offset_m + rate * dt_s, -p.max_offset_m, p.max_offset_m))
+        self._offset_m = min(p.max_offset_m, max(-p.max_offset_m, self._offset_m + rate * dt_s))
         return self._offset_m

@@ -44,7 +44,8 @@ class BoxPoseParams:
         min_hand_confidence: hands tracked below this confidence are "lost" [0-1]. 0.5.
         min_hand_distance_m: hands closer than this give no usable ray and hold [m]. 0.05 m.
         max_ray_up_cos: |cos| of the ray-to-up angle above which the roll reference is
-            ill-conditioned and the previous box z axis is used instead. 0.98 (about 11 deg).
+            ill-conditioned and the previous box z axis is used instead (the operator frame's
+            x, then y axis on a first frame with a vertical ray). 0.98 (about 11 deg).
     """
 
     scale: float = 1.0
@@ -198,11 +199,9 @@ class BoxPoseCommander:
         ray = np.subtract(left_hand_m, right_hand_m)
         ray = ray / np.linalg.norm(ray)
         up = p.up_operator / np.linalg.norm(p.up_operator)
-        z_ref = up if abs(float(ray @ up)) <= p.max_ray_up_cos else self._z_operator
-        try:
-            T_op = compute_box_pose_operator(left_hand_m, right_hand_m, z_ref)
-        except SkillError:
-            return self._hold()
+        candidates = (up, self._z_operator, np.eye(3)[0], np.eye(3)[1])
+        z_ref = next(c for c in candidates if abs(float(ray @ c)) <= p.max_ray_up_cos)
+        T_op = compute_box_pose_operator(left_hand_m, right_hand_m, z_ref)
         self._z_operator = T_op[:3, 2].copy()
         target = self.map_to_world(T_op)
         clipped = np.clip(target[:3, 3], p.workspace_min_m, p.workspace_max_m)

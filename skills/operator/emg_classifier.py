@@ -24,18 +24,26 @@ class EmgClassifierParams:
     Attributes:
         rate_hz: sampling rate [Hz]. 1500 Hz.
         window_s: decision period [s]. 0.5 s as in the paper.
-        n_subwindows: parts of a window that must agree. 2; 1 classifies the whole-window mean.
+        n_subwindows: parts of the decision span that must agree. 2; 1 classifies its mean.
+        decision_s: the span at the end of each window that is classified [s], or None for the
+            whole window (the paper). A shorter span decides sooner after a change (the window
+            holding the change is more often already decided) at the price of more noise.
     """
 
     rate_hz: float = 1500.0
     window_s: float = 0.5
     n_subwindows: int = 2
+    decision_s: float | None = None
 
     def __post_init__(self) -> None:
         if self.n_subwindows < 1:
             raise SkillError(f"n_subwindows must be >= 1, got {self.n_subwindows}")
         if round(self.window_s * self.rate_hz) < self.n_subwindows:
             raise SkillError(f"window_s {self.window_s} s holds fewer samples than subwindows")
+        if self.decision_s is not None and not 0 < self.decision_s <= self.window_s:
+            raise SkillError(
+                f"decision_s must be in (0, window_s={self.window_s}] s, got {self.decision_s}"
+            )
 
 
 @dataclass(frozen=True)
@@ -86,7 +94,9 @@ class EmgClassifier:
         self.thresholds = thresholds
         self.params = p = params or EmgClassifierParams()
         self._window_n = round(p.window_s * p.rate_hz)
-        edges = np.linspace(0, self._window_n, p.n_subwindows + 1)
+        span = self._window_n if p.decision_s is None else round(p.decision_s * p.rate_hz)
+        span = max(p.n_subwindows, min(self._window_n, span))
+        edges = np.linspace(self._window_n - span, self._window_n, p.n_subwindows + 1)
         self._edges = np.round(edges).astype(int)
         self._buffer = np.zeros((0, 2))
         self._next_index = 0

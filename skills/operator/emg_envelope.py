@@ -71,14 +71,12 @@ class EmgEnvelope:
             )
             sos = np.vstack([hp, sos])
         self._sos = sos
-        n = p.window_samples
-        self._fir = np.full(n, 1.0 / n)
         self.reset()
 
     def reset(self) -> None:
         """Zero the filter state (the envelope starts from silence)."""
-        self._zi_sos = np.zeros((self._sos.shape[0], 2, self.n_channels))
-        self._zi_fir = np.zeros((self._fir.size - 1, self.n_channels))
+        self._zi_sos = np.zeros((self._sos.shape[0], self.n_channels, 2))
+        self._history = np.zeros((self.n_channels, self.params.window_samples - 1))
 
     def process(self, samples: np.ndarray) -> np.ndarray:
         """Envelope of the next samples, shape (n, n_channels), same unit as the input.
@@ -95,6 +93,12 @@ class EmgEnvelope:
             )
         if x.shape[0] == 0:
             return np.zeros((0, self.n_channels))
-        y, self._zi_sos = signal.sosfilt(self._sos, x, axis=0, zi=self._zi_sos)
-        env, self._zi_fir = signal.lfilter(self._fir, [1.0], np.abs(y), axis=0, zi=self._zi_fir)
-        return np.asarray(env)
+        # channel-major so the filters run along the last (contiguous) axis
+        y, self._zi_sos = signal.sosfilt(self._sos, x.T, axis=-1, zi=self._zi_sos)
+        rectified = np.concatenate([self._history, np.abs(y)], axis=1)
+        self._history = rectified[:, rectified.shape[1] - self._history.shape[1] :]
+        # each output sums the same window of samples in the same order whatever the chunking
+        windows = np.lib.stride_tricks.sliding_window_view(
+            rectified, self.params.window_samples, axis=1
+        )
+        return np.ascontiguousarray((windows.sum(axis=2) / self.params.window_samples).T)

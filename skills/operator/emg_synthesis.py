@@ -139,6 +139,8 @@ class EmgSynthesizer:
     def generate(self, n: int) -> np.ndarray:
         """The next ``n`` samples, shape (n, 2) [mV]."""
         p = self.params
+        if n <= 0:
+            return np.zeros((0, 2))
         k = self.samples_done + np.arange(n)
         t = self.start_s + k / p.rate_hz
         target = self.profile.sample(t)

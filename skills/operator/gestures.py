@@ -60,6 +60,8 @@ class GestureParams:
             hanging also passes 1.2 m hand to hand and must not fire.
         hands_apart_hold_s: how long the arms must stay spread [s]. 0.3 s.
         refractory_s: least time between two firings of the same gesture [s]. 1.0 s.
+        max_frame_gap_s: a longer gap between frames counts as lost tracking and drops a hold
+            in progress [s]. 0.1 s: three frame periods at 30 Hz, so two dropped frames pass.
         min_joint_confidence: frames whose joints for a gesture are below this are not used
             [0-1]. 0.5: the confidence at which Kinect reports a joint as inferred.
     """
@@ -77,6 +79,7 @@ class GestureParams:
     hands_apart_min_reach_m: float = 0.45
     hands_apart_hold_s: float = 0.3
     refractory_s: float = 1.0
+    max_frame_gap_s: float = 0.1
     min_joint_confidence: float = 0.5
 
     def __post_init__(self) -> None:
@@ -160,6 +163,7 @@ class GestureRecogniser:
                 True,
             )
         )
+        self._last_stamp_s: float | None = None
 
     def _observed(self, sk: Skeleton, joints: tuple[str, ...]) -> float | None:
         conf = sk.min_confidence(joints)
@@ -170,6 +174,10 @@ class GestureRecogniser:
         p = self.params
         fired: list[GestureDetection] = []
         t = sk.stamp_s
+        if self._last_stamp_s is not None and t - self._last_stamp_s > p.max_frame_gap_s:
+            for trigger in (self._kick, self._together, self._apart):
+                trigger.update(t, None)
+        self._last_stamp_s = t
 
         conf = self._observed(sk, _KICK_JOINTS)
         kick = None if conf is None else compute_kick_feature(sk, p.kick_min_straightness)

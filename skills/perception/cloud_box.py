@@ -59,6 +59,7 @@ class CloudBoxParams:
             its bottom face is moved down to the table plane [rad].
         extent_quantile: the box faces sit at this quantile of the object points along each
             axis (and its complement), so depth noise does not inflate the box.
+        extent_subsample: every n-th full-resolution point is used to place the faces.
         up_world: world up direction, shape (3,).
     """
 
@@ -75,6 +76,7 @@ class CloudBoxParams:
     min_object_points: int = 50
     rest_angle_rad: float = np.deg2rad(15.0)
     extent_quantile: float = 0.005
+    extent_subsample: int = 3
     up_world: tuple[float, float, float] = (0.0, 0.0, 1.0)
 
     def __post_init__(self) -> None:
@@ -295,7 +297,7 @@ class CloudBoxEstimator:
         clock.lap("cloud")
         pts = crop_box(pts, np.asarray(p.workspace_lower_m), np.asarray(p.workspace_upper_m))
         clock.lap("crop")
-        dense = pts
+        dense = pts[:: p.extent_subsample]
         pts = voxel_downsample(pts, p.voxel_m)
         clock.lap("voxel")
         if len(pts) < p.min_object_points:

@@ -56,7 +56,7 @@ def fit_plane(
     model, idx = to_o3d(points).segment_plane(distance_m, 3, iterations)
     normal = np.asarray(model[:3], dtype=float)
     offset = float(model[3])
-    scale = np.linalg.norm(normal)
+    scale = float(np.linalg.norm(normal))
     normal, offset = normal / scale, offset / scale
     if up_hint is not None and normal @ up_hint < 0:
         normal, offset = -normal, -offset

@@ -36,6 +36,9 @@ TAG_CELLS = 8
 
 Role = Literal["target", "support"]
 
+TAG_SIZE_STEP_M = 0.01
+"""``default_box_layout`` tag sides are whole centimetres."""
+
 
 def face_rotation(face: Face) -> np.ndarray:
     """Rotation ``R_box_face`` (3x3) of a face frame: columns x, y, z in box coordinates."""
@@ -162,8 +165,11 @@ def default_box_layout(
     """A target tag at the centre of each face and four support tags on its diagonals.
 
     The tags on face ``faces[k]`` have ids ``first_id + 5k`` (target) to ``first_id + 5k + 4``.
-    The tag side is the largest that keeps a 3 x 3 grid of tags with a gap of 0.4 tag sides
-    (and a white margin of 0.2) on the face, capped at ``max_tag_size_m``.
+    The tag side is a whole number of ``TAG_SIZE_STEP_M`` that keeps a 3 x 3 grid of tags with
+    gaps of 0.4 tag sides and white margins of 0.25 on the face, capped at ``max_tag_size_m``;
+    the pitch is 1.4 tag sides. So boxes whose faces differ by a centimetre or so (a randomised
+    scene) carry the same tags at the same places on their faces, and a localiser that knows the
+    nominal box only misplaces the box centre, never the tags.
 
     Args:
         extents_m: full box edge lengths along box x, y, z [m].
@@ -177,8 +183,11 @@ def default_box_layout(
     tags: list[TagPlacement] = []
     for k, face in enumerate(faces):
         w, h = face_size_m(ext, face)
-        size = min(max_tag_size_m, min(w, h) / 4.2)
-        pitch = 1.4 * size
+        steps = np.floor(min(w, h) / 4.3 / TAG_SIZE_STEP_M)
+        size = round(min(max_tag_size_m, float(steps) * TAG_SIZE_STEP_M), 9)
+        if size <= 0:
+            raise SkillError(f"face {face} of {w:.3f} x {h:.3f} m is too small for 3 x 3 tags")
+        pitch = round(1.4 * size, 9)
         base = first_id + 5 * k
         tags.append(TagPlacement(base, face, (0.0, 0.0), size, "target"))
         for j, (su, sv) in enumerate([(-1, 1), (1, 1), (1, -1), (-1, -1)]):

@@ -108,7 +108,9 @@ def extract_basis(
     for k, (t, x) in enumerate(trajectories):
         t, x = np.asarray(t, dtype=float), np.asarray(x, dtype=float)
         if t.shape != x.shape or t.ndim != 1 or t.shape[0] < degree + 2 or t[-1] <= t[0]:
-            raise SkillError(f"fPCA: trajectory {k} needs increasing times and > {degree + 1} samples")
+            raise SkillError(
+                f"fPCA: trajectory {k} needs increasing times and > {degree + 1} samples"
+            )
         coeffs.append(_fit_coefficients((t - t[0]) / (t[-1] - t[0]), x, degree, ridge))
     C = np.array(coeffs)
     mean = C.mean(axis=0)

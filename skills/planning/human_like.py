@@ -32,7 +32,9 @@ def boundary_system(basis: FunctionalBasis, duration_s: float) -> np.ndarray:
     """The 6 x 6 matrix of the BVP: rows (x(0), x(T), v(0), v(T), a(0), a(T)), columns
     (x_bar, alpha_1..alpha_5)."""
     if basis.n_components != 5:
-        raise SkillError(f"the planner needs 5 principal functions, the basis has {basis.n_components}")
+        raise SkillError(
+            f"the planner needs 5 principal functions, the basis has {basis.n_components}"
+        )
     A = np.zeros((6, 6))
     for d in range(3):
         vals = basis.evaluate(np.array([0.0, 1.0]), d) / duration_s**d

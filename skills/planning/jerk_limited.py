@@ -108,9 +108,7 @@ def _input(
     return inp
 
 
-def plan_joint_motion(
-    start: np.ndarray, goal: np.ndarray, limits: JerkLimits
-) -> PlannedMotion:
+def plan_joint_motion(start: np.ndarray, goal: np.ndarray, limits: JerkLimits) -> PlannedMotion:
     """Time-optimal jerk-limited motion from rest at ``start`` to rest at ``goal``.
 
     Raises:

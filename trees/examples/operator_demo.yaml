@@ -1,6 +1,6 @@
 # Built-in nodes only: an operator-directed task. The operator starts it, may pause and resume
 # any step, must keep the dead-man command on, and releases at the end. Run it with
-#   ambidex run trees/examples/operator_demo.yaml --events trees/examples/operator_demo_timeline.yaml
+#   ambidex run trees/examples/operator_demo.yaml --events trees/examples/timelines/operator_demo.yaml
 name: operator_demo
 parameters:
   approach_s: {default: 1.0, description: "time the approach step takes [s]"}

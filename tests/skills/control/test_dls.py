@@ -44,14 +44,19 @@ def test_analytic_jacobian_of_the_stacked_task_matches_finite_differences(
         T[:3, :3] = matrix_from_rotation_vector(np.array(r)) @ T[:3, :3]
         targets.append(T)
     J = torso_model.stacked_jacobian(q, FRAMES)
-    J_reps = [pose_error(torso_model.frame_pose(q, f), T, 1e9)[1] for f, T in zip(FRAMES, targets, strict=True)]
+    J_reps = [
+        pose_error(torso_model.frame_pose(q, f), T, 1e9)[1]
+        for f, T in zip(FRAMES, targets, strict=True)
+    ]
     Ja = analytic_jacobian(J, J_reps)
     h = 1e-6
     fd = np.zeros_like(Ja)
     for i in range(15):
         d = np.zeros(15)
         d[i] = h
-        fd[:, i] = (_task_errors(torso_model, q + d, targets) - _task_errors(torso_model, q - d, targets)) / (2 * h)
+        fd[:, i] = (
+            _task_errors(torso_model, q + d, targets) - _task_errors(torso_model, q - d, targets)
+        ) / (2 * h)
     np.testing.assert_allclose(Ja, fd, atol=1e-6)
     assert np.all(np.abs(J[[0, 1, 6, 7], 0]) > 1e-3)  # the torso column drives both grippers
 

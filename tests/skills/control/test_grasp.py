@@ -15,7 +15,7 @@ def test_grasp_matrix_transpose_matches_finite_differences_of_rigid_grippers() -
     offsets = [np.eye(4), np.eye(4)]
     offsets[0][:3, 3] = [0.0, 0.15, 0.02]
     offsets[1][:3, 3] = [0.01, -0.15, -0.03]
-    grippers = [T_o @ O for O in offsets]
+    grippers = [T_o @ T_off for T_off in offsets]
     G = grasp_matrix(T_o[:3, 3], [T[:3, 3] for T in grippers])
     assert G.shape == (6, 12)
     xi = np.array([0.3, -0.1, 0.2, 0.5, -0.4, 0.7])
@@ -26,7 +26,9 @@ def test_grasp_matrix_transpose_matches_finite_differences_of_rigid_grippers() -
     moved = [D @ T for T in grippers]
     twists = G.T @ xi
     for i, (T0, T1) in enumerate(zip(grippers, moved, strict=True)):
-        np.testing.assert_allclose((T1[:3, 3] - T0[:3, 3]) / h, twists[6 * i : 6 * i + 3], atol=1e-6)
+        np.testing.assert_allclose(
+            (T1[:3, 3] - T0[:3, 3]) / h, twists[6 * i : 6 * i + 3], atol=1e-6
+        )
         eps, _ = orientation_error(T1[:3, :3], T0[:3, :3])
         np.testing.assert_allclose(2 * eps / h, twists[6 * i + 3 : 6 * i + 6], atol=1e-6)
 

@@ -61,7 +61,9 @@ def _simulate(
         f = 0.0
         if wall_depth_m is not None:
             pen = float((T[:3, 3] - p0) @ z0) - wall_depth_m
-            f = 5000.0 * max(0.0, pen) + (50.0 * max(0.0, float(J[:3] @ dq @ z0)) if pen > 0 else 0.0)
+            f = 5000.0 * max(0.0, pen) + (
+                50.0 * max(0.0, float(J[:3] @ dq @ z0)) if pen > 0 else 0.0
+            )
         forces.append(f)
         tau_ext = J[:3].T @ (-f * z0)
         inp = ServoInput(k * dt, dt, names, q.copy(), dq.copy(), tau_prev, tau_prev)

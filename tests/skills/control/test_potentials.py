@@ -32,7 +32,9 @@ def test_joint_limit_potential_is_zero_inside_and_its_gradient_matches_fd() -> N
     q = np.array([0.95, -0.97, 0.2])
     u, g = joint_limit_potential(q, q_min, q_max, 0.1)
     assert u > 0
-    np.testing.assert_allclose(g, _fd_grad(lambda x: joint_limit_potential(x, q_min, q_max, 0.1)[0], q), atol=1e-8)
+    np.testing.assert_allclose(
+        g, _fd_grad(lambda x: joint_limit_potential(x, q_min, q_max, 0.1)[0], q), atol=1e-8
+    )
     assert g[0] > 0 and g[1] < 0  # descending the gradient moves away from both limits
 
 
@@ -43,7 +45,9 @@ def test_wall_potential_is_zero_on_the_feasible_side_and_grows_outside() -> None
     u, g = wall_potential(p, c, n, 0.05)
     assert u > 0 and g[0] > 0
     assert wall_potential(np.array([0.6, 0.1, 1.0]), c, n, 0.05)[0] > u
-    np.testing.assert_allclose(g, _fd_grad(lambda x: wall_potential(x, c, n, 0.05)[0], p), atol=1e-8)
+    np.testing.assert_allclose(
+        g, _fd_grad(lambda x: wall_potential(x, c, n, 0.05)[0], p), atol=1e-8
+    )
 
 
 def test_view_potential_gradient_matches_fd_in_the_camera_twist() -> None:

@@ -36,7 +36,9 @@ def test_squeeze_holds_its_set_point_inside_the_dead_zone() -> None:
 def test_force_is_projected_on_the_line_between_the_sensors() -> None:
     axis = squeeze_axis(np.array([0.5, 0.3, 1.0]), np.array([0.5, -0.3, 1.0]))
     np.testing.assert_allclose(axis, [0.0, -1.0, 0.0])
-    w_l = np.array([2.0, 10.0, -4.0, 0.1, 0.2, 0.3])  # vertical load and a sideways push do not count
+    w_l = np.array(
+        [2.0, 10.0, -4.0, 0.1, 0.2, 0.3]
+    )  # vertical load and a sideways push do not count
     w_r = np.array([-1.0, -12.0, -4.0, 0.0, 0.0, 0.0])
     assert projected_squeeze_force(w_l, w_r, axis) == pytest.approx(11.0)
     with pytest.raises(SkillError):
@@ -44,14 +46,14 @@ def test_force_is_projected_on_the_line_between_the_sensors() -> None:
 
 
 def test_squeeze_regulates_a_delayed_spring_contact_to_the_desired_force() -> None:
-    # Contact: 1 cm gap, 5 kN/m per side, and the position interface's 120 ms dead time.
+    # Contact: 1 mm gap, 100 kN/m (servo plus pad), and the interface's 120 ms dead time.
     sq = GeneralizedDamperSqueeze(SqueezeParams(force_n=10.0))
     dt, delay = 0.002, 60
     history = [0.0] * delay
     forces = []
-    for _ in range(int(8.0 / dt)):
+    for _ in range(int(10.0 / dt)):
         s_applied = history[-delay]
-        f = 5000.0 * max(0.0, s_applied - 0.01)
+        f = 1e5 * max(0.0, s_applied - 0.001)
         forces.append(f)
         history.append(sq.update(f, dt))
     tail = np.array(forces[-1000:])

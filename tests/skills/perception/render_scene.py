@@ -61,9 +61,7 @@ def add_camera(
 ) -> None:
     """A fixed camera at ``eye`` looking at ``target`` [m]."""
     R = look_at(eye, target) @ R_MJCAM_OPTICAL
-    spec.worldbody.add_camera(
-        name=name, pos=list(eye), xyaxes=[*R[:, 0], *R[:, 1]], fovy=fovy_deg
-    )
+    spec.worldbody.add_camera(name=name, pos=list(eye), xyaxes=[*R[:, 0], *R[:, 1]], fovy=fovy_deg)
 
 
 class SimCamera:

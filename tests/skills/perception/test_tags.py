@@ -77,9 +77,7 @@ def test_vote_picks_the_support_tags_orientation_when_the_target_solution_flips(
     """The target's best-reprojection solution is the mirrored one; the supports outvote it."""
     T_camera_box = box_facing_camera(0.9)
     loc = BoxTagLocaliser(LAYOUT)
-    cands = loc.compute_candidates(
-        detections(T_camera_box, LAYOUT.tag_ids("+y"), 0.0), K, DIST
-    )
+    cands = loc.compute_candidates(detections(T_camera_box, LAYOUT.tag_ids("+y"), 0.0), K, DIST)
     target = cands[0]
     assert len(target.T_camera_tag) == 2
     cands[0] = TagPoseCandidates(0, target.T_camera_tag[::-1], target.reprojection_px[::-1])
@@ -109,8 +107,9 @@ def test_tags_of_other_boxes_are_ignored() -> None:
 
 def test_inconsistent_corners_fail_on_the_reprojection_error() -> None:
     found = detections(box_facing_camera(0.8), LAYOUT.tag_ids("+y"), 0.1)
-    shifted = [dataclasses.replace(d, corners_px=d.corners_px + 6.0 * (k % 2)) for k, d in
-               enumerate(found)]
+    shifted = [
+        dataclasses.replace(d, corners_px=d.corners_px + 6.0 * (k % 2)) for k, d in enumerate(found)
+    ]
     est = BoxTagLocaliser(LAYOUT).localise(shifted, K, DIST, np.eye(4), "wrist")
     assert isinstance(est, TagsNotFound)
     assert "reprojects" in est.message or "agree" in est.message

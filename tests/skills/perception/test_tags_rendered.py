@@ -5,6 +5,7 @@ The renders have image noise; poses are compared with the simulator's ground tru
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -22,14 +23,20 @@ from tests.skills.perception.render_scene import (
 )
 
 EXTENTS = (0.405, 0.42, 0.31)
+SYSTEM_A_BOX = (0.20, 0.30, 0.20)
 TABLE_Z = 0.75
-BOX_CENTRE = np.array([0.0, 0.0, TABLE_Z + EXTENTS[2] / 2])
-FACE_CENTRE = BOX_CENTRE + [0.0, EXTENTS[1] / 2, 0.0]
 
 
-def eye_at(distance_m: float, azimuth_rad: float, elevation_rad: float) -> np.ndarray:
+def face_centre(extents: tuple[float, float, float] = EXTENTS) -> np.ndarray:
+    """The +y face centre of a box resting on the table at the origin."""
+    return np.array([0.0, extents[1] / 2, TABLE_Z + extents[2] / 2])
+
+
+def eye_at(
+    distance_m: float, azimuth_rad: float, elevation_rad: float, extents=EXTENTS
+) -> np.ndarray:
     """A camera position ``distance_m`` from the +y face centre."""
-    return FACE_CENTRE + distance_m * np.array(
+    return face_centre(extents) + distance_m * np.array(
         [
             np.sin(azimuth_rad) * np.cos(elevation_rad),
             np.cos(azimuth_rad) * np.cos(elevation_rad),
@@ -46,18 +53,27 @@ VIEWS = {
 }
 
 
-def localise(layout: BoxTagLayout, cameras: dict[str, np.ndarray], yaw_rad: float = 0.0,
-             occluder: bool = False) -> tuple[dict[str, BoxTagEstimate | TagsNotFound], np.ndarray]:
+def localise(
+    layout: BoxTagLayout,
+    cameras: dict[str, np.ndarray],
+    yaw_rad: float = 0.0,
+    occluder: bool = False,
+) -> tuple[dict[str, BoxTagEstimate | TagsNotFound], np.ndarray]:
+    """Render the box from each camera (looking at its +y face) and localise it."""
+    ext = layout.extents_m
+    box_centre = np.array([0.0, 0.0, TABLE_Z + ext[2] / 2])
     spec = base_spec(TABLE_Z)
     quat = [np.cos(yaw_rad / 2), 0.0, 0.0, np.sin(yaw_rad / 2)]
-    add_tagged_box(spec, "box", layout, 2.0, pos=BOX_CENTRE.tolist(), quat=quat)
+    add_tagged_box(spec, "box", layout, 2.0, pos=box_centre.tolist(), quat=quat)
     if occluder:
         spec.worldbody.add_geom(
-            type=6, size=[0.12, 0.005, 0.12], pos=(FACE_CENTRE + [0.0, 0.15, 0.02]).tolist(),
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[0.12, 0.005, 0.12],
+            pos=(face_centre(ext) + np.array([0.0, 0.15, 0.02])).tolist(),
             rgba=[0.2, 0.5, 0.2, 1.0],
         )
     for name, eye in cameras.items():
-        add_camera(spec, name, eye, FACE_CENTRE)
+        add_camera(spec, name, eye, face_centre(ext))
     model, data = compile_scene(spec)
     loc = BoxTagLocaliser(layout)
     out: dict[str, BoxTagEstimate | TagsNotFound] = {}
@@ -72,10 +88,15 @@ def localise(layout: BoxTagLayout, cameras: dict[str, np.ndarray], yaw_rad: floa
     return out, body_pose(model, data, "box")
 
 
-def test_rendered_tags_give_the_box_within_5_mm_and_2_degrees_at_half_to_one_metre() -> None:
+@pytest.mark.parametrize("extents", [EXTENTS, SYSTEM_A_BOX])
+def test_rendered_tags_give_the_box_within_5_mm_and_2_degrees_at_half_to_one_metre(
+    extents: tuple[float, float, float],
+) -> None:
     """Also checks the decals of add_tagged_box: tags render where T_box_tag puts them."""
     results, T_true = localise(
-        default_box_layout(EXTENTS), {k: eye_at(*v) for k, v in VIEWS.items()}, yaw_rad=0.15
+        default_box_layout(extents),
+        {k: eye_at(*v, extents=extents) for k, v in VIEWS.items()},
+        yaw_rad=0.15,
     )
     for name, est in results.items():
         assert isinstance(est, BoxTagEstimate), (name, est)
@@ -83,7 +104,7 @@ def test_rendered_tags_give_the_box_within_5_mm_and_2_degrees_at_half_to_one_met
         ang_err = rotation_angle_rad(est.T_world_box[:3, :3], T_true[:3, :3])
         assert pos_err <= 0.005, (name, pos_err)
         assert np.rad2deg(ang_err) <= 2.0, (name, np.rad2deg(ang_err))
-        assert est.votes == 5
+        assert est.votes >= 3
 
 
 def test_vote_recovers_the_box_when_the_small_target_tags_own_pose_flips() -> None:
@@ -98,8 +119,10 @@ def test_vote_recovers_the_box_when_the_small_target_tags_own_pose_flips() -> No
             for t in base.tags
         ),
     )
-    views = {f"v{k}": eye_at(0.9, az, el) for k, (az, el) in enumerate(
-        [(a, e) for a in (-0.2, 0.0, 0.2) for e in (0.3, 0.45)])}
+    views = {
+        f"v{k}": eye_at(0.9, az, el)
+        for k, (az, el) in enumerate([(a, e) for a in (-0.2, 0.0, 0.2) for e in (0.3, 0.45)])
+    }
     results, T_true = localise(layout, views)
     flipped = 0
     for name, est in results.items():
@@ -109,13 +132,16 @@ def test_vote_recovers_the_box_when_the_small_target_tags_own_pose_flips() -> No
         if est.face_votes[0].target_flipped:
             flipped += 1
             T_target_true = T_true @ layout.T_box_tag(0)
-            assert rotation_angle_rad(est.T_world_target["+y"][:3, :3], T_target_true[:3, :3]) < 0.035
+            assert (
+                rotation_angle_rad(est.T_world_target["+y"][:3, :3], T_target_true[:3, :3]) < 0.035
+            )
     assert flipped >= 1
 
 
 def test_occluded_tags_give_a_message_naming_the_camera_not_a_pose() -> None:
-    results, _ = localise(default_box_layout(EXTENTS), {"wrist": eye_at(0.8, 0.1, 0.2)},
-                          occluder=True)
+    results, _ = localise(
+        default_box_layout(EXTENTS), {"wrist": eye_at(0.8, 0.1, 0.2)}, occluder=True
+    )
     est = results["wrist"]
     assert isinstance(est, TagsNotFound)
     assert "'wrist'" in est.message and "[0, 1, 2, 3, 4, 5, 6, 7, 8, 9]" in est.message

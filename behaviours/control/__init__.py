@@ -1,0 +1,1 @@
+"""Moving leaves: move to a pose or joints, visual servoing, align, squeeze, hold, move, release."""

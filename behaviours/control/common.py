@@ -1,0 +1,216 @@
+"""Shared pieces of the moving leaves: parameter blocks, arm frames, controller construction.
+
+Not a leaf module (it registers nothing): the leaves in this package build their controllers
+from the world's robot model through these helpers, so every leaf reads frames, sensors and
+potentials the same way.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import py_trees
+from pydantic import BaseModel, ConfigDict, Field
+
+from ambidex.errors import BehaviourError
+from ambidex.servo import ServoController
+from behaviours.context import LeafContext, context_from_kwargs
+from drivers.interfaces import Arm, World
+from skills.control.dls import DlsParams, SqueezeSetup, TaskSpaceDls
+from skills.control.potentials import JointLimitPotential, Potential, VirtualWall
+from skills.control.squeeze import GeneralizedDamperSqueeze
+from skills.control.tracking import PlannedTargets, SmoothedTargets
+from skills.kinematics.model import RobotModel
+
+
+class WallSpec(BaseModel):
+    """A virtual wall: a point on it and the normal pointing into the allowed side."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    centre_m: tuple[float, float, float] = Field(..., description="a point on the wall [m]")
+    inward_normal: tuple[float, float, float] = Field(
+        ..., description="normal towards the allowed side (normalised) [1]"
+    )
+
+
+class DlsLeafParams(BaseModel):
+    """Parameters shared by the leaves that drive system A's task-space DLS (Kruse et al.)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    arm: str = Field("both", min_length=1, description="joint group (both grippers: 'both')")
+    position_gain_per_s: float = Field(2.0, gt=0, le=50, description="K, position rows [1/s]")
+    orientation_gain_per_s: float = Field(
+        2.0, gt=0, le=50, description="K, quaternion-vector rows [1/s]"
+    )
+    damping: float = Field(1e-3, ge=0, le=1, description="beta of the DLS inverse [m^2]")
+    max_position_error_m: float = Field(
+        0.05, gt=0, le=1, description="clamp on each gripper's position error [m]"
+    )
+    max_joint_speed_rad_s: float = Field(
+        0.5, gt=0, le=5, description="clamp on each joint rate [rad/s]"
+    )
+    joint_margin_rad: float = Field(
+        0.1, ge=0, le=1, description="band inside each joint limit where the penalty acts [rad]"
+    )
+    gamma_q: float = Field(10.0, ge=0, description="weight of the joint-limit potential [1/s]")
+    walls: tuple[WallSpec, ...] = Field((), description="virtual walls for every gripper")
+    wall_margin_m: float = Field(
+        0.03, ge=0, le=0.5, description="distance inside a wall where its penalty starts [m]"
+    )
+    gamma_p: float = Field(20.0, ge=0, description="weight of the wall potentials [1/s]")
+    timeout_s: float = Field(30.0, gt=0, description="fail when not done after this long [s]")
+
+    def dls_params(self) -> DlsParams:
+        """The skill's parameter record."""
+        return DlsParams(
+            position_gain_per_s=self.position_gain_per_s,
+            orientation_gain_per_s=self.orientation_gain_per_s,
+            damping=self.damping,
+            max_position_error_m=self.max_position_error_m,
+            max_joint_speed_rad_s=self.max_joint_speed_rad_s,
+        )
+
+
+def pose_from_value(value: Any, who: str, key: str) -> np.ndarray:
+    """A 4x4 pose from a blackboard value: an array, or a record with ``T_world_box``."""
+    if value is not None and not isinstance(value, np.ndarray | list | tuple):
+        value = getattr(value, "T_world_box", getattr(value, "pose", None))
+    if value is None:
+        raise BehaviourError(f"{who}: blackboard key '{key}' holds no pose")
+    T = np.array(value, dtype=float)
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        raise BehaviourError(f"{who}: blackboard key '{key}' is not a 4x4 pose (shape {T.shape})")
+    return T
+
+
+def frames_by_role(arm: Arm, role: str, who: str) -> tuple[str, ...]:
+    """The arm's frames of one role: ``(role,)`` or ``(role_left, role_right)``."""
+    frames = arm.frames
+    if f"{role}_left" in frames and f"{role}_right" in frames:
+        return (frames[f"{role}_left"], frames[f"{role}_right"])
+    if role in frames:
+        return (frames[role],)
+    raise BehaviourError(
+        f"{who}: arm '{arm.name}' has no '{role}' frame; its frames are {dict(frames)}"
+    )
+
+
+def full_configuration(world: World, model: RobotModel) -> np.ndarray:
+    """The model's configuration from every arm's measured joints (neutral where unknown)."""
+    q = model.neutral()
+    for arm in world.robot.arms.values():
+        q[model.joint_index(arm.joint_names)] = arm.state().q
+    return q
+
+
+def installed(arm: Arm) -> object | None:
+    """The controller driving exactly this arm now, if the driver tells (None otherwise)."""
+    return getattr(arm, "controller", None)
+
+
+def installed_dls(arm: Arm) -> TaskSpaceDls | None:
+    """The task-space DLS on this arm, directly or behind a target wrapper."""
+    ctl = installed(arm)
+    if isinstance(ctl, SmoothedTargets | PlannedTargets):
+        ctl = ctl.inner
+    return ctl if isinstance(ctl, TaskSpaceDls) else None
+
+
+def potentials_for(
+    params: DlsLeafParams, model: RobotModel, grippers: Sequence[str]
+) -> list[Potential]:
+    """Joint-limit and wall potentials from the leaf parameters."""
+    out: list[Potential] = []
+    if params.gamma_q > 0:
+        out.append(
+            JointLimitPotential(model.q_min, model.q_max, params.joint_margin_rad, params.gamma_q)
+        )
+    for wall in params.walls:
+        for frame in grippers:
+            out.append(
+                VirtualWall(
+                    frame,
+                    np.array(wall.centre_m),
+                    np.array(wall.inward_normal),
+                    params.wall_margin_m,
+                    params.gamma_p,
+                )
+            )
+    return out
+
+
+def make_dls(
+    world: World,
+    arm: Arm,
+    params: DlsLeafParams,
+    who: str,
+    extra_potentials: Sequence[Potential] = (),
+    squeeze: GeneralizedDamperSqueeze | None = None,
+) -> TaskSpaceDls:
+    """A task-space DLS over the arm's grippers with the leaf's potentials (and squeeze)."""
+    model = world.robot.model
+    grippers = frames_by_role(arm, "gripper", who)
+    setup = None
+    if squeeze is not None:
+        sensors = frames_by_role(arm, "ft", who)
+        if len(sensors) != 2:
+            raise BehaviourError(f"{who}: a squeeze needs two F/T sensors on arm '{arm.name}'")
+        # sensor names are the robot file's; the MuJoCo robot names each after its frame
+        setup = SqueezeSetup((sensors[0], sensors[1]), (sensors[0], sensors[1]))
+    ctl = TaskSpaceDls(
+        model,
+        arm.joint_names,
+        grippers,
+        params.dls_params(),
+        potentials=[*potentials_for(params, model, grippers), *extra_potentials],
+        squeeze=squeeze,
+        squeeze_setup=setup,
+    )
+    ctl.set_rest_configuration(full_configuration(world, model))
+    return ctl
+
+
+class ArmLeaf(py_trees.behaviour.Behaviour):
+    """Base of the moving leaves: stores parameters; ``setup`` takes the world and the arm."""
+
+    def __init__(self, name: str, params: Any) -> None:
+        super().__init__(name)
+        self.params = params
+        self._ctx: LeafContext | None = None
+        self._arm: Arm | None = None
+        self._start_s = 0.0
+
+    def setup(self, **kwargs: Any) -> None:
+        """Take the world and the named arm from the context."""
+        self._ctx = context_from_kwargs(kwargs, self.name)
+        self._arm = self._ctx.arm(self.params.arm, self.name)
+
+    @property
+    def ctx(self) -> LeafContext:
+        if self._ctx is None:
+            raise BehaviourError(f"{self.name}: ticked before setup()")
+        return self._ctx
+
+    @property
+    def world(self) -> World:
+        return self.ctx.require_world(self.name)
+
+    @property
+    def arm(self) -> Arm:
+        if self._arm is None:
+            raise BehaviourError(f"{self.name}: ticked before setup()")
+        return self._arm
+
+    def start_clock(self) -> None:
+        """Remember when ``initialise`` ran (for timeouts)."""
+        self._start_s = self.ctx.events.now_s()
+
+    def elapsed_s(self) -> float:
+        """Run time since ``initialise`` [s]."""
+        return self.ctx.events.now_s() - self._start_s
+
+    def install(self, controller: ServoController) -> None:
+        """Install on the arm, naming the leaf in a driver error."""
+        self.arm.install(controller)

@@ -1,0 +1,79 @@
+"""``release`` leaf: stop squeezing and open both palms along the line between them."""
+
+from __future__ import annotations
+
+import numpy as np
+from py_trees.common import Status
+from pydantic import Field
+
+from behaviours.control.common import (
+    ArmLeaf,
+    DlsLeafParams,
+    frames_by_role,
+    installed_dls,
+    make_dls,
+)
+from behaviours.registry import register_leaf
+from skills.control.dls import TaskSpaceDls
+
+
+class ReleaseParams(DlsLeafParams):
+    """Parameters of ``release``."""
+
+    distance_m: float = Field(0.06, gt=0, le=0.5, description="each palm backs off this far [m]")
+    tolerance_m: float = Field(0.003, gt=0, description="arrival radius of the palms [m]")
+    open_grippers: bool = Field(True, description="also open the robot's grippers (if any)")
+
+
+@register_leaf("release", ReleaseParams, category="control")
+class Release(ArmLeaf):
+    """Stop the squeeze, leave the held-object task and back both palms off the box."""
+
+    params: ReleaseParams
+
+    def initialise(self) -> None:
+        """Freeze the squeeze and retarget both palms outward along the squeeze line."""
+        current = installed_dls(self.arm)
+        grippers = frames_by_role(self.arm, "gripper", self.name)
+        if current is not None:
+            starts = current.setpoint_poses()
+            if current.squeeze is not None:
+                current.squeeze.freeze()
+                current.squeeze.reset(0.0)
+            current.release_object()
+            self._ctl: TaskSpaceDls = current
+        else:
+            self._ctl = make_dls(self.world, self.arm, self.params, self.name)
+            starts = [self.arm.frame_pose(f) for f in grippers]
+        if len(starts) == 2:
+            n = starts[1][:3, 3] - starts[0][:3, 3]
+            n /= np.linalg.norm(n)
+            targets = [T.copy() for T in starts]
+            targets[0][:3, 3] -= self.params.distance_m * n
+            targets[1][:3, 3] += self.params.distance_m * n
+        else:
+            targets = [T.copy() for T in starts]
+            targets[0][:3, 3] -= self.params.distance_m * starts[0][:3, 2]  # back along approach
+        self._ctl.set_targets(targets)
+        self.install(self._ctl)
+        if self.params.open_grippers:
+            for gripper in self.world.robot.grippers.values():
+                gripper.open()
+        self.start_clock()
+
+    def update(self) -> Status:
+        """Succeed when the palms have backed off."""
+        st = self._ctl.status
+        if st.position_error_m and max(st.position_error_m) <= self.params.tolerance_m:
+            self.feedback_message = "released"
+            return Status.SUCCESS
+        if self.elapsed_s() > self.params.timeout_s:
+            self.feedback_message = f"timeout while backing off ({max(st.position_error_m):.3f} m)"
+            return Status.FAILURE
+        self.feedback_message = "backing off"
+        return Status.RUNNING
+
+    def terminate(self, new_status: Status) -> None:
+        """Stop where the set point is."""
+        if hasattr(self, "_ctl"):
+            self._ctl.hold_setpoints()

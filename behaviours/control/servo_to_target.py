@@ -1,0 +1,126 @@
+"""``servo_to_target`` leaf: visual servoing of both grippers to a box's grasp faces (Kruse et al.).
+
+Reads the box pose the perception leaf writes (default ``/box/pose``: a 4x4 pose or a record with
+``T_world_box``) on every tick and retargets the task-space DLS to pre-grasp poses ``standoff_m``
+outside the two grasp faces, palms facing the box, finger lines kept. Potentials: joint limits,
+the configured walls, and keep-the-box-in-view for each wrist camera.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import py_trees
+from py_trees.common import Status
+from pydantic import Field
+
+from behaviours.control.common import (
+    ArmLeaf,
+    DlsLeafParams,
+    frames_by_role,
+    make_dls,
+    pose_from_value,
+)
+from behaviours.registry import bb_read, register_leaf
+from skills.control.grasp_targets import nearest_face_targets
+from skills.control.potentials import KeepInView
+
+
+class ServoToTargetParams(DlsLeafParams):
+    """Parameters of ``servo_to_target``."""
+
+    box_pose_key: str = bb_read("/box/pose", "box pose in the world (4x4 or estimate) [m]")
+    box_extents_m: tuple[float, float, float] = Field(
+        (0.20, 0.30, 0.20), description="box size along its x, y, z axes [m]"
+    )
+    faces: tuple[str, str] = Field(("+y", "-y"), description="grasp faces by outward normal")
+    standoff_m: float = Field(
+        0.005, ge=0, le=0.5, description="pre-grasp distance of the palms outside the faces [m]"
+    )
+    position_tolerance_m: float = Field(0.003, gt=0, description="success radius [m]")
+    orientation_tolerance_rad: float = Field(0.02, gt=0, description="success angle [rad]")
+    keep_in_view: bool = Field(True, description="penalise wrist cameras that lose the box")
+    view_max_angle_rad: float = Field(
+        0.5, gt=0, lt=3.1, description="half-angle of the camera cone with no penalty [rad]"
+    )
+    gamma_view: float = Field(1.0, ge=0, description="weight of the keep-in-view potential [1/s]")
+
+
+@register_leaf("servo_to_target", ServoToTargetParams, category="control")
+class ServoToTarget(ArmLeaf):
+    """Servo both grippers to pre-grasp poses at the box's grasp faces, retargeting every tick."""
+
+    params: ServoToTargetParams
+
+    def __init__(self, name: str, params: ServoToTargetParams) -> None:
+        super().__init__(name, params)
+        self._bb = self.attach_blackboard_client(name=name)
+        self._bb.register_key(params.box_pose_key, access=py_trees.common.Access.READ)
+
+    def _box(self) -> np.ndarray | None:
+        key = self.params.box_pose_key
+        if not self._bb.exists(key):
+            return None
+        return pose_from_value(self._bb.get(key), self.name, key)
+
+    def _retarget(self, T_box: np.ndarray) -> None:
+        p = self.params
+        poses = [self.arm.frame_pose(f) for f in self._grippers]
+        self._ctl.set_targets(
+            nearest_face_targets(T_box, np.array(p.box_extents_m), p.faces, poses, p.standoff_m)
+        )
+        for view in self._views:
+            view.set_target(T_box[:3, 3])
+
+    def initialise(self) -> None:
+        """Install the DLS with the potentials; aim at the current box estimate."""
+        p = self.params
+        self._grippers = frames_by_role(self.arm, "gripper", self.name)
+        self._views: list[KeepInView] = []
+        if p.keep_in_view and p.gamma_view > 0:
+            cams = frames_by_role(self.arm, "camera", self.name)
+            self._views = [
+                KeepInView(c, np.zeros(3), p.view_max_angle_rad, p.gamma_view) for c in cams
+            ]
+        self._ctl = make_dls(self.world, self.arm, p, self.name, extra_potentials=self._views)
+        self._installed = False
+        T_box = self._box()
+        if T_box is not None:
+            self._retarget(T_box)
+            self.install(self._ctl)
+            self._installed = True
+        self.start_clock()
+
+    def update(self) -> Status:
+        """Retarget to the latest estimate; succeed within tolerance, fail on timeout."""
+        p = self.params
+        T_box = self._box()
+        if T_box is None:
+            if self.elapsed_s() > p.timeout_s:
+                self.feedback_message = f"no box pose on '{p.box_pose_key}' after {p.timeout_s} s"
+                return Status.FAILURE
+            self.feedback_message = f"waiting for a box pose on '{p.box_pose_key}'"
+            return Status.RUNNING
+        self._retarget(T_box)
+        if not self._installed:
+            self.install(self._ctl)
+            self._installed = True
+            return Status.RUNNING
+        st = self._ctl.status
+        if not st.position_error_m:
+            return Status.RUNNING
+        e_p, e_o = max(st.position_error_m), max(st.orientation_error_rad)
+        if e_p <= p.position_tolerance_m and e_o <= p.orientation_tolerance_rad:
+            self.feedback_message = f"at pre-grasp: {e_p * 1000:.1f} mm, {np.rad2deg(e_o):.2f} deg"
+            return Status.SUCCESS
+        if self.elapsed_s() > p.timeout_s:
+            self.feedback_message = (
+                f"timeout after {p.timeout_s:.1f} s: {e_p * 1000:.1f} mm, {np.rad2deg(e_o):.2f} deg"
+            )
+            return Status.FAILURE
+        self.feedback_message = f"servoing: {e_p * 1000:.1f} mm, {np.rad2deg(e_o):.2f} deg"
+        return Status.RUNNING
+
+    def terminate(self, new_status: Status) -> None:
+        """Stop where the set point is (the DLS stays installed, holding its targets)."""
+        if getattr(self, "_installed", False):
+            self._ctl.hold_setpoints()

@@ -1,0 +1,99 @@
+"""``follow_operator_pose`` leaf: pass the operator's box-pose command to the control leaves."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import py_trees
+from py_trees.common import Status
+from pydantic import BaseModel, ConfigDict, Field
+
+from ambidex.errors import BehaviourError
+from behaviours.context import EventView, MetricsSink, context_from_kwargs
+from behaviours.registry import bb_write, register_leaf
+from skills.operator.deadman import DeadmanMonitor
+
+
+class FollowOperatorPoseParams(BaseModel):
+    """Parameters of ``follow_operator_pose``."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    command: str = Field("box_pose", min_length=1, description="command channel (4x4 pose [m])")
+    target_key: str = bb_write("/operator/box_pose", "desired box pose in the world (4x4) [m]")
+    deadman_s: float = Field(
+        0.5, gt=0, description="fail when no fresh command arrived for this long [s]"
+    )
+    until_event: str = Field(
+        "", description="succeed when this event arrives, e.g. release (empty: run until halted)"
+    )
+
+
+@register_leaf("follow_operator_pose", FollowOperatorPoseParams, category="operator")
+class FollowOperatorPose(py_trees.behaviour.Behaviour):
+    """Copy the newest box-pose command onto the blackboard; fail when the operator goes quiet."""
+
+    def __init__(self, name: str, params: FollowOperatorPoseParams) -> None:
+        super().__init__(name)
+        self.params = params
+        self._view: EventView | None = None
+        self._metrics: MetricsSink | None = None
+        self._deadman = DeadmanMonitor(params.deadman_s)
+        self._cursor = 0
+        self._last_stamp: float | None = None
+        self._updates = 0
+        self._bb = self.attach_blackboard_client(name=name)
+        self._bb.register_key(params.target_key, access=py_trees.common.Access.WRITE)
+
+    def setup(self, **kwargs: Any) -> None:
+        """Take the event view and metrics sink from the context."""
+        ctx = context_from_kwargs(kwargs, self.name)
+        self._view, self._metrics = ctx.events, ctx.metrics
+
+    def _events(self) -> EventView:
+        if self._view is None:
+            raise BehaviourError(f"{self.name}: ticked before setup()")
+        return self._view
+
+    def initialise(self) -> None:
+        """Start the dead-man clock; only commands fresher than ``deadman_s`` count."""
+        view = self._events()
+        self._deadman.start(view.now_s())
+        self._cursor = view.cursor()
+        self._last_stamp = None
+        self._updates = 0
+
+    def update(self) -> Status:
+        """Write a fresh command, succeed on ``until_event``, fail when the command is stale."""
+        view = self._events()
+        p = self.params
+        if p.until_event and view.events_after(self._cursor, (p.until_event,)):
+            self.feedback_message = f"'{p.until_event}' received after {self._updates} updates"
+            return Status.SUCCESS
+        self._cursor = view.cursor()
+        cmd = view.latest_command(p.command)
+        stamp = None if cmd is None else cmd.stamp_s
+        status = self._deadman.check(view.now_s(), stamp)
+        if not status.alive:
+            what = "no command" if not status.seen else "no fresh command"
+            self.feedback_message = f"dead-man: {what} on '{p.command}' for {status.age_s:.2f} s"
+            return Status.FAILURE
+        if cmd is not None and status.seen and stamp != self._last_stamp:
+            T = np.array(cmd.value, dtype=float)
+            if T.shape != (4, 4):
+                raise BehaviourError(
+                    f"{self.name}: command '{p.command}' is not a 4x4 pose: shape {T.shape}"
+                )
+            T.setflags(write=False)
+            self._bb.set(p.target_key, T)
+            self._last_stamp = stamp
+            self._updates += 1
+            if self._metrics is not None:
+                self._metrics.signal(f"{self.name}.target_m", T[:3, 3].tolist())
+        self.feedback_message = f"following '{p.command}' (age {status.age_s:.3f} s)"
+        return Status.RUNNING
+
+    def terminate(self, new_status: Status) -> None:
+        """Report how many commands were passed on; the control leaf holds the arm."""
+        if self._metrics is not None and self._view is not None:
+            self._metrics.report(f"{self.name}.commands", self._updates)

@@ -1,0 +1,110 @@
+"""``estimate_box_cloud`` leaf: box pose, size and two-arm contacts from depth (system B)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import py_trees
+from py_trees.common import Status
+from pydantic import BaseModel, ConfigDict, Field
+
+from ambidex.errors import BehaviourError
+from behaviours.context import MetricsSink, context_from_kwargs
+from behaviours.registry import bb_write, register_leaf
+from drivers.interfaces import Camera
+from skills.perception.cloud_box import CloudBoxEstimate, CloudBoxEstimator, CloudBoxParams
+
+Vec3 = tuple[float, float, float]
+
+
+class EstimateBoxCloudParams(BaseModel):
+    """Parameters of ``estimate_box_cloud`` (defaults: the ``dual_panda`` scene)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    camera: str = Field("scene", min_length=1, description="RGB-D camera that sees the box")
+    workspace_lower_m: Vec3 = Field(
+        (0.15, -0.4, 0.1), description="lower corner of the world crop box [m]"
+    )
+    workspace_upper_m: Vec3 = Field(
+        (0.9, 0.4, 0.75), description="upper corner of the world crop box [m] (arms outside)"
+    )
+    voxel_m: float = Field(0.01, gt=0.0, le=0.1, description="voxel side [m]")
+    cluster_eps_m: float = Field(0.025, gt=0.0, le=0.2, description="DBSCAN radius [m]")
+    left_arm: str = Field("left", description="first arm (contacts are keyed by arm name)")
+    right_arm: str = Field("right", description="second arm")
+    left_approach: Vec3 = Field(
+        (0.0, -1.0, 0.0), description="direction the left arm moves towards the box (world)"
+    )
+    right_approach: Vec3 = Field(
+        (0.0, 1.0, 0.0), description="direction the right arm moves towards the box (world)"
+    )
+    pose_key: str = bb_write("/box/pose", "box pose in the world (4x4) [m], origin at the centroid")
+    extents_key: str = bb_write("/box/extents", "box edge lengths along its axes (3,) [m]")
+    contacts_key: str = bb_write(
+        "/box/contacts", "contact per arm: {arm: BoxContact (point, inward normal, face)}"
+    )
+
+
+@register_leaf("estimate_box_cloud", EstimateBoxCloudParams, category="perception")
+class EstimateBoxCloud(py_trees.behaviour.Behaviour):
+    """Box centroid, extents, orientation and one contact per arm from a depth image."""
+
+    def __init__(self, name: str, params: EstimateBoxCloudParams) -> None:
+        super().__init__(name)
+        self.params = params
+        self._estimator = CloudBoxEstimator(
+            CloudBoxParams(
+                workspace_lower_m=params.workspace_lower_m,
+                workspace_upper_m=params.workspace_upper_m,
+                voxel_m=params.voxel_m,
+                cluster_eps_m=params.cluster_eps_m,
+            )
+        )
+        self._camera: Camera | None = None
+        self._metrics: MetricsSink | None = None
+        self._bb = self.attach_blackboard_client(name=name)
+        for key in (params.pose_key, params.extents_key, params.contacts_key):
+            self._bb.register_key(key, access=py_trees.common.Access.WRITE)
+
+    def setup(self, **kwargs: Any) -> None:
+        """Take the camera and the metrics sink."""
+        ctx = context_from_kwargs(kwargs, self.name)
+        self._camera = ctx.camera(self.params.camera, self.name)
+        self._metrics = ctx.metrics
+
+    def initialise(self) -> None:
+        """Nothing to start: one capture happens on the first tick."""
+
+    def update(self) -> Status:
+        """Capture one depth image, estimate the box, write it or fail with the reason."""
+        if self._camera is None:
+            raise BehaviourError(f"{self.name}: ticked before setup()")
+        p = self.params
+        frame = self._camera.capture(depth=True)
+        if frame.depth_m is None:
+            raise BehaviourError(f"{self.name}: camera '{p.camera}' gives no depth image")
+        approach = {p.left_arm: np.array(p.left_approach), p.right_arm: np.array(p.right_approach)}
+        est = self._estimator.estimate(
+            frame.depth_m, frame.intrinsics.K, frame.T_world_camera, approach
+        )
+        if not isinstance(est, CloudBoxEstimate):
+            self.feedback_message = f"camera '{p.camera}': {est.message}"
+            return Status.FAILURE
+        T = est.T_world_box.copy()
+        ext = est.extents_m.copy()
+        for a in (T, ext):
+            a.setflags(write=False)
+        self._bb.set(p.pose_key, T)
+        self._bb.set(p.extents_key, ext)
+        self._bb.set(p.contacts_key, dict(est.contacts))
+        if self._metrics is not None:
+            self._metrics.report(f"{self.name}.extents_m", ext.tolist())
+            self._metrics.report(f"{self.name}.stages_ms", est.stages_ms)
+        self.feedback_message = (
+            f"box {np.round(ext, 3).tolist()} m at {np.round(T[:3, 3], 3).tolist()} m"
+        )
+        return Status.SUCCESS
+
+    def terminate(self, new_status: Status) -> None:
+        """Nothing to stop (no arm moves here)."""

@@ -1,0 +1,151 @@
+"""``localise_box_tags`` leaf: box pose from the tags in one camera's images (system A)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import py_trees
+from py_trees.common import Status
+from pydantic import BaseModel, ConfigDict, Field
+
+from ambidex.errors import BehaviourError
+from behaviours.context import EventView, MetricsSink, context_from_kwargs
+from behaviours.registry import bb_write, register_leaf
+from drivers.interfaces import Camera
+from skills.perception.tag_detector import TagDetector
+from skills.perception.tag_layout import default_box_layout
+from skills.perception.tags import BoxTagEstimate, BoxTagLocaliser, BoxTagLocaliserParams
+
+
+class LocaliseBoxTagsParams(BaseModel):
+    """Parameters of ``localise_box_tags``."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    camera: str = Field("left_wrist", min_length=1, description="camera that looks at the box")
+    box_extents_m: tuple[float, float, float] = Field(
+        (0.20, 0.30, 0.20),
+        description="box edge lengths x, y, z [m]; the tags are default_box_layout's on ±y",
+    )
+    min_votes: int = Field(3, ge=1, le=5, description="tags of a face that must agree [count]")
+    vote_angle_deg: float = Field(
+        15.0, gt=0.0, lt=90.0, description="tag solutions agree within this angle [deg]"
+    )
+    max_reprojection_px: float = Field(
+        3.0, gt=0.0, description="reject poses reprojecting worse than this (RMS) [px]"
+    )
+    palm_standoff_m: float = Field(
+        0.0, ge=0.0, le=0.5, description="palm targets this far outside the grasp faces [m]"
+    )
+    left_arm: str = Field("left", description="arm that gets the grasp face towards world +y")
+    right_arm: str = Field("right", description="arm that gets the grasp face towards world -y")
+    continuous: bool = Field(
+        False,
+        description="keep running and refresh the estimate every period_s (visual servoing); "
+        "otherwise succeed on the first estimate",
+    )
+    period_s: float = Field(1.0 / 30.0, gt=0.0, description="camera period when continuous [s]")
+    lost_after_s: float = Field(
+        0.5, gt=0.0, description="continuous: fail when no estimate for this long [s]"
+    )
+    pose_key: str = bb_write("/box/pose", "box pose in the world (4x4) [m]")
+    grasp_poses_key: str = bb_write(
+        "/box/grasp_poses", "palm target per arm in the world, {arm: 4x4} [m]"
+    )
+
+
+@register_leaf("localise_box_tags", LocaliseBoxTagsParams, category="perception")
+class LocaliseBoxTags(py_trees.behaviour.Behaviour):
+    """Localise the box from its target and support tags; FAILURE names the camera and tags."""
+
+    def __init__(self, name: str, params: LocaliseBoxTagsParams) -> None:
+        super().__init__(name)
+        self.params = params
+        self._layout = default_box_layout(params.box_extents_m)
+        self._detector = TagDetector()
+        self._localiser = BoxTagLocaliser(
+            self._layout,
+            BoxTagLocaliserParams(
+                min_votes=params.min_votes,
+                vote_angle_rad=float(np.deg2rad(params.vote_angle_deg)),
+                max_reprojection_px=params.max_reprojection_px,
+                palm_standoff_m=params.palm_standoff_m,
+            ),
+        )
+        self._camera: Camera | None = None
+        self._view: EventView | None = None
+        self._metrics: MetricsSink | None = None
+        self._last_capture_s = -np.inf
+        self._last_found_s = 0.0
+        self._estimates = 0
+        self._bb = self.attach_blackboard_client(name=name)
+        self._bb.register_key(params.pose_key, access=py_trees.common.Access.WRITE)
+        self._bb.register_key(params.grasp_poses_key, access=py_trees.common.Access.WRITE)
+
+    def setup(self, **kwargs: Any) -> None:
+        """Take the camera, the event view (for the clock) and the metrics sink."""
+        ctx = context_from_kwargs(kwargs, self.name)
+        self._camera = ctx.camera(self.params.camera, self.name)
+        self._view, self._metrics = ctx.events, ctx.metrics
+
+    def _parts(self) -> tuple[Camera, EventView]:
+        if self._camera is None or self._view is None:
+            raise BehaviourError(f"{self.name}: ticked before setup()")
+        return self._camera, self._view
+
+    def initialise(self) -> None:
+        """Capture on the first tick; the lost-object clock starts now."""
+        _, view = self._parts()
+        self._last_capture_s = -np.inf
+        self._last_found_s = view.now_s()
+        self._estimates = 0
+
+    def update(self) -> Status:
+        """Capture (at most once per period), localise, write the estimate or fail."""
+        camera, view = self._parts()
+        p = self.params
+        now = view.now_s()
+        if p.continuous and now - self._last_capture_s < p.period_s - 1e-9:
+            return Status.RUNNING
+        self._last_capture_s = now
+        frame = camera.capture(depth=False)
+        K, dist = frame.intrinsics.K, frame.intrinsics.dist
+        found = self._detector.detect(frame.rgb)
+        est = self._localiser.localise(
+            found, K, dist, frame.T_world_camera, camera.name, frame.stamp_s
+        )
+        if not isinstance(est, BoxTagEstimate):
+            self.feedback_message = est.message
+            if p.continuous and now - self._last_found_s <= p.lost_after_s:
+                return Status.RUNNING
+            return Status.FAILURE
+        self._write(est)
+        self._last_found_s = now
+        self.feedback_message = (
+            f"box at {np.round(est.T_world_box[:3, 3], 3).tolist()} m from {est.votes} tags, "
+            f"{est.reprojection_px:.2f} px"
+        )
+        return Status.RUNNING if p.continuous else Status.SUCCESS
+
+    def _write(self, est: BoxTagEstimate) -> None:
+        p = self.params
+        T_box = est.T_world_box.copy()
+        T_box.setflags(write=False)
+        faces = sorted(est.T_world_palm, key=lambda f: est.T_world_palm[f][1, 3], reverse=True)
+        palms = {}
+        for arm, face in zip((p.left_arm, p.right_arm), faces, strict=True):
+            T = est.T_world_palm[face].copy()
+            T.setflags(write=False)
+            palms[arm] = T
+        self._bb.set(p.pose_key, T_box)
+        self._bb.set(p.grasp_poses_key, palms)
+        self._estimates += 1
+        if self._metrics is not None:
+            self._metrics.signal(f"{self.name}.box_m", T_box[:3, 3].tolist())
+            self._metrics.signal(f"{self.name}.votes", est.votes)
+            self._metrics.signal(f"{self.name}.reprojection_px", est.reprojection_px)
+
+    def terminate(self, new_status: Status) -> None:
+        """Report how many estimates were written (nothing moves here)."""
+        if self._metrics is not None and self._view is not None:
+            self._metrics.report(f"{self.name}.estimates", self._estimates)

@@ -1,0 +1,114 @@
+"""``rank_grasp_points`` leaf: best antipodal grasp and pre-grasp on the table (system C)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import py_trees
+from py_trees.common import Status
+from pydantic import BaseModel, ConfigDict, Field
+
+from ambidex.errors import BehaviourError
+from behaviours.context import MetricsSink, context_from_kwargs
+from behaviours.registry import bb_write, register_leaf
+from drivers.interfaces import Camera
+from skills.perception.grasp_points import GraspPointParams, GraspPointRanker
+
+Vec3 = tuple[float, float, float]
+
+
+class RankGraspPointsParams(BaseModel):
+    """Parameters of ``rank_grasp_points`` (defaults: the ``arm_hand`` scene)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    camera: str = Field("scene", min_length=1, description="RGB-D camera that sees the table")
+    workspace_lower_m: Vec3 = Field(
+        (0.25, -0.45, 0.3), description="lower corner of the world crop box [m]"
+    )
+    workspace_upper_m: Vec3 = Field(
+        (0.95, 0.45, 0.9), description="upper corner of the world crop box [m]"
+    )
+    band_m: float = Field(
+        0.015, gt=0.0, le=0.1, description="candidate band around the cutting plane [m]"
+    )
+    max_width_m: float = Field(0.15, gt=0.0, le=0.5, description="widest pair the hand spans [m]")
+    pregrasp_m: float = Field(
+        0.10, gt=0.0, le=0.5, description="pre-grasp distance back along the approach [m]"
+    )
+    grasp_key: str = bb_write("/grasp/pose", "grasp frame in the world (4x4) [m], z approach")
+    pregrasp_key: str = bb_write("/grasp/pregrasp_pose", "pre-grasp hand pose (4x4) [m]")
+    object_key: str = bb_write(
+        "/grasp/object", "the chosen object (ObjectGrasp: centroid, axis, pair, score terms)"
+    )
+
+
+@register_leaf("rank_grasp_points", RankGraspPointsParams, category="perception")
+class RankGraspPoints(py_trees.behaviour.Behaviour):
+    """Segment the table, rank antipodal contact pairs per object, write the best grasp."""
+
+    def __init__(self, name: str, params: RankGraspPointsParams) -> None:
+        super().__init__(name)
+        self.params = params
+        self._ranker = GraspPointRanker(
+            GraspPointParams(
+                workspace_lower_m=params.workspace_lower_m,
+                workspace_upper_m=params.workspace_upper_m,
+                band_m=params.band_m,
+                max_width_m=params.max_width_m,
+                pregrasp_m=params.pregrasp_m,
+            )
+        )
+        self._camera: Camera | None = None
+        self._metrics: MetricsSink | None = None
+        self._bb = self.attach_blackboard_client(name=name)
+        for key in (params.grasp_key, params.pregrasp_key, params.object_key):
+            self._bb.register_key(key, access=py_trees.common.Access.WRITE)
+
+    def setup(self, **kwargs: Any) -> None:
+        """Take the camera and the metrics sink."""
+        ctx = context_from_kwargs(kwargs, self.name)
+        self._camera = ctx.camera(self.params.camera, self.name)
+        self._metrics = ctx.metrics
+
+    def initialise(self) -> None:
+        """Nothing to start: one capture happens on the first tick."""
+
+    def update(self) -> Status:
+        """Capture one depth image, rank the grasps, write the best or fail with the reason."""
+        if self._camera is None:
+            raise BehaviourError(f"{self.name}: ticked before setup()")
+        p = self.params
+        frame = self._camera.capture(depth=True)
+        if frame.depth_m is None:
+            raise BehaviourError(f"{self.name}: camera '{p.camera}' gives no depth image")
+        res = self._ranker.rank(frame.depth_m, frame.intrinsics.K, frame.T_world_camera)
+        if not res.objects:
+            self.feedback_message = f"camera '{p.camera}': {res.message}"
+            return Status.FAILURE
+        best = res.objects[0]
+        T, T_pre = best.T_world_grasp.copy(), best.T_world_pregrasp.copy()
+        for a in (T, T_pre):
+            a.setflags(write=False)
+        self._bb.set(p.grasp_key, T)
+        self._bb.set(p.pregrasp_key, T_pre)
+        self._bb.set(p.object_key, best)
+        if self._metrics is not None:
+            terms = best.pair.terms
+            self._metrics.report(f"{self.name}.objects", len(res.objects))
+            self._metrics.report(f"{self.name}.score", best.pair.score)
+            self._metrics.report(
+                f"{self.name}.terms",
+                {
+                    k: getattr(terms, k)
+                    for k in ("plane", "curvature", "antipodal", "perpendicular")
+                },
+            )
+        self.feedback_message = (
+            f"{len(res.objects)} objects; best at {np.round(best.centroid_m, 3).tolist()} m, "
+            f"score {best.pair.score:.3f}"
+        )
+        return Status.SUCCESS
+
+    def terminate(self, new_status: Status) -> None:
+        """Nothing to stop (no arm moves here)."""

@@ -1,0 +1,131 @@
+"""Time one servo step of each controller; prints one JSON line per controller.
+
+``{"bench": "control_step", "controller": NAME, "min_us": ..., "median_us": ..., "max_us": ...}``
+Controllers: the 15-DoF dual-arm DLS with potentials (joint limits, two walls, two keep-in-view)
+and squeeze on system A's torso model; the two 7-DoF hybrid force/impedance controllers with
+their momentum observers on system B's Panda models (one step = both arms); the 15-DoF ruckig
+joint trajectory. Target: at most 100 us per step on one core.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from ambidex.servo import ServoInput
+from drivers.descriptions.panda import dual_panda
+from drivers.descriptions.torso_dual_arm import torso_dual_arm
+from skills.control.dls import SqueezeSetup, TaskSpaceDls
+from skills.control.hybrid import HybridForceImpedance
+from skills.control.potentials import JointLimitPotential, KeepInView, VirtualWall
+from skills.control.squeeze import GeneralizedDamperSqueeze
+from skills.planning.jerk_limited import JerkLimits, JointTrajectoryController
+
+STEPS = 3000
+WARMUP = 200
+
+
+def _time(step: Callable[[int], object]) -> dict[str, float]:
+    for k in range(WARMUP):
+        step(k)
+    samples = np.empty(STEPS)
+    for k in range(STEPS):
+        t0 = time.perf_counter_ns()
+        step(WARMUP + k)
+        samples[k] = (time.perf_counter_ns() - t0) / 1e3
+    return {
+        "min_us": round(float(samples.min()), 1),
+        "median_us": round(float(np.median(samples)), 1),
+        "max_us": round(float(samples.max()), 1),
+    }
+
+
+def bench_dls() -> dict[str, float]:
+    d = torso_dual_arm()
+    model = d.robot_model()
+    names = model.joint_names
+    q0 = np.array([d.q_home[n] for n in names])
+    frames = ("left_gripper", "right_gripper")
+    poses = [model.frame_pose(q0, f) for f in frames]
+    mid = 0.5 * (poses[0][:3, 3] + poses[1][:3, 3])
+    potentials = [
+        JointLimitPotential(model.q_min, model.q_max),
+        VirtualWall("left_gripper", mid + np.array([0.0, 0.0, -0.05]), [0.0, 0.0, 1.0]),
+        VirtualWall("right_gripper", mid + np.array([0.0, 0.0, -0.05]), [0.0, 0.0, 1.0]),
+        KeepInView("left_wrist_camera", mid),
+        KeepInView("right_wrist_camera", mid),
+    ]
+    ctl = TaskSpaceDls(
+        model,
+        names,
+        frames,
+        potentials=potentials,
+        squeeze=GeneralizedDamperSqueeze(),
+        squeeze_setup=SqueezeSetup(("left_ft", "right_ft"), ("left_ft", "right_ft")),
+    )
+    targets = [T.copy() for T in poses]
+    targets[0][:3, 3] += [0.05, -0.03, 0.02]
+    ctl.set_targets(targets)
+    z = np.zeros(15)
+    wrenches = {
+        "left_ft": np.r_[0.0, 8.0, -3.0, 0, 0, 0],
+        "right_ft": np.r_[0.0, -8.0, -3.0, 0, 0, 0],
+    }
+    state = {"q": q0.copy()}
+
+    def step(k: int) -> None:
+        state["q"] = ctl.step(ServoInput(k * 0.002, 0.002, names, state["q"], z, z, z, wrenches))
+
+    return _time(step)
+
+
+def bench_hybrid() -> dict[str, float]:
+    d = dual_panda()
+    ctls = []
+    for arm in ("left", "right"):
+        names = d.arms[arm]
+        model = d.arm_model(arm)
+        q0 = np.array([d.q_home[n] for n in names])
+        ctl = HybridForceImpedance(model, names, f"{arm}_tip")
+        T = model.frame_pose(q0, f"{arm}_tip")
+        T[:3, 3] += 0.005 * T[:3, 2]
+        ctl.set_target(T)
+        ctls.append((ctl, names, q0, model.gravity(q0)))
+    dq = np.full(7, 0.01)
+
+    def step(k: int) -> None:
+        for ctl, names, q0, g in ctls:
+            ctl.step(ServoInput(k * 0.001, 0.001, names, q0, dq, g, g))
+
+    return _time(step)
+
+
+def bench_ruckig() -> dict[str, float]:
+    names = tuple(f"j{i}" for i in range(15))
+    limits = JerkLimits.uniform(15, 1.0, 3.0, 30.0)
+    ctl = JointTrajectoryController(np.linspace(-1.0, 1.0, 15), limits)
+    z = np.zeros(15)
+    state = {"q": z.copy()}
+
+    def step(k: int) -> None:
+        if k % 500 == 0:
+            ctl.set_target(np.sin(np.arange(15) + k))
+        state["q"] = ctl.step(ServoInput(k * 0.002, 0.002, names, state["q"], z, z, z))
+
+    return _time(step)
+
+
+def main() -> None:
+    for name, fn in (
+        ("dls15_potentials_squeeze", bench_dls),
+        ("hybrid_2x7_observer", bench_hybrid),
+        ("ruckig_joint_15", bench_ruckig),
+    ):
+        print(json.dumps({"bench": "control_step", "controller": name, **fn()}), flush=True)
+
+
+if __name__ == "__main__":
+    main()

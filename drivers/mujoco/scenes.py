@@ -1,0 +1,367 @@
+"""The MuJoCo scenes of the three systems, registered for ``build_world(name, seed, options)``.
+
+Every random choice is drawn from ``seed``; with ``options["randomize"] = False`` objects take
+their nominal values. Ranges (uniform):
+
+``torso_dual_arm`` (system A): the SDA10-like torso (``drivers/robots/torso_dual_arm.yaml``) in
+front of a table (top at 0.90 m). One box ``box`` carrying AprilTag 36h11 tags on its grasp faces
+(+-y: a target tag at each face centre and four support tags, ``default_box_layout``): extents
+x 0.20 +- 0.01, y 0.30 +- 0.015 (between the grippers), z 0.20 +- 0.01 m; mass 1.0 +- 0.1 kg;
+sliding friction 0.8-1.2; centre x 0.50 +- 0.03, y +- 0.03 m, yaw +- 10 deg, resting on the table.
+Wrist cameras (640 x 480, 55 deg vertical field of view) look past the fingers.
+
+``dual_panda`` (system B): two Pandas with soft tips, bases at y = +-0.65 m, a table (top at
+0.20 m) and one box ``box`` of 0.405 x 0.42 x 0.31 m (+-0.01 each; 0.42 along y between the tips),
+0.78 +- 0.05 kg, friction 0.6-1.0, centre x 0.50 +- 0.03, y +- 0.03 m, yaw +- 8 deg. RGB-D camera
+``scene`` behind the arms (at (-0.45, 0, 1.15) m) looking at the box.
+
+``arm_hand`` (system C): a Panda with an Allegro hand, a table (top at 0.30 m, x 0.37-0.87 m,
+clear of the hand at home) with a can ``can`` (cylinder 0.23 +- 0.005 m tall, 0.08 +- 0.002 m
+diameter, 0.30 +- 0.05 kg) and two boxes ``box_a`` (0.06 x 0.06 x 0.12 m) and ``box_b``
+(0.10 x 0.05 x 0.08 m), each +-0.005 m, 0.10-0.25 kg, friction 0.7-1.1, placed without overlap in
+x 0.50-0.70, y -0.20-0.20 m, yaw free.
+Eye-to-hand RGB-D camera ``scene`` across the table.
+
+Options (all optional): ``randomize`` (bool), ``dead_time_s`` and ``lag_time_constant_s``
+(system A's controller emulation; the real SDA10's dead time is 0.10-0.15 s), ``faults`` (see
+``drivers.mujoco.faults``), ``hanging_mass_kg`` with ``hanging_mass_arm`` (a calibration weight
+hanging from an arm's gripper frame on a point joint, for F/T checks).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from ambidex.errors import ConfigError
+from drivers.descriptions import Description
+from drivers.mujoco.assembly import add_camera, add_environment, driven_joints, robot_spec
+from drivers.mujoco.faults import FaultOptions, add_fault_elements
+from drivers.mujoco.robot import joint_limits
+from drivers.mujoco.tag_box import add_tagged_box
+from drivers.mujoco.world import MujocoWorld
+from drivers.robot_file import RobotFile, load_robot_file
+from drivers.scenes import register_scene
+from skills.perception.tag_layout import FACES, T_box_face, default_box_layout
+
+HANGING_MASS_BODY = "calibration_mass"
+"""Body name of the calibration weight (``hanging_mass_kg``)."""
+HANGING_MASS_DROP_M = 0.05
+"""Distance from the hanging point to the weight's centre [m]."""
+
+
+class SceneOptions(BaseModel):
+    """Options of every MuJoCo scene."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    randomize: bool = Field(
+        default=True, description="draw object poses, sizes, masses from the seed"
+    )
+    dead_time_s: float | None = Field(
+        default=None,
+        ge=0.0,
+        le=0.5,
+        description="industrial controller dead time [s] (SDA10: 0.10-0.15)",
+    )
+    lag_time_constant_s: float | None = Field(
+        default=None, ge=0.0, le=1.0, description="industrial trajectory generator lag [s]"
+    )
+    faults: FaultOptions = Field(default_factory=FaultOptions)
+    hanging_mass_kg: float | None = Field(
+        default=None, gt=0.0, le=20.0, description="calibration weight on the gripper frame [kg]"
+    )
+    hanging_mass_arm: str = Field(
+        default="left", description="arm whose gripper frame carries the weight"
+    )
+
+
+def parse_options(scene: str, options: Mapping[str, Any]) -> SceneOptions:
+    """Validate scene options.
+
+    Raises:
+        ConfigError: one line per problem, naming the scene and the option key.
+    """
+    try:
+        return SceneOptions.model_validate(dict(options))
+    except ValidationError as e:
+        lines = [
+            f"scene {scene}: options.{'.'.join(str(p) for p in err['loc'])}: {err['msg']}"
+            for err in e.errors()
+        ]
+        raise ConfigError("\n".join(lines)) from e
+
+
+@dataclass
+class _Draw:
+    """Uniform draws from the scene's generator, or the nominal value when not randomising."""
+
+    rng: np.random.Generator
+    randomize: bool
+
+    def around(self, nominal: float, half_width: float) -> float:
+        return float(
+            nominal + (self.rng.uniform(-half_width, half_width) if self.randomize else 0.0)
+        )
+
+    def between(self, lo: float, hi: float) -> float:
+        return float(self.rng.uniform(lo, hi) if self.randomize else (lo + hi) / 2)
+
+
+def _yaw_quat(yaw_rad: float) -> list[float]:
+    return [float(np.cos(yaw_rad / 2)), 0.0, 0.0, float(np.sin(yaw_rad / 2))]
+
+
+def _add_table(
+    spec: mujoco.MjSpec, center_xy: tuple[float, float], size_xy: tuple[float, float], top_z: float
+) -> None:
+    spec.worldbody.add_geom(
+        name="table",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[size_xy[0] / 2, size_xy[1] / 2, top_z / 2],
+        pos=[center_xy[0], center_xy[1], top_z / 2],
+        rgba=[0.45, 0.33, 0.22, 1.0],
+    )
+
+
+def _add_box(
+    spec: mujoco.MjSpec,
+    name: str,
+    extents: np.ndarray,
+    mass_kg: float,
+    friction: float,
+    pos: list[float],
+    yaw: float,
+    rgba: tuple[float, float, float, float],
+) -> None:
+    body = spec.worldbody.add_body(name=name, pos=pos, quat=_yaw_quat(yaw))
+    body.add_freejoint(name=f"{name}_free")
+    body.add_geom(
+        name=name,
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=(extents / 2).tolist(),
+        mass=mass_kg,
+        friction=[friction, 0.005, 0.0001],
+        rgba=list(rgba),
+    )
+
+
+def _face_poses(extents: np.ndarray) -> dict[str, np.ndarray]:
+    return {f: T_box_face(extents, f) for f in FACES}
+
+
+def _hanging_mass(
+    spec: mujoco.MjSpec, description: Description, robot: RobotFile, opts: SceneOptions
+) -> Callable[[mujoco.MjModel, mujoco.MjData], None] | None:
+    """Add the calibration weight; return the hook that hangs it on the gripper frame at home."""
+    if opts.hanging_mass_kg is None:
+        return None
+    group = robot.groups.get(opts.hanging_mass_arm)
+    if group is None or "gripper" not in group.frames:
+        raise ConfigError(
+            f"options.hanging_mass_arm: {opts.hanging_mass_arm!r} is no arm with a gripper frame; "
+            f"arms are {sorted(g for g, s in robot.groups.items() if 'gripper' in s.frames)}"
+        )
+    frame = description.frame(group.frames["gripper"])
+    body = spec.worldbody.add_body(name=HANGING_MASS_BODY, pos=[0.0, 0.0, 0.5])
+    body.add_freejoint(name=f"{HANGING_MASS_BODY}_free")
+    body.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_SPHERE,
+        size=[0.02, 0.0, 0.0],
+        mass=opts.hanging_mass_kg,
+        contype=0,
+        conaffinity=0,
+        rgba=[0.2, 0.2, 0.8, 1.0],
+    )
+    spec.add_equality(
+        name=f"{HANGING_MASS_BODY}_hook",
+        type=mujoco.mjtEq.mjEQ_CONNECT,
+        objtype=mujoco.mjtObj.mjOBJ_BODY,
+        name1=HANGING_MASS_BODY,
+        name2=frame.parent,
+        data=[0.0, 0.0, HANGING_MASS_DROP_M] + [0.0] * 9,
+    )
+    site = frame.name
+
+    def hang(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        sid = model.site(site).id
+        bid = model.site_bodyid[sid]
+        p = data.site_xpos[sid]
+        R = data.xmat[bid].reshape(3, 3)
+        eq = model.equality(f"{HANGING_MASS_BODY}_hook").id
+        model.eq_data[eq, 3:6] = R.T @ (p - data.xpos[bid])
+        adr = model.jnt_qposadr[model.joint(f"{HANGING_MASS_BODY}_free").id]
+        data.qpos[adr : adr + 3] = p - np.array([0.0, 0.0, HANGING_MASS_DROP_M])
+        data.qpos[adr + 3 : adr + 7] = [1.0, 0.0, 0.0, 0.0]
+
+    return hang
+
+
+def _with_drive_options(robot: RobotFile, opts: SceneOptions) -> RobotFile:
+    update: dict[str, float] = {}
+    if opts.dead_time_s is not None:
+        update["dead_time_s"] = opts.dead_time_s
+    if opts.lag_time_constant_s is not None:
+        update["lag_time_constant_s"] = opts.lag_time_constant_s
+    if not update:
+        return robot
+    if robot.drive.kind != "industrial":
+        raise ConfigError(f"options {sorted(update)} apply only to an industrial drive (system A)")
+    return robot.model_copy(update={"drive": robot.drive.model_copy(update=update)})
+
+
+def _make_world(
+    name: str,
+    seed: int,
+    options: Mapping[str, Any],
+    description: Description,
+    add_objects: Callable[[mujoco.MjSpec, _Draw], dict[str, dict[str, np.ndarray]]],
+    object_names: tuple[str, ...],
+    tune_spec: Callable[[mujoco.MjSpec], None] | None = None,
+) -> MujocoWorld:
+    opts = parse_options(name, options)
+    robot = _with_drive_options(load_robot_file(name), opts)
+    if robot.description != description.name:
+        raise ConfigError(
+            f"robot file {name}: description {robot.description!r} is not the scene's "
+            f"{description.name!r}"
+        )
+    model = description.robot_model()
+    limits = joint_limits(model, robot, driven_joints(robot))
+    spec = robot_spec(description, robot, {j: lim.tau_max for j, lim in limits.items()})
+    if tune_spec is not None:
+        tune_spec(spec)
+    add_environment(spec)
+    draw = _Draw(np.random.default_rng(seed), opts.randomize)
+    faces = add_objects(spec, draw)
+    for cname, cam in robot.cameras.items():
+        if cam.frame is None:
+            add_camera(spec, cname, cam, description)
+    add_fault_elements(spec, opts.faults, faces)
+    hook = _hanging_mass(spec, description, robot, opts)
+    objects = object_names + ((HANGING_MASS_BODY,) if hook is not None else ())
+    return MujocoWorld(
+        name, spec, description, robot, model, limits, objects, opts.faults, seed, options, hook
+    )
+
+
+@register_scene("torso_dual_arm")
+def torso_dual_arm_scene(seed: int, options: Mapping[str, Any]) -> MujocoWorld:
+    """System A: the dual-arm torso, a table and one tagged box (see the module docstring)."""
+    from drivers.descriptions.torso_dual_arm import torso_dual_arm
+
+    def objects(spec: mujoco.MjSpec, draw: _Draw) -> dict[str, dict[str, np.ndarray]]:
+        top = 0.90
+        _add_table(spec, (0.55, 0.0), (0.6, 0.8), top)
+        ext = np.array([draw.around(0.20, 0.01), draw.around(0.30, 0.015), draw.around(0.20, 0.01)])
+        layout = default_box_layout(ext.tolist())
+        add_tagged_box(
+            spec,
+            "box",
+            layout,
+            mass_kg=draw.around(1.0, 0.1),
+            friction=(draw.between(0.8, 1.2), 0.005, 0.0001),
+            pos=(draw.around(0.50, 0.03), draw.around(0.0, 0.03), top + ext[2] / 2),
+            quat=_yaw_quat(np.deg2rad(draw.around(0.0, 10.0))),
+        )
+        return {"box": _face_poses(ext)}
+
+    return _make_world("torso_dual_arm", seed, options, torso_dual_arm(), objects, ("box",))
+
+
+def _soft_tips(spec: mujoco.MjSpec) -> None:
+    """Soft hemispherical tips: compliant, high-friction contacts on the tip links."""
+    for body in spec.bodies:
+        if body.name.endswith("tip_link"):
+            for geom in body.geoms:
+                geom.solref = [0.02, 1.0]
+                geom.solimp = [0.8, 0.95, 0.005, 0.5, 2.0]
+                geom.friction = [1.2, 0.01, 0.0001]
+                geom.condim = 4
+
+
+@register_scene("dual_panda")
+def dual_panda_scene(seed: int, options: Mapping[str, Any]) -> MujocoWorld:
+    """System B: two Pandas with soft tips, a table and one large box (see the module docstring)."""
+    from drivers.descriptions.panda import dual_panda
+
+    def objects(spec: mujoco.MjSpec, draw: _Draw) -> dict[str, dict[str, np.ndarray]]:
+        top = 0.20
+        _add_table(spec, (0.55, 0.0), (0.6, 0.7), top)
+        ext = np.array([draw.around(0.405, 0.01), draw.around(0.42, 0.01), draw.around(0.31, 0.01)])
+        _add_box(
+            spec,
+            "box",
+            ext,
+            draw.around(0.78, 0.05),
+            draw.between(0.6, 1.0),
+            [draw.around(0.50, 0.03), draw.around(0.0, 0.03), top + ext[2] / 2],
+            np.deg2rad(draw.around(0.0, 8.0)),
+            (0.7, 0.55, 0.35, 1.0),
+        )
+        return {"box": _face_poses(ext)}
+
+    return _make_world("dual_panda", seed, options, dual_panda(), objects, ("box",), _soft_tips)
+
+
+@register_scene("arm_hand")
+def arm_hand_scene(seed: int, options: Mapping[str, Any]) -> MujocoWorld:
+    """System C: a Panda with an Allegro hand, a table with a can and two boxes."""
+    from drivers.descriptions.allegro import arm_hand
+
+    def objects(spec: mujoco.MjSpec, draw: _Draw) -> dict[str, dict[str, np.ndarray]]:
+        top = 0.30
+        _add_table(spec, (0.62, 0.0), (0.5, 0.7), top)
+        placed: list[tuple[float, float, float]] = []  # x, y, footprint radius
+        nominal_xy = [(0.58, 0.10), (0.64, -0.12), (0.52, -0.02)]
+
+        def place(radius: float) -> tuple[float, float]:
+            x, y = nominal_xy[len(placed)]
+            if draw.randomize:
+                for _ in range(1000):
+                    x, y = draw.between(0.50, 0.70), draw.between(-0.20, 0.20)
+                    if all(np.hypot(x - px, y - py) > radius + pr + 0.02 for px, py, pr in placed):
+                        break
+                else:
+                    raise ConfigError("arm_hand: could not place the objects without overlap")
+            placed.append((x, y, radius))
+            return x, y
+
+        height, diameter = draw.around(0.23, 0.005), draw.around(0.08, 0.002)
+        x, y = place(diameter / 2)
+        can = spec.worldbody.add_body(name="can", pos=[x, y, top + height / 2])
+        can.add_freejoint(name="can_free")
+        can.add_geom(
+            name="can",
+            type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+            size=[diameter / 2, height / 2, 0.0],
+            mass=draw.around(0.30, 0.05),
+            friction=[draw.between(0.7, 1.1), 0.005, 0.0001],
+            rgba=[0.8, 0.1, 0.1, 1.0],
+        )
+        faces: dict[str, dict[str, np.ndarray]] = {}
+        for bname, nominal, rgba in (
+            ("box_a", (0.06, 0.06, 0.12), (0.2, 0.5, 0.8, 1.0)),
+            ("box_b", (0.10, 0.05, 0.08), (0.2, 0.7, 0.3, 1.0)),
+        ):
+            ext = np.array([draw.around(v, 0.005) for v in nominal])
+            x, y = place(float(np.hypot(ext[0], ext[1]) / 2))
+            _add_box(
+                spec,
+                bname,
+                ext,
+                draw.between(0.10, 0.25),
+                draw.between(0.7, 1.1),
+                [x, y, top + ext[2] / 2],
+                draw.between(-np.pi, np.pi),
+                rgba,
+            )
+            faces[bname] = _face_poses(ext)
+        return faces
+
+    return _make_world("arm_hand", seed, options, arm_hand(), objects, ("can", "box_a", "box_b"))

@@ -1,0 +1,281 @@
+"""MujocoWorld: a compiled scene with its robot drivers, advanced servo period by servo period.
+
+``advance(duration_s)`` runs whole servo periods; each runs every installed controller once and
+then the physics steps of that period (``drivers.mujoco.servo_loop``). Everything random (object
+poses, sizes, noise) is drawn from the scene's seed, and MuJoCo is deterministic on one thread, so
+two worlds built with the same scene, seed and options pass through identical states.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Mapping, Sequence
+
+import mujoco
+import numpy as np
+
+from ambidex.errors import ConfigError, DriverError
+from ambidex.events import EventSource
+from drivers.descriptions import Description
+from drivers.interfaces import Arm, Camera, EmgSource, Gripper, SkeletonSource
+from drivers.mujoco.arm import MujocoArm
+from drivers.mujoco.assembly import actuator_name, driven_joints, joint_gains, look_at
+from drivers.mujoco.camera import MujocoCamera, RendererPool, intrinsics_from_fovy
+from drivers.mujoco.drives import ImpedanceDrive, PositionDrive
+from drivers.mujoco.faults import FaultInjector, FaultOptions
+from drivers.mujoco.ft_sensor import WristFtSensor
+from drivers.mujoco.gripper import ContactMonitor, RigidGripper, ServoHand
+from drivers.mujoco.industrial import DeadTimeLagGenerator
+from drivers.mujoco.robot import JointLimit, MujocoRobot, group_limits
+from drivers.mujoco.servo_loop import ServoLoop
+from drivers.robot_file import RobotFile
+from skills.kinematics.model import RobotModel
+
+_FATAL_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQACC,
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+)
+
+
+class MujocoWorld:
+    """A simulated robot plus its surroundings.
+
+    Args:
+        name: scene name.
+        spec: the finished scene spec (robot, objects, cameras, fault elements).
+        description: the robot description the spec was built from.
+        robot_file: the validated robot file.
+        model: pinocchio model of the description.
+        limits: limits of every driven joint.
+        objects: names of the object bodies ``object_pose`` answers for.
+        faults: fault options.
+        seed: the scene seed (noise generator).
+        options: the scene options as given (kept for the record).
+        on_compiled: called with the model and data after the robot is put at home and before
+            the drivers are built (e.g. to place objects relative to the robot).
+    """
+
+    def __init__(
+        self,
+        name: str,
+        spec: mujoco.MjSpec,
+        description: Description,
+        robot_file: RobotFile,
+        model: RobotModel,
+        limits: Mapping[str, JointLimit],
+        objects: Sequence[str],
+        faults: FaultOptions,
+        seed: int,
+        options: Mapping[str, object] | None = None,
+        on_compiled: Callable[[mujoco.MjModel, mujoco.MjData], None] | None = None,
+    ) -> None:
+        self._name = name
+        self.options = dict(options or {})
+        try:
+            self.model = spec.compile()
+        except ValueError as e:
+            raise ConfigError(f"scene {name}: MuJoCo could not compile the model: {e}") from e
+        self.data = mujoco.MjData(self.model)
+        self.description = description
+        self.robot_file = robot_file
+        self._objects = tuple(objects)
+        for obj in self._objects:
+            self._body(obj)
+        home = dict(description.q_home) | dict(robot_file.home)
+        for joint, q in home.items():
+            jid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+            if jid < 0:
+                raise ConfigError(f"scene {name}: home names unknown joint {joint!r}")
+            self.data.qpos[self.model.jnt_qposadr[jid]] = q
+        for k in range(self.model.nu):
+            jid = self.model.actuator_trnid[k, 0]
+            self.data.ctrl[k] = self.data.qpos[self.model.jnt_qposadr[jid]]
+        if on_compiled is not None:
+            mujoco.mj_kinematics(self.model, self.data)
+            on_compiled(self.model, self.data)
+        mujoco.mj_forward(self.model, self.data)
+        self._pin = model
+        self._pin_qadr = np.array(
+            [self.model.jnt_qposadr[self.model.joint(j).id] for j in model.joint_names], dtype=int
+        )
+        self._build_drivers(robot_file, limits, faults, seed)
+        self._remainder_s = 0.0
+        self._warned = np.zeros(len(_FATAL_WARNINGS), dtype=int)
+
+    def _build_drivers(
+        self, rf: RobotFile, limits: Mapping[str, JointLimit], faults: FaultOptions, seed: int
+    ) -> None:
+        m, d = self.model, self.data
+        joints = driven_joints(rf)
+        act = np.array([m.actuator(actuator_name(j)).id for j in joints], dtype=int)
+        dof = np.array([m.jnt_dofadr[m.joint(j).id] for j in joints], dtype=int)
+        lim = group_limits(limits, joints)
+        dt = rf.servo_dt_s
+        self.rng = np.random.default_rng(seed)
+        injector = FaultInjector(m, d, faults, np.random.default_rng([seed, 1]), dt)
+        drive: PositionDrive | ImpedanceDrive
+        if rf.drive.kind == "impedance":
+            kp, kv = joint_gains(rf)
+            drive = ImpedanceDrive(d, act, dof, dt, kp, kv, lim.tau_max)
+        else:
+            generator = None
+            if rf.drive.kind == "industrial":
+                q0 = d.qpos[[m.jnt_qposadr[m.joint(j).id] for j in joints]]
+                generator = DeadTimeLagGenerator(
+                    q0, dt, rf.drive.dead_time_s, rf.drive.lag_time_constant_s, lim.dq_max
+                )
+            drive = PositionDrive(d, act, dof, dt, lim.q_min, lim.q_max, generator)
+        sensors = {n: WristFtSensor(m, d, n, s.frame) for n, s in rf.ft_sensors.items()}
+        self.loop = ServoLoop(m, d, joints, drive, sensors, injector, dt, rf.substeps)
+        self._loop_in_pin = self._pin.joint_index(joints)
+        by_frame = {s.frame: n for n, s in rf.ft_sensors.items()}
+        arms: dict[str, Arm] = {}
+        for gname, group in rf.groups.items():
+            names = tuple(group.joints)
+            arms[gname] = MujocoArm(
+                gname,
+                names,
+                self.loop,
+                group_limits(limits, names),
+                rf.command_mode,
+                group.frames,
+                by_frame,
+                self.frame_pose,
+                d.qpos[[m.jnt_qposadr[m.joint(j).id] for j in names]].copy(),
+            )
+        robot_body_ids = [b for b in range(1, m.nbody) if self._is_robot_body(b)]
+        grippers: dict[str, Gripper] = {}
+        for gname, g in rf.grippers.items():
+            contacts = ContactMonitor(m, d, g.bodies, robot_body_ids)
+            if g.kind == "rigid":
+                grippers[gname] = RigidGripper(gname, d, contacts)
+            else:
+                ids = np.array([m.actuator(actuator_name(j)).id for j in g.joints], dtype=int)
+                grippers[gname] = ServoHand(
+                    gname, m, d, g.joints, ids, np.array(g.open), np.array(g.closed), contacts
+                )
+        self.renderers = RendererPool(m)
+        cameras: dict[str, Camera] = {}
+        for cname, c in rf.cameras.items():
+            intr = intrinsics_from_fovy(c.width_px, c.height_px, c.fovy_deg)
+            pose: Callable[[], np.ndarray]
+            if c.frame is not None:
+                pose = functools.partial(self.frame_pose, c.frame)
+            else:
+                T_fixed = look_at(c.position_m or (0, 0, 0), c.look_at_m or (1, 0, 0))
+                pose = T_fixed.copy
+            cameras[cname] = MujocoCamera(
+                cname, d, m.camera(cname).id, intr, c.far_m, self.renderers, pose, injector
+            )
+        self._robot = MujocoRobot(rf, arms, grippers, cameras, self._pin)
+
+    def _is_robot_body(self, body: int) -> bool:
+        return self.model.body(body).name in set(self._pin.link_names)
+
+    def _body(self, name: str) -> int:
+        bid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name)
+        if bid < 0:
+            raise DriverError(
+                f"scene {self._name}: no object {name!r}; objects are {list(self._objects)}"
+            )
+        return bid
+
+    @property
+    def name(self) -> str:
+        """Scene name."""
+        return self._name
+
+    @property
+    def robot(self) -> MujocoRobot:
+        """The robot's drivers."""
+        return self._robot
+
+    @property
+    def skeleton(self) -> SkeletonSource | None:
+        """No operator skeleton stream in the bare scene (timelines add sources)."""
+        return None
+
+    @property
+    def emg(self) -> EmgSource | None:
+        """No EMG stream in the bare scene (timelines add sources)."""
+        return None
+
+    @property
+    def event_sources(self) -> Sequence[EventSource]:
+        """None: the simulation contributes no events."""
+        return ()
+
+    @property
+    def objects(self) -> tuple[str, ...]:
+        """Names of the scene's objects."""
+        return self._objects
+
+    @property
+    def servo_dt_s(self) -> float:
+        """Servo period [s]."""
+        return self.loop.dt_s
+
+    def now_s(self) -> float:
+        """Simulated time [s]."""
+        return float(self.data.time)
+
+    def frame_pose(self, frame: str) -> np.ndarray:
+        """``T_world_frame`` of a named frame or link at the measured joint configuration."""
+        q = self.data.qpos[self._pin_qadr].copy()
+        q[self._loop_in_pin] = self.loop.measurement().q
+        return self._pin.frame_pose(q, frame)
+
+    def advance(self, duration_s: float) -> None:
+        """Run the servo loop and physics for ``duration_s`` [s] in whole servo periods.
+
+        A remainder shorter than one period carries over to the next call.
+
+        Raises:
+            DriverError: the simulation became unstable (MuJoCo reported bad accelerations).
+        """
+        if duration_s < 0:
+            raise DriverError(f"cannot advance by a negative duration {duration_s} s")
+        total = duration_s + self._remainder_s
+        n = int(np.floor(total / self.loop.dt_s + 1e-9))
+        self._remainder_s = max(0.0, total - n * self.loop.dt_s)
+        for _ in range(n):
+            self.loop.step()
+        self.loop.faults.update(self.now_s())  # what is observed between ticks is "now"
+        counts = np.array([self.data.warning[w].number for w in _FATAL_WARNINGS])
+        if np.any(counts > self._warned):
+            self._warned = counts
+            bad = [w.name for w, c in zip(_FATAL_WARNINGS, counts, strict=True) if c]
+            raise DriverError(
+                f"scene {self._name}: simulation unstable at t={self.now_s():.3f} s ({bad})"
+            )
+
+    def warnings(self) -> dict[str, int]:
+        """MuJoCo warnings raised so far, by name (empty when there were none)."""
+        return {
+            mujoco.mjtWarning(i).name: int(self.data.warning[i].number)
+            for i in range(len(self.data.warning))
+            if self.data.warning[i].number
+        }
+
+    def object_pose(self, name: str) -> np.ndarray:
+        """Ground-truth ``T_world_object`` [m]; for metrics and tests, never for control."""
+        if name not in self._objects:
+            raise DriverError(
+                f"scene {self._name}: no object {name!r}; objects are {list(self._objects)}"
+            )
+        bid = self._body(name)
+        T = np.eye(4)
+        T[:3, :3] = self.data.xmat[bid].reshape(3, 3)
+        T[:3, 3] = self.data.xpos[bid]
+        return T
+
+    def close(self) -> None:
+        """Release the renderers."""
+        self.renderers.close()
+
+    def __enter__(self) -> MujocoWorld:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,80 @@
+"""Gripper target poses at a box's grasp faces, keeping each gripper's finger line.
+
+For a face with outward normal ``n`` (box frame, at the face centre ``c``), the gripper target has
+its origin at ``c + standoff n``, its approach axis (z) along ``-n`` (into the box) and its finger
+axis (x) as close as possible to the gripper's current x axis: the smallest turn about the
+approach that the palm needs.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from ambidex.errors import SkillError
+
+FACE_NORMALS: dict[str, np.ndarray] = {
+    "+x": np.array([1.0, 0.0, 0.0]),
+    "-x": np.array([-1.0, 0.0, 0.0]),
+    "+y": np.array([0.0, 1.0, 0.0]),
+    "-y": np.array([0.0, -1.0, 0.0]),
+    "+z": np.array([0.0, 0.0, 1.0]),
+    "-z": np.array([0.0, 0.0, -1.0]),
+}
+
+
+def face_target(
+    T_world_box: np.ndarray,
+    extents_m: np.ndarray,
+    face: str,
+    T_world_gripper: np.ndarray,
+    standoff_m: float,
+) -> np.ndarray:
+    """Target pose (4x4) of a gripper at ``standoff_m`` outside ``face`` of the box."""
+    if face not in FACE_NORMALS:
+        raise SkillError(f"unknown face {face!r}; faces are {sorted(FACE_NORMALS)}")
+    n_box = FACE_NORMALS[face]
+    R_wb = np.asarray(T_world_box)[:3, :3]
+    n = R_wb @ n_box
+    half = 0.5 * float(np.abs(n_box) @ np.asarray(extents_m, dtype=float))
+    centre = np.asarray(T_world_box)[:3, 3] + (half + standoff_m) * n
+    z = -n
+    x = np.asarray(T_world_gripper)[:3, 0]
+    x = x - (x @ z) * z
+    if np.linalg.norm(x) < 1e-6:  # finger line along the approach: pick any perpendicular
+        x = np.cross(z, [1.0, 0.0, 0.0])
+        if np.linalg.norm(x) < 1e-6:
+            x = np.cross(z, [0.0, 1.0, 0.0])
+    x = x / np.linalg.norm(x)
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, np.cross(z, x), z, centre
+    return T
+
+
+def nearest_face_targets(
+    T_world_box: np.ndarray,
+    extents_m: np.ndarray,
+    faces: Sequence[str],
+    T_world_grippers: Sequence[np.ndarray],
+    standoff_m: float,
+) -> list[np.ndarray]:
+    """One target per gripper, each at a different face of ``faces`` (nearest first).
+
+    Raises:
+        SkillError: fewer faces than grippers.
+    """
+    if len(faces) < len(T_world_grippers):
+        raise SkillError(f"need a face per gripper, got faces {list(faces)}")
+    remaining = list(faces)
+    out = []
+    for T_g in T_world_grippers:
+        dists = [
+            np.linalg.norm(
+                face_target(T_world_box, extents_m, f, T_g, standoff_m)[:3, 3] - T_g[:3, 3]
+            )
+            for f in remaining
+        ]
+        face = remaining.pop(int(np.argmin(dists)))
+        out.append(face_target(T_world_box, extents_m, face, T_g, standoff_m))
+    return out

@@ -1,0 +1,160 @@
+"""Event-source adapters: gestures and box pose, EMG commands, keyboard lines, onto the bus."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ambidex.errors import ConfigError, DriverError
+from drivers.operator.emg_events import EmgEventSource
+from drivers.operator.emg_synthetic import SyntheticEmgSource, calibrate_synthetic
+from drivers.operator.gesture_events import GestureEventSource
+from drivers.operator.keyboard import KeyboardEventSource, parse_line
+from drivers.operator.skeleton_timeline import ScriptedSkeletonSource, keyframe
+from drivers.sources import build_source, section_names
+from executive.bus import EventBus
+from skills.operator.box_pose import BoxPoseParams
+from skills.operator.emg_classes import EmgClass
+from skills.operator.emg_synthesis import ActivationProfile
+
+
+def _run(source, end_s: float, dt: float = 0.01) -> EventBus:
+    bus = EventBus(mirror_blackboard=False)
+    for k in range(1, int(round(end_s / dt)) + 1):
+        source.poll(k * dt, bus)
+        bus.deliver(k * dt)
+    return bus
+
+
+def test_kick_publishes_start_and_exit_once_with_gesture_payload():
+    ks = [keyframe(0.0), keyframe(1.0), keyframe(1.2, "kick"), keyframe(1.6, "kick"), keyframe(1.8)]
+    bus = _run(GestureEventSource(ScriptedSkeletonSource(ks)), 3.0)
+    events = bus.events_after(0)
+    assert [e.name for e in events] == ["start", "exit"]
+    assert all(e.source == "gesture" and e.payload["gesture"] == "kick" for e in events)
+    assert events[0].payload["occurrence"] == events[1].payload["occurrence"] == 1
+    assert 1.0 < events[0].stamp_s < 1.6
+
+
+def test_box_pose_command_follows_the_hands_and_stops_when_tracking_is_lost():
+    ks = [keyframe(0.0, "hold_box"), keyframe(2.0, "hold_box", lost=True), keyframe(3.0, "hold_box")]
+    src = GestureEventSource(
+        ScriptedSkeletonSource(ks), box_pose=BoxPoseParams(offset_m=np.array([0.5, 0.0, 0.0]))
+    )
+    bus = _run(src, 1.0)
+    cmd = bus.latest_command("box_pose")
+    assert cmd is not None and cmd.source == "gesture"
+    # hold_box: hands at (0.42, +-0.20, 1.12) -> midpoint (0.42, 0, 1.12) plus the offset
+    np.testing.assert_allclose(cmd.value[:3, 3], [0.92, 0.0, 1.12], atol=1e-9)
+    np.testing.assert_allclose(cmd.value[:3, 1], [0.0, 1.0, 0.0], atol=1e-9)
+    assert cmd.stamp_s == pytest.approx(1.0, abs=1 / 30 + 1e-9)
+    for k in range(101, 250):
+        src.poll(k * 0.01, bus)
+        bus.deliver(k * 0.01)
+    stale = bus.latest_command("box_pose")
+    assert stale is not None and stale.stamp_s < 2.0  # no command while lost
+
+
+def test_emg_source_publishes_adjust_and_grasp_with_class_payload():
+    schedule = [
+        (0.0, EmgClass.REST),
+        (1.0, EmgClass.WEAK_FLEXION),
+        (2.5, EmgClass.REST),
+        (4.0, EmgClass.WEAK_EXTENSION),
+        (5.5, EmgClass.REST),
+        (7.0, EmgClass.STRONG_FLEXION),
+        (8.5, EmgClass.REST),
+    ]
+    emg = SyntheticEmgSource(ActivationProfile.from_classes(schedule), seed=2)
+    bus = _run(EmgEventSource(emg, calibrate_synthetic(seed=3)), 10.0, dt=0.02)
+    events = bus.events_after(0)
+    assert [(e.name, e.payload.get("direction")) for e in events] == [
+        ("adjust", 1),
+        ("adjust", -1),
+        ("grasp", None),
+    ]
+    assert [e.payload["emg_class"] for e in events] == ["weak_flexion", "weak_extension", "strong_flexion"]
+    for e, onset in zip(events, (1.0, 4.0, 7.0), strict=True):
+        assert e.source == "emg"
+        assert onset < e.stamp_s <= onset + 1.0 + 1e-9
+        assert e.payload["window_s"][1] == e.stamp_s
+
+
+def test_keyboard_lines_parse_into_events():
+    assert parse_line("start") == ("start", {})
+    assert parse_line("  +  ") == ("adjust", {"direction": 1})
+    assert parse_line("adjust -") == ("adjust", {"direction": -1})
+    assert parse_line("grasp confidence=0.9 note=left") == ("grasp", {"confidence": 0.9, "note": "left"})
+    assert parse_line("# comment") is None
+    with pytest.raises(DriverError, match="use key=value"):
+        parse_line("grasp now")
+
+
+def test_keyboard_source_reads_a_pipe_without_blocking_the_poll():
+    read_fd, write_fd = os.pipe()
+    with os.fdopen(read_fd) as reader, os.fdopen(write_fd, "w") as writer:
+        src = KeyboardEventSource(reader)
+        bus = EventBus(mirror_blackboard=False)
+        src.poll(0.1, bus)  # nothing typed yet: returns at once
+        assert bus.pending() == 0
+        writer.write("start\n- \nbogus token\n")
+        writer.flush()
+        assert src.wait_for_lines(3, timeout_s=5.0)
+        src.poll(0.2, bus)
+        bus.deliver(0.2)
+        writer.close()
+        events = bus.events_after(0)
+        assert [(e.name, e.source, e.stamp_s) for e in events] == [
+            ("start", "keyboard", 0.2),
+            ("adjust", "keyboard", 0.2),
+        ]
+        assert events[1].payload == {"direction": -1}
+        assert "use key=value" in src.errors[0]
+
+
+def test_timeline_sections_are_registered_and_build_sources(tmp_path: Path):
+    assert {"skeleton", "emg"} <= set(section_names())
+    timeline = tmp_path / "timeline.yaml"
+    skeleton = build_source(
+        "skeleton",
+        {"keyframes": [{"t": 0.0, "pose": "standing"}, {"t": 1.0, "pose": "hands_apart"}, {"t": 2.0, "pose": "hands_apart"}]},
+        timeline,
+        seed=0,
+    )
+    names = [e.name for e in _run(skeleton, 3.0).events_after(0)]
+    assert names == ["home", "release"]
+    emg = build_source("emg", {"contractions": [{"t": 1.0, "class": "strong_flexion"}]}, timeline, seed=0)
+    assert [e.name for e in _run(emg, 3.0, dt=0.05).events_after(0)] == ["grasp"]
+
+
+def test_emg_section_reads_the_operators_calibration_file(tmp_path: Path):
+    calibrate_synthetic(seed=9, operator="carol").save(tmp_path / "carol.yaml")
+    emg = build_source(
+        "emg",
+        {"contractions": [{"t": 1.0, "class": "weak_extension", "duration_s": 1.0}], "calibration": "carol.yaml"},
+        tmp_path / "timeline.yaml",
+        seed=1,
+    )
+    assert isinstance(emg, EmgEventSource) and emg.thresholds.operator == "carol"
+    assert [e.payload["direction"] for e in _run(emg, 3.0, dt=0.05).events_after(0)] == [-1]
+
+
+@pytest.mark.parametrize(
+    ("key", "data", "message"),
+    [
+        ("skeleton", {}, "exactly one of 'keyframes' and 'file'"),
+        ("skeleton", {"keyframes": [{"t": 0, "pose": "dab"}]}, "unknown body pose 'dab'"),
+        ("skeleton", {"keyframes": [{"t": 0}], "gestures": {"kick_m": 1}}, "gestures"),
+        ("skeleton", {"keyframes": [{"t": 0}], "rate": 30}, "rate"),
+        ("emg", {"contractions": [{"t": 1, "class": "wave"}]}, "class"),
+        ("emg", {"file": "missing.csv"}, "cannot read EMG file"),
+        ("emg", {"profile": [{"t": 0, "flexor": 0.1}], "calibration": "none.yaml"}, "cannot read"),
+    ],
+)
+def test_bad_sections_are_config_errors_naming_the_file(tmp_path: Path, key, data, message):
+    with pytest.raises(ConfigError, match=message) as info:
+        build_source(key, data, tmp_path / "timeline.yaml", seed=0)
+    assert "timeline.yaml" in str(info.value)

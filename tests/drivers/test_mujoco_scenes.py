@@ -1,0 +1,128 @@
+"""MuJoCo scenes: build from a seed, hold still, randomise within documented ranges, determinism."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ambidex.errors import ConfigError
+from ambidex.servo import CommandMode
+from drivers.scenes import build_world, scene_names
+
+SCENES = ["torso_dual_arm", "dual_panda", "arm_hand"]
+
+
+def test_every_scene_is_registered() -> None:
+    assert set(SCENES) <= set(scene_names())
+
+
+@pytest.mark.parametrize("scene", SCENES)
+def test_scene_holds_still_for_2_s_without_mujoco_warnings(scene: str) -> None:
+    with build_world(scene, seed=0) as world:
+        q0, _ = world.loop.true_state()
+        objects0 = {o: world.object_pose(o) for o in world.objects}
+        world.advance(2.0)
+        q1, dq1 = world.loop.true_state()
+        assert world.now_s() == pytest.approx(2.0)
+        assert world.warnings() == {}
+        assert np.abs(q1 - q0).max() < 1e-4
+        assert np.abs(dq1).max() < 1e-3
+        for name, T0 in objects0.items():
+            assert np.linalg.norm(world.object_pose(name)[:3, 3] - T0[:3, 3]) < 2e-3, name
+
+
+@pytest.mark.parametrize("scene", SCENES)
+def test_arms_start_at_home_and_report_state(scene: str) -> None:
+    with build_world(scene, seed=0) as world:
+        for arm in world.robot.arms.values():
+            s = arm.state()
+            np.testing.assert_allclose(s.q, arm.home, atol=1e-12)
+            assert s.q.shape == s.dq.shape == s.tau_measured.shape == (len(arm.joint_names),)
+            assert np.all(arm.limits.q_min < arm.limits.q_max)
+
+
+def test_box_of_system_a_is_randomised_within_the_documented_ranges() -> None:
+    poses = []
+    for seed in range(4):
+        with build_world("torso_dual_arm", seed=seed) as world:
+            m = world.model
+            gid = m.geom("box").id
+            ext = 2 * m.geom_size[gid]
+            assert 0.19 <= ext[0] <= 0.21 and 0.285 <= ext[1] <= 0.315 and 0.19 <= ext[2] <= 0.21
+            assert 0.9 <= m.body_mass[m.body("box").id] <= 1.1
+            assert 0.8 <= m.geom_friction[gid, 0] <= 1.2
+            T = world.object_pose("box")
+            assert abs(T[0, 3] - 0.50) <= 0.03 and abs(T[1, 3]) <= 0.03
+            assert T[2, 3] == pytest.approx(0.90 + ext[2] / 2)
+            poses.append(T)
+    assert not np.allclose(poses[0], poses[1])
+
+
+def test_randomize_false_gives_the_nominal_box() -> None:
+    with build_world("torso_dual_arm", seed=5, options={"randomize": False}) as world:
+        ext = 2 * world.model.geom_size[world.model.geom("box").id]
+        np.testing.assert_allclose(ext, [0.20, 0.30, 0.20])
+        np.testing.assert_allclose(world.object_pose("box")[:3, 3], [0.50, 0.0, 1.0])
+
+
+def test_system_b_box_matches_the_paper_size_and_mass() -> None:
+    with build_world("dual_panda", seed=2, options={"randomize": False}) as world:
+        m = world.model
+        np.testing.assert_allclose(2 * m.geom_size[m.geom("box").id], [0.405, 0.42, 0.31])
+        assert m.body_mass[m.body("box").id] == pytest.approx(0.78)
+
+
+def test_system_c_can_is_23_cm_tall_and_8_cm_wide() -> None:
+    with build_world("arm_hand", seed=2, options={"randomize": False}) as world:
+        m = world.model
+        radius, half_height = m.geom_size[m.geom("can").id][:2]
+        assert (2 * radius, 2 * half_height) == pytest.approx((0.08, 0.23))
+
+
+def _run(seed: int, options: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    with build_world("torso_dual_arm", seed=seed, options=options) as world:
+        left = world.robot.arms["left"]
+        left.command_velocity(np.full(7, 0.2))
+        world.advance(0.3)
+        world.robot.arms["both"].hold()
+        world.advance(0.2)
+        return world.data.qpos.copy(), world.data.qvel.copy(), left.state().q
+
+
+def test_two_worlds_with_one_seed_pass_through_identical_states() -> None:
+    options = {"faults": {"noise": {"q_std_rad": 1e-4}}}
+    a, b = _run(7, options), _run(7, options)
+    for x, y in zip(a, b, strict=True):
+        assert np.array_equal(x, y)
+    c = _run(8, options)
+    assert not np.array_equal(a[2], c[2])
+
+
+def test_unknown_option_is_a_config_error_naming_it() -> None:
+    with pytest.raises(ConfigError, match=r"options.dead_tme_s"):
+        build_world("torso_dual_arm", seed=0, options={"dead_tme_s": 0.1})
+
+
+def test_dead_time_option_is_rejected_for_a_torque_robot() -> None:
+    with pytest.raises(ConfigError, match=r"industrial drive"):
+        build_world("dual_panda", seed=0, options={"dead_time_s": 0.1})
+
+
+def test_object_pose_of_an_unknown_object_lists_the_objects() -> None:
+    from ambidex.errors import DriverError
+
+    with build_world("arm_hand", seed=0) as world, pytest.raises(DriverError, match=r"can.*box_a"):
+        world.object_pose("mug")
+
+
+def test_commanded_velocity_is_realised_after_the_dead_time() -> None:
+    with build_world("torso_dual_arm", seed=0, options={"dead_time_s": 0.1}) as world:
+        left = world.robot.arms["left"]
+        assert left.mode == CommandMode.POSITION
+        dq = np.array([0.05, -0.05, 0.05, -0.05, 0.05, 0.1, 0.2])  # away from the box
+        left.command_velocity(dq)
+        world.advance(0.3)
+        q0 = left.state().q
+        world.advance(0.3)
+        assert world.data.ncon == 4  # only the box on the table
+        np.testing.assert_allclose((left.state().q - q0) / 0.3, dq, atol=2e-3)

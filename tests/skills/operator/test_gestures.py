@@ -1,0 +1,142 @@
+"""Gesture recogniser: each gesture fires once per occurrence and not on natural movements."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from drivers.operator.gesture_events import to_skeleton
+from drivers.operator.skeleton_timeline import ScriptedSkeletonSource, keyframe
+from skills.operator.gestures import GestureParams, GestureRecogniser
+from skills.operator.skeleton import Skeleton
+
+
+def _run(keyframes, end_s: float, noise_m: float = 0.0, seed: int = 0, params=None):
+    src = ScriptedSkeletonSource(keyframes, 30.0, noise_m, seed)
+    rec = GestureRecogniser(params)
+    fired = []
+    for frame in src.read(end_s):
+        fired += rec.update(to_skeleton(frame))
+    return fired
+
+
+def _hold(pose: str, t0: float, t1: float, ramp_s: float = 0.2):
+    """Standing, then ``pose`` from t0 to t1 (ramping in and out), then standing."""
+    return [
+        keyframe(0.0, "standing"),
+        keyframe(t0, "standing"),
+        keyframe(t0 + ramp_s, pose),
+        keyframe(t1, pose),
+        keyframe(t1 + ramp_s, "standing"),
+    ]
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    hold_s=st.floats(0.15, 1.5),
+    noise_m=st.floats(0.0, 0.01),
+    seed=st.integers(0, 1000),
+)
+def test_scripted_kick_fires_exactly_once(hold_s, noise_m, seed):
+    fired = _run(_hold("kick", 1.0, 1.2 + hold_s), 4.0, noise_m, seed)
+    assert [d.gesture for d in fired] == ["kick"]
+    assert fired[0].meanings == ("start", "exit")
+    assert 1.0 < fired[0].stamp_s < 1.2 + hold_s + 0.2
+
+
+def test_two_kicks_a_second_apart_fire_twice():
+    ks = _hold("kick", 1.0, 1.4)
+    ks += [keyframe(3.0, "standing"), keyframe(3.2, "kick"), keyframe(3.5, "kick")]
+    ks += [keyframe(3.7, "standing")]
+    fired = _run(ks, 5.0)
+    assert [d.gesture for d in fired] == ["kick", "kick"]
+
+
+def test_right_leg_kick_fires_nothing():
+    assert _run(_hold("kick_right", 1.0, 1.6), 3.0) == []
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 1000), noise_m=st.floats(0.0, 0.01))
+def test_standing_still_fires_nothing(seed, noise_m):
+    assert _run([keyframe(0.0, "standing")], 10.0, noise_m, seed) == []
+
+
+@settings(max_examples=10, deadline=None)
+@given(step_s=st.floats(0.3, 0.8), seed=st.integers(0, 1000))
+def test_walking_in_place_fires_nothing(step_s, seed):
+    ks = []
+    t = 0.0
+    for k in range(12):
+        ks.append(keyframe(t, "march_left" if k % 2 == 0 else "march_right"))
+        t += step_s
+    assert _run(ks, t, 0.005, seed) == []
+
+
+@settings(max_examples=10, deadline=None)
+@given(seed=st.integers(0, 1000), hold_s=st.floats(0.5, 2.0))
+def test_reaching_fires_nothing(seed, hold_s):
+    ks = [keyframe(0.0, "standing"), keyframe(0.5, "reach_forward"), keyframe(0.5 + hold_s, "reach_forward")]
+    ks += [keyframe(1.0 + hold_s, "standing"), keyframe(1.5 + hold_s, "reach_right")]
+    ks += [keyframe(1.5 + 2 * hold_s, "reach_right"), keyframe(2.0 + 2 * hold_s, "standing")]
+    ks += [keyframe(2.5 + 2 * hold_s, "hold_box"), keyframe(3.0 + 2 * hold_s, "standing")]
+    assert _run(ks, 4.0 + 2 * hold_s, 0.005, seed) == []
+
+
+@settings(max_examples=20, deadline=None)
+@given(hold_s=st.floats(0.0, 0.35))
+def test_hands_together_shorter_than_debounce_fires_nothing(hold_s):
+    # the ramps add up to ~0.1 s inside the enter threshold on top of the hold
+    assert _run(_hold("hands_together", 1.0, 1.2 + hold_s, ramp_s=0.2), 3.0) == []
+
+
+@settings(max_examples=20, deadline=None)
+@given(hold_s=st.floats(0.6, 2.0))
+def test_hands_together_longer_than_debounce_fires_once(hold_s):
+    fired = _run(_hold("hands_together", 1.0, 1.2 + hold_s), 4.0)
+    assert [d.gesture for d in fired] == ["hands_together"]
+    assert fired[0].meanings == ("pause",)
+    assert fired[0].stamp_s >= 1.0 + GestureParams().hands_together_hold_s
+
+
+def test_hands_far_apart_fires_once_meaning_home_and_release():
+    fired = _run(_hold("hands_apart", 1.0, 2.0), 3.0)
+    assert [d.gesture for d in fired] == ["hands_apart"]
+    assert fired[0].meanings == ("home", "release")
+
+
+def test_lost_tracking_during_the_hold_drops_the_gesture():
+    ks = _hold("hands_together", 1.0, 2.5)
+    ks.insert(3, keyframe(1.45, "hands_together", lost=True))
+    ks.insert(4, keyframe(1.55, "hands_together"))
+    fired = _run(ks, 3.5)
+    # without the gap it would fire at 1.7 s; after it the hold restarts at 1.55 s
+    assert [d.gesture for d in fired] == ["hands_together"]
+    assert fired[0].stamp_s >= 1.55 + 0.5 - 1e-9
+
+
+def test_low_confidence_joints_are_not_used():
+    ks = [keyframe(0.0, "standing"), keyframe(0.5, "kick", confidence=0.3)]
+    ks += [keyframe(2.0, "kick", confidence=0.3), keyframe(2.3, "standing", confidence=0.3)]
+    assert _run(ks, 3.0) == []
+
+
+def test_confidence_is_the_lowest_joint_confidence_during_the_hold():
+    ks = [keyframe(0.0, "standing", confidence=0.9), keyframe(0.2, "kick", confidence=0.7)]
+    ks += [keyframe(1.0, "kick", confidence=0.7), keyframe(1.2, "standing", confidence=0.7)]
+    fired = _run(ks, 2.0)
+    assert len(fired) == 1
+    assert 0.69 < fired[0].confidence <= 0.8
+
+
+def test_recogniser_does_not_depend_on_the_tracker_frame():
+    """A rotated and shifted tracker frame (e.g. Kinect's y-up) sees the same gestures."""
+    src = ScriptedSkeletonSource(_hold("kick", 1.0, 1.5) + [keyframe(3.0, "hands_together")], 30.0)
+    R = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+    rec = GestureRecogniser()
+    fired = []
+    for f in src.read(5.0):
+        joints = {k: R @ v + np.array([0.3, -1.0, 2.5]) for k, v in f.joints_m.items()}
+        fired += rec.update(Skeleton(f.stamp_s, joints, f.confidence))
+    assert [d.gesture for d in fired] == ["kick", "hands_together"]

@@ -1,0 +1,89 @@
+"""Ruckig trajectories respect their limits and re-target online."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ambidex.servo import CommandMode, ServoInput
+from skills.control.orientation import matrix_from_rotation_vector, orientation_error
+from skills.planning.jerk_limited import (
+    CartesianJerkLimited,
+    JerkLimits,
+    JointPdGains,
+    JointTrajectoryController,
+    OnlineJerkLimited,
+    plan_joint_motion,
+)
+
+LIMITS = JerkLimits(
+    np.array([1.0, 0.5, 2.0]), np.array([2.0, 1.0, 4.0]), np.array([10.0, 5.0, 20.0])
+)
+
+
+def test_a_planned_trajectory_respects_its_limits_and_ends_at_rest_on_the_goal() -> None:
+    start, goal = np.array([0.0, 0.2, -1.0]), np.array([1.5, -0.7, 1.0])
+    motion = plan_joint_motion(start, goal, LIMITS)
+    t = np.linspace(0.0, motion.duration_s, 2001)
+    s = [motion.sample(x) for x in t]
+    v = np.array([x.velocity for x in s])
+    a = np.array([x.acceleration for x in s])
+    assert np.all(np.abs(v) <= LIMITS.max_velocity + 1e-9)
+    assert np.all(np.abs(a) <= LIMITS.max_acceleration + 1e-9)
+    jerk = np.diff(a, axis=0) / np.diff(t)[:, None]
+    assert np.all(np.abs(jerk) <= LIMITS.max_jerk * 1.001 + 1e-6)
+    end = motion.sample(motion.duration_s)
+    np.testing.assert_allclose(end.position, goal, atol=1e-9)
+    np.testing.assert_allclose(end.velocity, 0.0, atol=1e-9)
+
+
+def test_online_retargeting_continues_smoothly_within_limits() -> None:
+    otg = OnlineJerkLimited(LIMITS, 0.001, np.zeros(3))
+    otg.set_target(np.array([1.0, 1.0, 1.0]))
+    states = []
+    for k in range(6000):
+        if k == 400:
+            otg.set_target(np.array([-0.5, 0.3, 2.0]))  # reverse mid-motion
+        states.append(otg.update())
+    v = np.array([s.velocity for s in states])
+    a = np.array([s.acceleration for s in states])
+    assert np.all(np.abs(v) <= LIMITS.max_velocity + 1e-9)
+    assert np.all(np.abs(a) <= LIMITS.max_acceleration + 1e-9)
+    assert np.all(np.abs(np.diff(a, axis=0)) / 0.001 <= LIMITS.max_jerk + 1e-6)
+    assert otg.finished
+    np.testing.assert_allclose(states[-1].position, [-0.5, 0.3, 2.0], atol=1e-9)
+
+
+def test_joint_trajectory_controller_reaches_its_target_in_both_modes() -> None:
+    names = ("a", "b", "c")
+    ctl = JointTrajectoryController(np.array([0.5, -0.2, 0.1]), LIMITS)
+    assert ctl.mode is CommandMode.POSITION
+    q = np.zeros(3)
+    for k in range(3000):
+        z = np.zeros(3)
+        q = ctl.step(ServoInput(k * 0.002, 0.002, names, q, z, z, z))
+    assert ctl.finished
+    np.testing.assert_allclose(q, [0.5, -0.2, 0.1], atol=1e-9)
+    torque = JointTrajectoryController(
+        np.ones(3), LIMITS, CommandMode.TORQUE, JointPdGains(np.full(3, 100.0), np.full(3, 10.0))
+    )
+    z = np.zeros(3)
+    tau = torque.step(ServoInput(0.0, 0.001, names, z, z, z, z))
+    assert tau.shape == (3,) and np.all(np.abs(tau) < 1.0)  # starts from rest: a small torque
+
+
+def test_cartesian_smoothing_reaches_the_pose_within_its_limits() -> None:
+    T0 = np.eye(4)
+    T1 = np.eye(4)
+    T1[:3, 3] = [0.3, -0.1, 0.2]
+    T1[:3, :3] = matrix_from_rotation_vector(np.array([0.0, 0.5, 0.8]))
+    cart = CartesianJerkLimited(T0, 0.002, linear=(0.25, 1.0, 10.0))
+    cart.set_target(T1)
+    prev = T0[:3, 3]
+    for _ in range(2000):
+        T = cart.update()
+        assert np.all(np.abs(T[:3, 3] - prev) <= 0.25 * 0.002 + 1e-9)
+        prev = T[:3, 3]
+    assert cart.finished
+    np.testing.assert_allclose(T[:3, 3], T1[:3, 3], atol=1e-9)
+    eps, _ = orientation_error(T[:3, :3], T1[:3, :3])
+    assert np.linalg.norm(eps) < 1e-9
