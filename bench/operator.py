@@ -46,17 +46,17 @@ def _decode(raw, thresholds, params=None):
     return commands
 
 
-def bench_emg(decision_s: float | None = None) -> dict:
+def bench_emg(decision_s: float | None = None, strength_spread: float = 0.0) -> dict:
     thresholds = calibrate_synthetic(seed=100)
     rng = np.random.default_rng(0)
     classes = [EmgClass(c) for c in rng.choice(list(EmgClass), size=60)]
     schedule, trials = contraction_session(classes, hold_s=2.0, rest_s=2.0, start_s=1.0)
     duration_s = trials[-1].end_s + 2.0
-    raw = EmgSynthesizer(ActivationProfile.from_classes(schedule), seed=1).generate(
-        round(duration_s * RATE_HZ)
-    )
-    t0 = time.perf_counter()
+    strengths = 1.0 + strength_spread * rng.uniform(-1.0, 1.0, size=len(schedule))
+    profile = ActivationProfile.from_classes(schedule, strengths)
+    raw = EmgSynthesizer(profile, seed=1).generate(round(duration_s * RATE_HZ))
     params = EmgClassifierParams(decision_s=decision_s)
+    t0 = time.perf_counter()
     commands = _decode(raw, thresholds, params)
     wall = time.perf_counter() - t0
     report = score_session(trials, commands)
@@ -81,8 +81,18 @@ def bench_emg(decision_s: float | None = None) -> dict:
         "event_latency_max_ms": round(float(lat.max()), 1),
         "latency_trials": len(latencies),
         "session_s": round(duration_s, 1),
+        "strength_spread": strength_spread,
         "accuracy": round(report.accuracy, 3),
         "trials": report.trials,
+        "per_class": {
+            r.emg_class.value: {
+                "trials": r.trials,
+                "correct": r.correct,
+                "errors": r.errors,
+                "no_detection": r.no_detections,
+            }
+            for r in report.rows
+        },
     }
 
 
@@ -140,6 +150,7 @@ def bench_gesture() -> list[dict]:
 def main() -> None:
     print(json.dumps(bench_emg()))
     print(json.dumps(bench_emg(decision_s=0.25)))
+    print(json.dumps(bench_emg(strength_spread=0.5)))
     for line in bench_gesture():
         print(json.dumps(line))
 

@@ -8,8 +8,11 @@ Prints one JSON line per scene::
 The real-time factor is simulated time over wall time of ``world.advance`` at the scene's servo
 rate with the driver's default controller active (the position / impedance hold every robot starts
 with; it runs once per servo period like any installed controller). Render times are the median
-of RGB + depth captures of the scene's first camera (shadows off, no multisampling). Target:
-every scene at least 5x faster than real time without rendering.
+of RGB + depth captures of the scene's first camera (shadows off, no multisampling). For
+``torso_dual_arm`` the line also carries ``realtime_factor_dls15``: the same with the 15-DoF
+dual-arm DLS controller (``skills.control.dls.TaskSpaceDls`` on the ``both`` group, both
+grippers tracking targets 5 cm away) installed, as during the box task. Target: every scene at
+least 5x faster than real time without rendering.
 
 Usage: ``python bench/sim_rate.py [--sim-s 5] [--frames 10] [--scene NAME ...]``
 """
@@ -53,6 +56,25 @@ def render_ms(world: MujocoWorld, width: int, height: int, frames: int) -> float
     return float(np.median(times) * 1e3)
 
 
+def dls_realtime_factor(sim_s: float) -> float:
+    """Real-time factor of system A with the 15-DoF DLS controller driving both grippers."""
+    from skills.control.dls import TaskSpaceDls
+
+    with build_world("torso_dual_arm", seed=0) as world:
+        both = world.robot.arms["both"]
+        frames = ("left_gripper", "right_gripper")
+        ctl = TaskSpaceDls(world.robot.model, both.joint_names, frames)
+        targets = [both.frame_pose(f) for f in frames]
+        targets[0][1, 3] -= 0.05
+        targets[1][1, 3] += 0.05
+        ctl.set_targets(targets)
+        both.install(ctl)
+        world.advance(0.1)
+        t0, t_sim0 = time.perf_counter(), world.now_s()
+        world.advance(sim_s)
+        return (world.now_s() - t_sim0) / (time.perf_counter() - t0)
+
+
 def measure(scene: str, sim_s: float, frames: int) -> dict[str, object]:
     """Benchmark one scene."""
     with build_world(scene, seed=0) as world:
@@ -62,7 +84,7 @@ def measure(scene: str, sim_s: float, frames: int) -> dict[str, object]:
         world.advance(sim_s)
         wall = time.perf_counter() - t0
         physics_steps = (world.loop.steps - steps0) * world.loop.substeps
-        return {
+        out: dict[str, object] = {
             "bench": "sim_rate",
             "scene": scene,
             "servo_rate_hz": world.robot_file.servo_rate_hz,
@@ -71,6 +93,9 @@ def measure(scene: str, sim_s: float, frames: int) -> dict[str, object]:
             "render_rgbd_ms_640x480": round(render_ms(world, 640, 480, frames), 2),
             "render_rgbd_ms_320x240": round(render_ms(world, 320, 240, frames), 2),
         }
+    if scene == "torso_dual_arm":
+        out["realtime_factor_dls15"] = round(dls_realtime_factor(sim_s), 2)
+    return out
 
 
 def main() -> None:

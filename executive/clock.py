@@ -22,7 +22,7 @@ class TickClock(Protocol):
         """Start the clock (time 0 is now)."""
 
     def wait_until(self, t_s: float) -> float:
-        """Block until run time ``t_s`` [s]; return how late it is reached [s] (0 when simulated)."""
+        """Block until run time ``t_s`` [s]; return how late it was reached [s] (0 if simulated)."""
 
     def now_s(self) -> float:
         """Wall time since ``start`` [s] (simulated clocks: the last time waited for)."""

@@ -6,6 +6,7 @@ read ``PATH:LINE:COL: error: MESSAGE``. The file format is described in README.m
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -297,10 +298,11 @@ class _NodeLoader:
         if not isinstance(relative, str) or not relative:
             problems.add(file_mark, "include 'file' must be a path")
             return None
-        path = (yf.path.parent / relative).resolve()
-        if path in self.stack:
-            chain = " -> ".join(p.name for p in [*self.stack[self.stack.index(path) :], path])
-            problems.add(file_mark, f"include cycle: {chain}")
+        path = Path(os.path.normpath(yf.path.parent / relative))
+        resolved = path.resolve()
+        if resolved in self.stack:
+            cycle = [*self.stack[self.stack.index(resolved) :], resolved]
+            problems.add(file_mark, f"include cycle: {' -> '.join(p.name for p in cycle)}")
             return None
         if not path.is_file():
             problems.add(file_mark, f"subtree file '{relative}' not found (looked for {path})")

@@ -51,9 +51,7 @@ def report_validation(
         else:
             where = value_mark(yf, value_nodes.get(field_name), loc[1:], mark)
             dotted = ".".join(str(p) for p in loc) or "parameters"
-            problems.add(
-                where, f"parameter '{dotted}' of {what}: {message} (got {err['input']!r})"
-            )
+            problems.add(where, f"parameter '{dotted}' of {what}: {message} (got {err['input']!r})")
 
 
 def value_mark(yf: YamlFile, node: yaml.Node | None, rest: tuple[Any, ...], default: Mark) -> Mark:

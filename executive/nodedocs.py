@@ -79,9 +79,7 @@ def _selected(types: Sequence[str]) -> list[NodeSpec]:
     by_name = {s.type_name: s for s in specs}
     missing = [t for t in types if t not in by_name]
     if missing:
-        raise ConfigError(
-            f"unknown node type '{missing[0]}'{suggest(missing[0], list(by_name))}"
-        )
+        raise ConfigError(f"unknown node type '{missing[0]}'{suggest(missing[0], list(by_name))}")
     return [by_name[t] for t in types]
 
 

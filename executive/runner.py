@@ -187,7 +187,7 @@ class Runner:
             raise SetupError(f"setup failed: {e}") from e
 
     def run(self) -> RunResult:
-        """Set up, tick until done, halt safely; install a SIGINT handler when on the main thread."""
+        """Set up, tick until done, halt safely (SIGINT halts too when on the main thread)."""
         previous: Any = None
         on_main = threading.current_thread() is threading.main_thread()
         if on_main:
@@ -262,6 +262,9 @@ class Runner:
             raise
         finally:
             halted = self._halt()
+            extra: dict[str, Any] = {"halted": halted}
+            if error is not None:
+                extra["error"] = f"{type(error).__name__}: {error}"
             final = outcome or Outcome.ERROR
             result = RunResult(
                 outcome=final,
@@ -272,14 +275,14 @@ class Runner:
                 metrics=self.metrics.metrics,
                 events_delivered=self.bus.cursor(),
                 run_dir=str(self.recorder.run_dir) if self.recorder is not None else None,
-                extra={"error": f"{type(error).__name__}: {error}"} if error is not None else {},
+                extra=extra,
             )
             if self.recorder is not None:
                 self.recorder.finish(result.summary())
         return result
 
     def _halt(self) -> bool:
-        """Stop the tree if anything still runs (terminate on every running leaf), close the world."""
+        """Stop the tree if anything runs (terminate on running leaves), close the world."""
         halted = False
         try:
             if any(n.status is Status.RUNNING for n in self.nodes):

@@ -148,4 +148,3 @@ def _events_section(yf: YamlFile, node: yaml.Node, problems: Problems) -> Script
                 problems, yf, e, yf.mark(item), key_marks, value_nodes, "timeline entry", known
             )
     return ScriptedTimeline(entries)
-

@@ -102,9 +102,9 @@ def render_svg(rows: Sequence[NodeRow], statuses: Sequence[str] | None = None) -
         ExecutiveError: Graphviz is not installed (install the Debian ``graphviz`` package).
     """
     try:
-        data = to_dot(rows, statuses).create_svg()
+        data = to_dot(rows, statuses).create(format="svg")
     except FileNotFoundError as e:
         raise ExecutiveError(
             "drawing svg needs Graphviz 'dot'; install the Debian package 'graphviz'"
         ) from e
-    return bytes(data).decode("utf-8")
+    return data.decode("utf-8") if isinstance(data, bytes) else str(data)

@@ -31,7 +31,9 @@ class MoveHeldObjectParams(BaseModel):
     arm: str = Field("both", min_length=1, description="joint group holding the box")
     target_key: str = bb_read("/operator/box_pose", "desired box pose (4x4) [m]; '' for fixed")
     box_pose_key: str = bb_read(
-        "", "box pose estimate (4x4) fixing the grasp; '' = midpoint of the palms"
+        "/box/pose",
+        "box pose estimate (4x4) that fixes the grasp; '' = a frame at the palms' midpoint "
+        "with y from the right palm to the left one and z up",
     )
     target_xyz_m: tuple[float, float, float] | None = Field(
         None, description="fixed desired box position when target_key is '' [m]"
@@ -44,11 +46,28 @@ class MoveHeldObjectParams(BaseModel):
     )
     position_tolerance_m: float = Field(0.005, gt=0, description="arrival radius [m]")
     orientation_tolerance_rad: float = Field(0.03, gt=0, description="arrival angle [rad]")
+    position_gain_per_s: float = Field(
+        8.0, gt=0, le=50, description="K of the box task's position rows while moving [1/s]"
+    )
+    orientation_gain_per_s: float = Field(
+        8.0, gt=0, le=50, description="K of the box task's orientation rows while moving [1/s]"
+    )
     max_speed_m_s: float = Field(0.1, gt=0, le=2, description="smoother velocity limit [m/s]")
     max_acceleration_m_s2: float = Field(0.3, gt=0, description="smoother acceleration [m/s^2]")
     max_jerk_m_s3: float = Field(3.0, gt=0, description="smoother jerk limit [m/s^3]")
     max_angular_speed_rad_s: float = Field(0.4, gt=0, description="smoother [rad/s]")
     timeout_s: float = Field(60.0, gt=0, description="fail when not arrived after this long [s]")
+
+
+def palm_frame(poses: list[np.ndarray]) -> np.ndarray:
+    """A box frame at the palms' midpoint: y from the right palm to the left one, z up."""
+    p_l, p_r = poses[0][:3, 3], poses[1][:3, 3]
+    y = (p_l - p_r) / np.linalg.norm(p_l - p_r)
+    z = np.array([0.0, 0.0, 1.0]) - y[2] * y
+    z /= np.linalg.norm(z)
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = np.cross(y, z), y, z, 0.5 * (p_l + p_r)
+    return T
 
 
 @register_leaf("move_held_object", MoveHeldObjectParams, category="control")
@@ -93,12 +112,11 @@ class MoveHeldObject(ArmLeaf):
             if key and self._bb.exists(key):
                 T_box = pose_from_value(self._bb.get(key), self.name, key)
             else:
-                poses = ctl.setpoint_poses()
-                T_box = poses[0].copy()
-                T_box[:3, 3] = 0.5 * (poses[0][:3, 3] + poses[1][:3, 3])
+                T_box = palm_frame(ctl.setpoint_poses())
             ctl.hold_object(T_box)
         ctl.squeeze.resume()
         p = self.params
+        ctl.set_gains(p.position_gain_per_s, p.orientation_gain_per_s)
         start = ctl.object_target
         assert start is not None
         self._smoother = SmoothedTargets(

@@ -34,9 +34,13 @@ class ServoToTargetParams(DlsLeafParams):
     )
     faces: tuple[str, str] = Field(("+y", "-y"), description="grasp faces by outward normal")
     standoff_m: float = Field(
-        0.005, ge=0, le=0.5, description="pre-grasp distance of the palms outside the faces [m]"
+        0.003,
+        ge=0,
+        le=0.5,
+        description="pre-grasp distance of the palms outside the faces [m]; the squeeze closes "
+        "it at K_f f_d (0.3 mm/s by default), so keep it to a few millimetres",
     )
-    position_tolerance_m: float = Field(0.003, gt=0, description="success radius [m]")
+    position_tolerance_m: float = Field(0.0005, gt=0, description="success radius [m]")
     orientation_tolerance_rad: float = Field(0.02, gt=0, description="success angle [rad]")
     keep_in_view: bool = Field(True, description="penalise wrist cameras that lose the box")
     view_max_angle_rad: float = Field(

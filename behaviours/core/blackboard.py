@@ -9,14 +9,18 @@ from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
 
 from behaviours.core.compare import CompareOp, compare
-from behaviours.registry import bb_read, bb_write, register_leaf
+from behaviours.registry import BLACKBOARD_EXTRA, register_leaf
 
 
 class CheckBlackboardParams(BaseModel):
     """Parameters of ``check_blackboard``."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    key: str = bb_read(..., "blackboard key to check, e.g. /box/grasped (key.attr reads a field)")
+    key: str = Field(
+        ...,
+        description="blackboard key to check, e.g. /box/grasped (key.attr reads a field)",
+        json_schema_extra={BLACKBOARD_EXTRA: "read"},
+    )
     op: CompareOp = Field(CompareOp.EQ, description="comparison: eq ne lt le gt ge exists")
     value: Any = Field(True, description="value the key is compared with (same unit as the key)")
 
@@ -50,7 +54,11 @@ class SetBlackboardParams(BaseModel):
     """Parameters of ``set_blackboard``."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    key: str = bb_write(..., "blackboard key to write, e.g. /task/phase")
+    key: str = Field(
+        ...,
+        description="blackboard key to write, e.g. /task/phase",
+        json_schema_extra={BLACKBOARD_EXTRA: "write"},
+    )
     value: Any = Field(..., description="value to write (any YAML value)")
     overwrite: bool = Field(True, description="false: keep an existing value and still succeed")
 

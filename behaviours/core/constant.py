@@ -17,28 +17,37 @@ class NoParams(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
-@register_leaf("success", NoParams, category="core")
-class AlwaysSuccess(py_trees.behaviours.Success):
-    """Always succeed."""
+class _Constant(py_trees.behaviour.Behaviour):
+    STATUS = py_trees.common.Status.SUCCESS
 
     def __init__(self, name: str, params: NoParams) -> None:
         super().__init__(name)
+        self.params = params
+
+    def update(self) -> py_trees.common.Status:
+        """Return the fixed status."""
+        return self.STATUS
+
+
+@register_leaf("success", NoParams, category="core")
+class AlwaysSuccess(_Constant):
+    """Always succeed."""
+
+    STATUS = py_trees.common.Status.SUCCESS
 
 
 @register_leaf("failure", NoParams, category="core")
-class AlwaysFailure(py_trees.behaviours.Failure):
+class AlwaysFailure(_Constant):
     """Always fail."""
 
-    def __init__(self, name: str, params: NoParams) -> None:
-        super().__init__(name)
+    STATUS = py_trees.common.Status.FAILURE
 
 
 @register_leaf("running", NoParams, category="core")
-class AlwaysRunning(py_trees.behaviours.Running):
+class AlwaysRunning(_Constant):
     """Always run."""
 
-    def __init__(self, name: str, params: NoParams) -> None:
-        super().__init__(name)
+    STATUS = py_trees.common.Status.RUNNING
 
 
 class StatusName(StrEnum):

@@ -11,9 +11,10 @@ import py_trees
 from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from ambidex.errors import BehaviourError
 from behaviours.context import context_from_kwargs
 from behaviours.core.compare import CompareOp, compare
-from behaviours.registry import NodeKind, NodeSpec, bb_read, register
+from behaviours.registry import BLACKBOARD_EXTRA, NodeKind, NodeSpec, register
 
 Behaviour = py_trees.behaviour.Behaviour
 
@@ -74,7 +75,11 @@ class GuardParams(BaseModel):
     """Parameters of ``eternal_guard``."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    key: str = bb_read(..., "blackboard key the condition reads, e.g. /operator/deadman")
+    key: str = Field(
+        ...,
+        description="blackboard key the condition reads, e.g. /operator/deadman",
+        json_schema_extra={BLACKBOARD_EXTRA: "read"},
+    )
     op: CompareOp = Field(CompareOp.EQ, description="comparison: eq ne lt le gt ge exists")
     value: Any = Field(True, description="value the key is compared with (same unit as the key)")
 
@@ -92,7 +97,7 @@ class SimTimeout(py_trees.decorators.Timeout):
 
     def _clock(self) -> float:
         if self._now_s is None:
-            raise py_trees.behaviour.BehaviourError(f"{self.name}: ticked before setup()")
+            raise BehaviourError(f"{self.name}: ticked before setup()")
         return self._now_s()
 
     def initialise(self) -> None:

@@ -9,6 +9,7 @@ import py_trees
 from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
 
+from ambidex.errors import BehaviourError
 from behaviours.context import EventView, context_from_kwargs
 from behaviours.registry import bb_write, register_leaf
 
@@ -31,7 +32,7 @@ class WaitForEventParams(BaseModel):
 
 def _events(node: py_trees.behaviour.Behaviour, view: EventView | None) -> EventView:
     if view is None:
-        raise py_trees.behaviour.BehaviourError(f"{node.name}: ticked before setup()")
+        raise BehaviourError(f"{node.name}: ticked before setup()")
     return view
 
 

@@ -8,6 +8,7 @@ import py_trees
 from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
 
+from ambidex.errors import BehaviourError
 from behaviours.context import EventView, context_from_kwargs
 from behaviours.registry import register_leaf
 
@@ -33,16 +34,18 @@ class Wait(py_trees.behaviour.Behaviour):
         """Take the run's clock from the context."""
         self._events = context_from_kwargs(kwargs, self.name).events
 
+    def _view(self) -> EventView:
+        if self._events is None:
+            raise BehaviourError(f"{self.name}: ticked before setup()")
+        return self._events
+
     def initialise(self) -> None:
         """Start the countdown."""
-        if self._events is None:
-            raise py_trees.behaviour.BehaviourError(f"{self.name}: ticked before setup()")
-        self._end_s = self._events.now_s() + self.params.duration_s
+        self._end_s = self._view().now_s() + self.params.duration_s
 
     def update(self) -> Status:
         """Succeed once the duration has passed."""
-        assert self._events is not None  # set in setup, checked in initialise
-        left = self._end_s - self._events.now_s()
+        left = self._end_s - self._view().now_s()
         if left <= 1e-9:
             self.feedback_message = "done"
             return Status.SUCCESS

@@ -8,7 +8,7 @@ arm there.
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 import py_trees
@@ -16,7 +16,7 @@ from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from ambidex.errors import BehaviourError
-from behaviours.context import EventView, MetricsSink, context_from_kwargs
+from behaviours.operator.base import OperatorLeaf
 from behaviours.registry import bb_read, bb_write, register_leaf
 from skills.operator.emg_classes import ADJUST_DIRECTION, EmgClass, class_of_event
 from skills.operator.emg_correction import ApproachCorrection, CorrectionParams
@@ -55,14 +55,12 @@ class EmgAdjustParams(BaseModel):
 
 
 @register_leaf("emg_adjust", EmgAdjustParams, category="operator")
-class EmgAdjust(py_trees.behaviour.Behaviour):
+class EmgAdjust(OperatorLeaf):
     """Step the hand target along its approach axis on EMG adjust commands; succeed on grasp."""
 
     def __init__(self, name: str, params: EmgAdjustParams) -> None:
         super().__init__(name)
         self.params = params
-        self._view: EventView | None = None
-        self._metrics: MetricsSink | None = None
         self._correction = ApproachCorrection(
             CorrectionParams(
                 params.initial_step_m, params.min_step_m, params.min_offset_m, params.max_offset_m
@@ -78,19 +76,9 @@ class EmgAdjust(py_trees.behaviour.Behaviour):
         if params.offset_key:
             self._bb.register_key(params.offset_key, access=py_trees.common.Access.WRITE)
 
-    def setup(self, **kwargs: Any) -> None:
-        """Take the event view and metrics sink from the context."""
-        ctx = context_from_kwargs(kwargs, self.name)
-        self._view, self._metrics = ctx.events, ctx.metrics
-
-    def _events(self) -> EventView:
-        if self._view is None:
-            raise BehaviourError(f"{self.name}: ticked before setup()")
-        return self._view
-
     def initialise(self) -> None:
         """Read the start pose, reset the correction, and write the start as the first target."""
-        view = self._events()
+        view = self.events()
         self._cursor = view.cursor()
         self._start_s = view.now_s()
         self._steps = 0
@@ -120,7 +108,7 @@ class EmgAdjust(py_trees.behaviour.Behaviour):
 
     def update(self) -> Status:
         """Apply each new adjust command; succeed on grasp; fail on the timeout."""
-        view = self._events()
+        view = self.events()
         p = self.params
         for event in view.events_after(self._cursor, ("adjust", "grasp")):
             if p.sources and event.source not in p.sources:

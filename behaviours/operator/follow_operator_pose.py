@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import py_trees
 from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
 
 from ambidex.errors import BehaviourError
-from behaviours.context import EventView, MetricsSink, context_from_kwargs
+from behaviours.operator.base import OperatorLeaf
 from behaviours.registry import bb_write, register_leaf
 from skills.operator.deadman import DeadmanMonitor
 
@@ -30,14 +28,12 @@ class FollowOperatorPoseParams(BaseModel):
 
 
 @register_leaf("follow_operator_pose", FollowOperatorPoseParams, category="operator")
-class FollowOperatorPose(py_trees.behaviour.Behaviour):
+class FollowOperatorPose(OperatorLeaf):
     """Copy the newest box-pose command onto the blackboard; fail when the operator goes quiet."""
 
     def __init__(self, name: str, params: FollowOperatorPoseParams) -> None:
         super().__init__(name)
         self.params = params
-        self._view: EventView | None = None
-        self._metrics: MetricsSink | None = None
         self._deadman = DeadmanMonitor(params.deadman_s)
         self._cursor = 0
         self._last_stamp: float | None = None
@@ -45,19 +41,9 @@ class FollowOperatorPose(py_trees.behaviour.Behaviour):
         self._bb = self.attach_blackboard_client(name=name)
         self._bb.register_key(params.target_key, access=py_trees.common.Access.WRITE)
 
-    def setup(self, **kwargs: Any) -> None:
-        """Take the event view and metrics sink from the context."""
-        ctx = context_from_kwargs(kwargs, self.name)
-        self._view, self._metrics = ctx.events, ctx.metrics
-
-    def _events(self) -> EventView:
-        if self._view is None:
-            raise BehaviourError(f"{self.name}: ticked before setup()")
-        return self._view
-
     def initialise(self) -> None:
         """Start the dead-man clock; only commands fresher than ``deadman_s`` count."""
-        view = self._events()
+        view = self.events()
         self._deadman.start(view.now_s())
         self._cursor = view.cursor()
         self._last_stamp = None
@@ -65,7 +51,7 @@ class FollowOperatorPose(py_trees.behaviour.Behaviour):
 
     def update(self) -> Status:
         """Write a fresh command, succeed on ``until_event``, fail when the command is stale."""
-        view = self._events()
+        view = self.events()
         p = self.params
         if p.until_event and view.events_after(self._cursor, (p.until_event,)):
             self.feedback_message = f"'{p.until_event}' received after {self._updates} updates"

@@ -2,14 +2,10 @@
 
 from __future__ import annotations
 
-from typing import Any
-
-import py_trees
 from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
 
-from ambidex.errors import BehaviourError
-from behaviours.context import EventView, context_from_kwargs
+from behaviours.operator.base import OperatorLeaf
 from behaviours.registry import register_leaf
 from skills.operator.deadman import DeadmanMonitor
 
@@ -25,31 +21,21 @@ class OperatorDeadmanParams(BaseModel):
 
 
 @register_leaf("operator_deadman", OperatorDeadmanParams, category="guards")
-class OperatorDeadman(py_trees.behaviour.Behaviour):
+class OperatorDeadman(OperatorLeaf):
     """Teleoperation dead-man: RUNNING while commands arrive, FAILURE once they stop."""
 
     def __init__(self, name: str, params: OperatorDeadmanParams) -> None:
         super().__init__(name)
         self.params = params
-        self._view: EventView | None = None
         self._deadman = DeadmanMonitor(params.timeout_s)
-
-    def setup(self, **kwargs: Any) -> None:
-        """Take the event view from the context."""
-        self._view = context_from_kwargs(kwargs, self.name).events
-
-    def _events(self) -> EventView:
-        if self._view is None:
-            raise BehaviourError(f"{self.name}: ticked before setup()")
-        return self._view
 
     def initialise(self) -> None:
         """Start the clock: a command is required within ``timeout_s``."""
-        self._deadman.start(self._events().now_s())
+        self._deadman.start(self.events().now_s())
 
     def update(self) -> Status:
         """Running while fresh, failure when stale."""
-        view = self._events()
+        view = self.events()
         cmd = view.latest_command(self.params.command)
         status = self._deadman.check(view.now_s(), None if cmd is None else cmd.stamp_s)
         if status.alive:

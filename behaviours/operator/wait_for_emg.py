@@ -4,12 +4,10 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-import py_trees
-from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
 
-from ambidex.errors import BehaviourError
-from behaviours.context import EventView, context_from_kwargs
+from ambidex.events import Event
+from behaviours.operator.base import EventWaitLeaf
 from behaviours.registry import bb_write, register_leaf
 from skills.operator.emg_classes import EmgClass, class_of_event
 
@@ -36,59 +34,30 @@ class WaitForEmgParams(BaseModel):
 
 
 @register_leaf("wait_for_emg", WaitForEmgParams, category="operator")
-class WaitForEmg(py_trees.behaviour.Behaviour):
+class WaitForEmg(EventWaitLeaf):
     """Run until an EMG command (adjust or grasp) of the chosen class arrives, then succeed."""
 
     def __init__(self, name: str, params: WaitForEmgParams) -> None:
-        super().__init__(name)
+        super().__init__(
+            name,
+            EMG_EVENT_NAMES,
+            f"a {params.emg_class} EMG command",
+            params.timeout_s,
+            params.payload_to,
+        )
         self.params = params
-        self._view: EventView | None = None
-        self._cursor = 0
-        self._start_s = 0.0
-        if params.payload_to:
-            self._bb = self.attach_blackboard_client(name=name)
-            self._bb.register_key(params.payload_to, access=py_trees.common.Access.WRITE)
 
-    def setup(self, **kwargs: Any) -> None:
-        """Take the event view from the context."""
-        self._view = context_from_kwargs(kwargs, self.name).events
-
-    def _events(self) -> EventView:
-        if self._view is None:
-            raise BehaviourError(f"{self.name}: ticked before setup()")
-        return self._view
-
-    def initialise(self) -> None:
-        """Only commands delivered from now on count."""
-        view = self._events()
-        self._cursor = view.cursor()
-        self._start_s = view.now_s()
-
-    def update(self) -> Status:
-        """Succeed on a matching command, fail on the timeout, run otherwise."""
-        view = self._events()
+    def accept(self, event: Event) -> dict[str, Any] | None:
+        """The payload, with the class, of a command of the wanted class."""
         p = self.params
-        for event in view.events_after(self._cursor, EMG_EVENT_NAMES):
-            if p.sources and event.source not in p.sources:
-                continue
-            emg_class = class_of_event(event.name, event.payload)
-            if emg_class is None or emg_class == EmgClass.REST:
-                continue
-            if p.emg_class != "any" and emg_class != p.emg_class:
-                continue
-            confidence = event.payload.get("confidence")
-            if isinstance(confidence, int | float) and confidence < p.min_confidence:
-                continue
-            if p.payload_to:
-                self._bb.set(p.payload_to, dict(event.payload) | {"emg_class": emg_class.value})
-            self.feedback_message = (
-                f"{emg_class.value} from {event.source} at {event.stamp_s:.3f} s"
-            )
-            return Status.SUCCESS
-        self._cursor = view.cursor()
-        waited = view.now_s() - self._start_s
-        if p.timeout_s is not None and waited >= p.timeout_s:
-            self.feedback_message = f"no {p.emg_class} EMG command within {p.timeout_s} s"
-            return Status.FAILURE
-        self.feedback_message = f"waiting for {p.emg_class} EMG command ({waited:.2f} s)"
-        return Status.RUNNING
+        if p.sources and event.source not in p.sources:
+            return None
+        emg_class = class_of_event(event.name, event.payload)
+        if emg_class is None or emg_class == EmgClass.REST:
+            return None
+        if p.emg_class != "any" and emg_class != p.emg_class:
+            return None
+        confidence = event.payload.get("confidence")
+        if isinstance(confidence, int | float) and confidence < p.min_confidence:
+            return None
+        return dict(event.payload) | {"emg_class": emg_class.value}

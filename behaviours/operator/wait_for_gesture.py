@@ -4,13 +4,10 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-import py_trees
-from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
 
-from ambidex.errors import BehaviourError
 from ambidex.events import Event
-from behaviours.context import EventView, context_from_kwargs
+from behaviours.operator.base import EventWaitLeaf
 from behaviours.registry import bb_write, register_leaf
 
 
@@ -47,52 +44,19 @@ def accepts(params: WaitForGestureParams, event: Event) -> bool:
 
 
 @register_leaf("wait_for_gesture", WaitForGestureParams, category="operator")
-class WaitForGesture(py_trees.behaviour.Behaviour):
+class WaitForGesture(EventWaitLeaf):
     """Run until a gesture (or any source's event) with the wanted meaning arrives, then succeed."""
 
     def __init__(self, name: str, params: WaitForGestureParams) -> None:
-        super().__init__(name)
+        super().__init__(
+            name,
+            (params.event,),
+            f"a gesture meaning '{params.event}'",
+            params.timeout_s,
+            params.payload_to,
+        )
         self.params = params
-        self._view: EventView | None = None
-        self._cursor = 0
-        self._start_s = 0.0
-        if params.payload_to:
-            self._bb = self.attach_blackboard_client(name=name)
-            self._bb.register_key(params.payload_to, access=py_trees.common.Access.WRITE)
 
-    def setup(self, **kwargs: Any) -> None:
-        """Take the event view from the context."""
-        self._view = context_from_kwargs(kwargs, self.name).events
-
-    def _events(self) -> EventView:
-        if self._view is None:
-            raise BehaviourError(f"{self.name}: ticked before setup()")
-        return self._view
-
-    def initialise(self) -> None:
-        """Only gestures delivered from now on count."""
-        view = self._events()
-        self._cursor = view.cursor()
-        self._start_s = view.now_s()
-
-    def update(self) -> Status:
-        """Succeed on a matching event, fail on the timeout, run otherwise."""
-        view = self._events()
-        p = self.params
-        for event in view.events_after(self._cursor, (p.event,)):
-            if not accepts(p, event):
-                continue
-            if p.payload_to:
-                self._bb.set(p.payload_to, dict(event.payload))
-            gesture = event.payload.get("gesture", event.name)
-            self.feedback_message = (
-                f"'{p.event}' ({gesture}) from {event.source} at {event.stamp_s:.3f} s"
-            )
-            return Status.SUCCESS
-        self._cursor = view.cursor()
-        waited = view.now_s() - self._start_s
-        if p.timeout_s is not None and waited >= p.timeout_s:
-            self.feedback_message = f"no gesture meaning '{p.event}' within {p.timeout_s} s"
-            return Status.FAILURE
-        self.feedback_message = f"waiting for a gesture meaning '{p.event}' ({waited:.2f} s)"
-        return Status.RUNNING
+    def accept(self, event: Event) -> dict[str, Any] | None:
+        """The event's payload if it passes the filter."""
+        return dict(event.payload) if accepts(self.params, event) else None

@@ -7,18 +7,17 @@ from typing import Any
 import numpy as np
 import py_trees
 from py_trees.common import Status
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
 
 from ambidex.errors import BehaviourError
 from behaviours.context import MetricsSink, context_from_kwargs
+from behaviours.perception.workspace import Vec3, WorkspaceParams
 from behaviours.registry import bb_write, register_leaf
 from drivers.interfaces import Camera
 from skills.perception.cloud_box import CloudBoxEstimate, CloudBoxEstimator, CloudBoxParams
 
-Vec3 = tuple[float, float, float]
 
-
-class EstimateBoxCloudParams(BaseModel):
+class EstimateBoxCloudParams(WorkspaceParams):
     """Parameters of ``estimate_box_cloud`` (defaults: the ``dual_panda`` scene)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)

@@ -7,24 +7,23 @@ from typing import Any
 import numpy as np
 import py_trees
 from py_trees.common import Status
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
 
 from ambidex.errors import BehaviourError
 from behaviours.context import MetricsSink, context_from_kwargs
+from behaviours.perception.workspace import Vec3, WorkspaceParams
 from behaviours.registry import bb_write, register_leaf
 from drivers.interfaces import Camera
 from skills.perception.grasp_points import GraspPointParams, GraspPointRanker
 
-Vec3 = tuple[float, float, float]
 
-
-class RankGraspPointsParams(BaseModel):
+class RankGraspPointsParams(WorkspaceParams):
     """Parameters of ``rank_grasp_points`` (defaults: the ``arm_hand`` scene)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     camera: str = Field("scene", min_length=1, description="RGB-D camera that sees the table")
     workspace_lower_m: Vec3 = Field(
-        (0.25, -0.45, 0.3), description="lower corner of the world crop box [m]"
+        (0.42, -0.45, 0.25), description="lower corner of the world crop box [m] (arm outside)"
     )
     workspace_upper_m: Vec3 = Field(
         (0.95, 0.45, 0.9), description="upper corner of the world crop box [m]"

@@ -113,7 +113,7 @@ class MujocoArm:
         return max(readings.values(), key=lambda w: float(np.linalg.norm(w[:3])))
 
     def wrenches(self) -> dict[str, np.ndarray]:
-        """Wrench per F/T sensor of this group (sensor name -> (force, torque)), dropped ones left out."""
+        """Wrench per F/T sensor of this group by sensor name (sensors that dropped out: absent)."""
         measured = self._loop.measurement().wrenches
         return {n: measured[n].copy() for n in self._ft_sensors if n in measured}
 

@@ -17,6 +17,13 @@ import numpy as np
 from ambidex.errors import ConfigError
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    # np.cross costs ~30 us per call (axis handling); this runs on every servo step.
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
 class WristFtSensor:
     """One wrist F/T sensor.
 
@@ -52,5 +59,5 @@ class WristFtSensor:
         # sensordata is the parent's wrench on the hand (site frame): the environment's is what
         # balances it together with the hand's weight.
         f = -(R @ d.sensordata[self._f]) - weight
-        t = -(R @ d.sensordata[self._t]) - np.cross(R @ self._com_in_site, weight)
+        t = -(R @ d.sensordata[self._t]) - _cross(R @ self._com_in_site, weight)
         return np.concatenate([f, t])

@@ -66,6 +66,7 @@ class _Installed:
     owner: str
     index: np.ndarray
     controller: ServoController
+    names: tuple[str, ...] = ()
 
 
 class ServoLoop:
@@ -120,7 +121,9 @@ class ServoLoop:
         self.drive.reset(q)
         self._modes[:] = MODE_CODES[CommandMode.POSITION]
         self._values[:] = q
-        self._installed = [_Installed("robot", np.arange(len(self.joint_names)), HoldPosition())]
+        self._installed = [
+            _Installed("robot", np.arange(len(self.joint_names)), HoldPosition(), self.joint_names)
+        ]
         self._history.clear()
         self._latest_stamp = -1.0
 
@@ -206,6 +209,8 @@ class ServoLoop:
             if len(rest):
                 keep.append(_Installed(item.owner, rest, HoldPosition()))
         keep.append(_Installed(owner, np.array(index, dtype=int), ctrl))
+        for item in keep:
+            item.names = tuple(self.joint_names[k] for k in item.index)
         self._installed = keep
 
     def step(self) -> None:
@@ -217,7 +222,7 @@ class ServoLoop:
             inp = ServoInput(
                 stamp_s=m.stamp_s,
                 dt_s=self.dt_s,
-                joint_names=tuple(self.joint_names[k] for k in idx),
+                joint_names=item.names,
                 q=m.q[idx],
                 dq=m.dq[idx],
                 tau_measured=m.tau_measured[idx],

@@ -88,9 +88,10 @@ class MujocoWorld:
             if jid < 0:
                 raise ConfigError(f"scene {name}: home names unknown joint {joint!r}")
             self.data.qpos[self.model.jnt_qposadr[jid]] = q
-        for k in range(self.model.nu):
-            jid = self.model.actuator_trnid[k, 0]
-            self.data.ctrl[k] = self.data.qpos[self.model.jnt_qposadr[jid]]
+        for k in range(self.model.nu):  # position servos start at rest where the joints are
+            if self.model.actuator_biastype[k] == mujoco.mjtBias.mjBIAS_AFFINE:
+                jid = self.model.actuator_trnid[k, 0]
+                self.data.ctrl[k] = self.data.qpos[self.model.jnt_qposadr[jid]]
         if on_compiled is not None:
             mujoco.mj_kinematics(self.model, self.data)
             on_compiled(self.model, self.data)

@@ -16,6 +16,7 @@ from typing import IO, Any
 
 from ambidex.errors import DriverError
 from ambidex.events import Event, EventSink
+from drivers.operator.line_reader import LineReader
 
 
 def parse_line(line: str) -> tuple[str, dict[str, Any]] | None:
@@ -50,48 +51,32 @@ class KeyboardEventSource:
     """
 
     def __init__(self, stream: IO[str] | None = None, source_name: str = "keyboard") -> None:
-        self._stream = stream if stream is not None else sys.stdin
         self.source_name = source_name
+        self._lock = threading.Lock()
         self._pending: list[tuple[str, dict[str, Any]]] = []
         self.errors: list[str] = []
-        self._lines = 0
-        self._eof = False
-        self._cond = threading.Condition()
-        self._thread = threading.Thread(target=self._run, name="keyboard-events", daemon=True)
-        self._thread.start()
+        self.reader = LineReader(
+            stream if stream is not None else sys.stdin, self._handle, "keyboard-events"
+        )
 
-    def _run(self) -> None:
-        for line in iter(self._stream.readline, ""):
-            try:
-                parsed = parse_line(line)
-            except DriverError as e:
-                parsed = None
-                with self._cond:
-                    self.errors.append(str(e))
-            with self._cond:
-                self._lines += 1
-                if parsed is not None:
-                    self._pending.append(parsed)
-                self._cond.notify_all()
-        with self._cond:
-            self._eof = True
-            self._cond.notify_all()
+    def _handle(self, number: int, line: str) -> None:
+        try:
+            parsed = parse_line(line)
+        except DriverError as e:
+            with self._lock:
+                self.errors.append(f"line {number}: {e}")
+            return
+        if parsed is not None:
+            with self._lock:
+                self._pending.append(parsed)
 
     def wait_for_lines(self, count: int, timeout_s: float) -> bool:
         """Block until ``count`` lines were read in all (or the stream ended); True if they were."""
-        with self._cond:
-            self._cond.wait_for(lambda: self._lines >= count or self._eof, timeout=timeout_s)
-            return self._lines >= count
-
-    @property
-    def at_eof(self) -> bool:
-        """The stream has ended."""
-        with self._cond:
-            return self._eof
+        return self.reader.wait_for_lines(count, timeout_s)
 
     def poll(self, now_s: float, sink: EventSink) -> None:
         """Publish every line read since the last poll as an event stamped ``now_s``."""
-        with self._cond:
+        with self._lock:
             pending, self._pending = self._pending, []
         for name, payload in pending:
             sink.publish_event(Event(name, self.source_name, now_s, payload))

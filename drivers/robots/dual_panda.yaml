@@ -13,7 +13,7 @@ drive:
   damping: 50.0
   stiffness_scale: [1.0, 1.0, 1.0, 1.0, 0.4167, 0.25, 0.0833,
                     1.0, 1.0, 1.0, 1.0, 0.4167, 0.25, 0.0833]
-  armature: 0.1
+  armature: 0.0  # none: the momentum observer's pinocchio model has no rotor inertia either
 gravity_compensation: true
 groups:
   left:

@@ -247,6 +247,15 @@ class TaskSpaceDls:
         self._kin = _StepKinematics(model, all_frames)
         self.monitors = MonitorList()
 
+    def set_gains(self, position_gain_per_s: float, orientation_gain_per_s: float) -> None:
+        """Retarget K of the position and quaternion-vector rows [1/s] while running."""
+        if position_gain_per_s <= 0 or orientation_gain_per_s <= 0:
+            raise SkillError("DLS: gains must be > 0")
+        self._K = np.tile(
+            np.r_[np.full(3, position_gain_per_s), np.full(3, orientation_gain_per_s)],
+            len(self._frames),
+        )
+
     def set_rest_configuration(self, q_full: np.ndarray) -> None:
         """Positions of the model's joints outside the servo group (default: neutral) [rad]."""
         q_full = np.array(q_full, dtype=float)

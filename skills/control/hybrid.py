@@ -12,10 +12,12 @@ Around a point of interest ``cr`` rigidly attached to the tip (offset ``r`` in t
   Cartesian inertia ``Lambda = (J M^-1 J^T)^-1`` by the factorisation design
   ``D = zeta (Lambda^1/2 K^1/2 + K^1/2 Lambda^1/2)``.
 - ``rho_imp`` (adaptive stiffness) fades the stiffness along ``z`` from 1 when the point is more
-  than ``delta_imp`` (1 cm) short of its target along ``z`` to 0 at the target and beyond, so
-  the force loop alone sets the squeeze.
-- ``rho_frc`` (disabling factor) fades the force command from 1 at the target to 0 when the point
-  is ``delta_frc`` (5 cm) or more away from it, so an arm pulled off the object stops pushing.
+  than ``delta_imp`` (1 cm) from its target along ``z`` (either side) to 0 at the target, so the
+  force loop alone sets the squeeze while a target moved away still pulls the tip back.
+- ``rho_frc`` (disabling factor) fades the force command from 1 at the contact point to 0 when
+  the point of interest is ``delta_frc`` (5 cm) or more away from it, so an arm pulled off the
+  object stops pushing. The contact point is the target's position unless
+  :meth:`HybridForceImpedance.set_contact` pins it (e.g. to the box face from perception).
 - The Cartesian inertia, its square root, the null-space projector and ``(J^T)^+`` are
   refreshed every ``inertia_update_steps`` servo steps (5 ms by default; they change slowly).
 - ``e_f = f_d - f`` with ``f = -F_ext . z`` the compressive contact force from the momentum
@@ -118,7 +120,7 @@ def cosine_step(s: float) -> float:
 
 
 def rho_imp(distance_to_target_along_z_m: float, delta_imp_m: float) -> float:
-    """Adaptive-stiffness factor along z: 1 beyond ``delta_imp`` short of the target, 0 at it."""
+    """Adaptive-stiffness factor along z: 1 beyond ``delta_imp`` from the target, 0 at it."""
     return cosine_step(distance_to_target_along_z_m / delta_imp_m)
 
 
@@ -152,6 +154,7 @@ class HybridStatus:
         contact_force_n: estimated compressive force along the tip z axis [N].
         wrench_ext: estimated external wrench at the tip (force [N], torque [N m]), world axes.
         position_error_m: distance of the point of interest from its target [m].
+        contact_distance_m: distance of the point of interest from the contact point [m].
         force_command_n: commanded force along z [N].
         frame_positions_m: the point of interest's position [m] (for workspace guards).
     """
@@ -162,6 +165,7 @@ class HybridStatus:
     contact_force_n: float = 0.0
     wrench_ext: np.ndarray | None = None
     position_error_m: float = float("nan")
+    contact_distance_m: float = float("nan")
     force_command_n: float = 0.0
     frame_positions_m: tuple[np.ndarray, ...] = ()
 
@@ -198,6 +202,7 @@ class HybridForceImpedance:
         self._in_order = bool(np.array_equal(self._idx, np.arange(self._n)))
         self._r_tip = np.array(self.params.tip_offset_m, dtype=float)
         self._target: np.ndarray | None = None
+        self._contact: np.ndarray | None = None
         self._force_n = self.params.force_n
         self._force_enabled = True
         self._integral_n = 0.0
@@ -217,6 +222,10 @@ class HybridForceImpedance:
         if T.shape != (4, 4):
             raise SkillError(f"hybrid: target must be a 4x4 pose, got shape {T.shape}")
         self._target = T
+
+    def set_contact(self, point_world_m: np.ndarray | None) -> None:
+        """Pin the contact point rho_frc measures from (world, [m]); None: the target's position."""
+        self._contact = None if point_world_m is None else np.array(point_world_m, dtype=float)
 
     @property
     def target(self) -> np.ndarray | None:
@@ -276,8 +285,13 @@ class HybridForceImpedance:
         Re = R @ T_d[:3, :3].T
         e_o = 0.5 * np.array([Re[2, 1] - Re[1, 2], Re[0, 2] - Re[2, 0], Re[1, 0] - Re[0, 1]])
         dist = math.sqrt(float(e_p @ e_p))
-        r_imp = rho_imp(-float(e_p @ z), p.delta_imp_m)
-        r_frc = rho_frc(dist, p.delta_frc_m) if self._force_enabled else 0.0
+        r_imp = rho_imp(abs(float(e_p @ z)), p.delta_imp_m)
+        if self._contact is None:
+            d_contact = dist
+        else:
+            dc = x - self._contact
+            d_contact = math.sqrt(float(dc @ dc))
+        r_frc = rho_frc(d_contact, p.delta_frc_m) if self._force_enabled else 0.0
         k_t, k_r = p.translational_stiffness_n_m, p.rotational_stiffness_nm_rad
         Kt = np.array([k_t, k_t, r_imp * k_t])
         sKt = np.sqrt(Kt)
@@ -322,6 +336,7 @@ class HybridForceImpedance:
         st.stamp_s, st.rho_imp, st.rho_frc = inp.stamp_s, r_imp, r_frc
         st.contact_force_n, st.wrench_ext, st.position_error_m = f_contact, wrench, dist
         st.force_command_n = f_cmd
+        st.contact_distance_m = d_contact
         st.frame_positions_m = (x.copy(),)
         self.monitors.observe(inp, st)
         return tau if self._in_order else tau[self._idx]

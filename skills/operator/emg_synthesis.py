@@ -83,9 +83,24 @@ class ActivationProfile:
         self.levels = a
 
     @classmethod
-    def from_classes(cls, schedule: Sequence[tuple[float, EmgClass]]) -> ActivationProfile:
-        """A profile holding the ``CLASS_ACTIVATION`` level of each class from its time on."""
-        return cls([t for t, _ in schedule], [CLASS_ACTIVATION[c] for _, c in schedule])
+    def from_classes(
+        cls, schedule: Sequence[tuple[float, EmgClass]], strengths: Sequence[float] | None = None
+    ) -> ActivationProfile:
+        """A profile holding the ``CLASS_ACTIVATION`` level of each class from its time on.
+
+        Args:
+            schedule: (time [s], class) in time order.
+            strengths: optional factor per entry on the class's level (an operator who
+                contracts harder or softer than at calibration), clipped to [0, 1] activation.
+        """
+        factors = [1.0] * len(schedule) if strengths is None else list(strengths)
+        if len(factors) != len(schedule):
+            raise SkillError(f"{len(factors)} strengths for {len(schedule)} schedule entries")
+        levels = [
+            tuple(min(1.0, f * a) for a in CLASS_ACTIVATION[c])
+            for (_, c), f in zip(schedule, factors, strict=True)
+        ]
+        return cls([t for t, _ in schedule], levels)
 
     def sample(self, t_s: np.ndarray) -> np.ndarray:
         """Activation at times ``t_s``, shape (n, 2)."""

@@ -1,14 +1,14 @@
 """Box pose, size and per-arm contact points from one depth image (system B, dual-arm pick).
 
-Pipeline: depth to points (intrinsics) → world frame → crop to the workspace → voxel
-downsampling → table plane removal (RANSAC) → statistical outlier removal → DBSCAN → the
-largest cluster is the object → minimal oriented bounding box (open3d); on a table, when no
-axis of that box is near the table normal, the smallest box standing on the table instead (a
-single view sees an L of top and front faces, whose minimal box may lie along the diagonal)
-→ faces at robust quantiles of the full-resolution points near that box (voxel centroids
-sit up to half a voxel inside the faces) → a box resting on the table is
-extended down to the table plane (the lowest ``plane_distance_m`` of its sides were
-removed with the plane) → one contact per arm at the centre of the face the arm's approach
+Pipeline: depth to points (intrinsics, every ``stride``-th pixel) → world frame → crop to the
+workspace → voxel downsampling → table plane removal (RANSAC, ``fit_support_plane``) →
+statistical outlier removal → DBSCAN → the largest cluster is the object → minimal oriented
+bounding box (open3d); on a table, when no axis of that box is near the table normal, the
+smallest box standing on the table instead (one view sees an L of top and front faces, whose
+minimal box may lie along the diagonal) → faces placed at robust quantiles of the cropped depth
+points near that box (voxel centroids sit up to half a voxel inside the faces) → a box resting
+on the table extended down to the table plane (the lowest ``plane_distance_m`` of its sides
+went with the plane) → one contact per arm at the centre of the face the arm's approach
 direction meets, on two opposite faces, with the approach normal into the box.
 
 The estimate rests on the paper's two premises, which this module does not check:
@@ -30,7 +30,7 @@ import numpy as np
 from ambidex.errors import SkillError
 from skills.perception.clusters import cluster_points, remove_outliers, voxel_downsample
 from skills.perception.depth_cloud import crop_box, depth_to_points, transform_points
-from skills.perception.plane import PlaneFit, fit_plane, to_o3d
+from skills.perception.plane import PlaneFit, fit_support_plane, to_o3d
 
 PREMISES = (
     "homogeneous density: the centroid is the centre of mass",
@@ -59,13 +59,13 @@ class CloudBoxParams:
             its bottom face is moved down to the table plane [rad].
         extent_quantile: the box faces sit at this quantile of the object points along each
             axis (and its complement), so depth noise does not inflate the box.
-        extent_subsample: every n-th full-resolution point is used to place the faces.
+        extent_subsample: every n-th cropped depth point is used to place the faces.
         up_world: world up direction, shape (3,).
     """
 
     workspace_lower_m: tuple[float, float, float] = (-2.0, -2.0, -0.5)
     workspace_upper_m: tuple[float, float, float] = (2.0, 2.0, 2.5)
-    stride: int = 1
+    stride: int = 2
     voxel_m: float = 0.01
     plane_distance_m: float = 0.01
     plane_iterations: int = 200
@@ -76,7 +76,7 @@ class CloudBoxParams:
     min_object_points: int = 50
     rest_angle_rad: float = np.deg2rad(15.0)
     extent_quantile: float = 0.005
-    extent_subsample: int = 3
+    extent_subsample: int = 1
     up_world: tuple[float, float, float] = (0.0, 0.0, 1.0)
 
     def __post_init__(self) -> None:
@@ -153,8 +153,14 @@ class _Stopwatch:
 
 
 def minimal_box(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Minimal oriented bounding box (open3d): pose (4x4, right-handed) and extents (3,) [m]."""
-    obb = to_o3d(points).get_minimal_oriented_bounding_box()
+    """Minimal oriented bounding box (open3d): pose (4x4, right-handed) and extents (3,) [m].
+
+    Falls back to open3d's PCA box when the minimal box comes back empty.
+    """
+    cloud = to_o3d(points)
+    obb = cloud.get_minimal_oriented_bounding_box()
+    if np.min(obb.extent) <= 1e-6:  # qhull gives up on some clean, axis-aligned clouds
+        obb = cloud.get_oriented_bounding_box()
     R = np.array(obb.R, dtype=float)
     if np.linalg.det(R) < 0:
         R[:, 2] = -R[:, 2]
@@ -306,12 +312,11 @@ class CloudBoxEstimator:
                 f"{p.workspace_upper_m} m",
                 clock.stages_ms,
             )
-        table = fit_plane(pts, p.plane_distance_m, p.plane_iterations, up)
-        plane: PlaneFit | None = table
-        if abs(table.normal @ up) < np.cos(p.rest_angle_rad):
-            plane = None
-        else:
-            pts = pts[~table.inliers & (table.signed_distance_m(pts) > 0)]
+        plane = fit_support_plane(
+            pts, up, p.plane_distance_m, p.plane_iterations, max_tilt_rad=p.rest_angle_rad
+        )
+        if plane is not None:
+            pts = pts[~plane.inliers & (plane.signed_distance_m(pts) > 0)]
         clock.lap("plane")
         pts = remove_outliers(pts, p.outlier_neighbours, p.outlier_std_ratio)
         clock.lap("outliers")

@@ -20,12 +20,11 @@ def depth_to_points(depth_m: np.ndarray, K: np.ndarray, stride: int = 1) -> np.n
         raise SkillError(f"depth image must be (H, W), got shape {depth_m.shape}")
     if stride < 1:
         raise SkillError(f"stride must be at least 1, got {stride}")
-    d = depth_m[::stride, ::stride].astype(np.float64)
-    v, u = np.mgrid[0 : depth_m.shape[0] : stride, 0 : depth_m.shape[1] : stride]
-    valid = np.isfinite(d) & (d > 0)
-    z = d[valid]
-    x = (u[valid] - K[0, 2]) * z / K[0, 0]
-    y = (v[valid] - K[1, 2]) * z / K[1, 1]
+    d = depth_m[::stride, ::stride]
+    rows, cols = np.nonzero(np.isfinite(d) & (d > 0))
+    z = d[rows, cols].astype(np.float64)
+    x = (cols * stride - K[0, 2]) * (z / K[0, 0])
+    y = (rows * stride - K[1, 2]) * (z / K[1, 1])
     return np.column_stack([x, y, z])
 
 

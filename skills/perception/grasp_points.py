@@ -14,6 +14,14 @@ candidate pair the hand can span is scored by four terms (lower is better, each 
   other contact / (π/2) (opposite, collinear normals give 0);
 - ``perpendicular``: |cos| of the angle between the pair's line and the main axis.
 
+On the occluding contour (the band's two extremes across the line of sight) the estimated
+normals lean towards the camera; there they are replaced by axis × line of sight
+(``contour_normals``), which is exact for the side of an elongated convex object. Limit of one
+view: a 640 x 480 camera sees a 6-8 cm can's section only to about ±75° of the line of sight
+(grazing pixels run out, and the plane removal takes the lowest centimetre), so the best pair it
+can see is a chord whose true surface normals are 25-50° from antipodal; by the contour normals
+that pair is antipodal within a few degrees, and a closing hand slides onto the diameter.
+
 The best pair gives the hand pose: grasp frame at the pair's midpoint, z (the approach, palm
 facing the object) perpendicular to the pair's line, from the camera's side unless a hint is
 given; y along the line from the thumb contact to the index / middle finger contact; x = y × z,
@@ -32,7 +40,7 @@ import open3d as o3d
 from ambidex.errors import SkillError
 from skills.perception.clusters import cluster_points, remove_outliers, voxel_downsample
 from skills.perception.depth_cloud import crop_box, depth_to_points, transform_points
-from skills.perception.plane import PlaneFit, fit_plane, to_o3d
+from skills.perception.plane import PlaneFit, fit_support_plane, to_o3d
 
 
 @dataclass(frozen=True)
@@ -316,11 +324,11 @@ class GraspPointRanker:
         t = _lap(stages_ms, "voxel", t)
         if len(pts) < p.min_object_points:
             return [], None
-        table: PlaneFit | None = fit_plane(pts, p.plane_distance_m, p.plane_iterations, up)
-        if table is not None and abs(table.normal @ up) >= np.cos(np.deg2rad(20.0)):
+        table = fit_support_plane(
+            pts, up, p.plane_distance_m, p.plane_iterations, max_tilt_rad=np.deg2rad(20.0)
+        )
+        if table is not None:
             pts = pts[~table.inliers & (table.signed_distance_m(pts) > 0)]
-        else:
-            table = None
         t = _lap(stages_ms, "plane", t)
         pts = remove_outliers(pts, p.outlier_neighbours, p.outlier_std_ratio)
         t = _lap(stages_ms, "outliers", t)

@@ -63,3 +63,43 @@ def fit_plane(
     mask = np.zeros(len(points), dtype=bool)
     mask[np.asarray(idx, dtype=int)] = True
     return PlaneFit(normal, offset, mask)
+
+
+def fit_support_plane(
+    points: np.ndarray,
+    up: np.ndarray,
+    distance_m: float = 0.01,
+    iterations: int = 200,
+    max_tilt_rad: float = np.deg2rad(15.0),
+    max_planes: int = 3,
+    min_fraction: float = 0.03,
+    seed: int = 0,
+) -> PlaneFit | None:
+    """The table: the lowest of the largest planes facing ``up``, or None if there is none.
+
+    RANSAC takes the largest plane, which on a small table under a large box is the box's top;
+    so up to ``max_planes`` planes are peeled off one after another, and of those facing up
+    (within ``max_tilt_rad``) and holding at least ``min_fraction`` of the points, the lowest
+    is the support. Crop the floor away first: it would be lower still.
+    """
+    up = np.asarray(up, dtype=float)
+    remaining = np.arange(len(points))
+    best: PlaneFit | None = None
+    best_height = np.inf
+    for _ in range(max_planes):
+        if len(remaining) < max(3, int(min_fraction * len(points))):
+            break
+        fit = fit_plane(points[remaining], distance_m, iterations, up, seed)
+        n_in = int(fit.inliers.sum())
+        if n_in < min_fraction * len(points):
+            break
+        if fit.normal @ up >= np.cos(max_tilt_rad):
+            height = float(np.median(points[remaining[fit.inliers]] @ up))
+            if height < best_height:
+                distance = fit.signed_distance_m(points)
+                mask = np.abs(distance) <= distance_m
+                best, best_height = PlaneFit(fit.normal, fit.offset_m, mask), height
+                if np.count_nonzero(distance < -distance_m) < min_fraction * len(points):
+                    break  # nothing much lies below it: it is the lowest
+        remaining = remaining[~fit.inliers]
+    return best

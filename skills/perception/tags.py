@@ -167,14 +167,10 @@ class BoxTagLocaliser:
         most tags agree with wins, ties broken by the smaller summed reprojection error.
         """
         ids = [i for i in self.layout.tag_ids(face) if i in candidates]
-        normals = [
-            (i, k, candidates[i].T_camera_tag[k, :3, 2])
-            for i in ids
-            for k in range(len(candidates[i].T_camera_tag))
-        ]
+        normals = [T[:3, 2] for i in ids for T in candidates[i].T_camera_tag]
         best: tuple[int, float] | None = None
         chosen: dict[int, int] = {}
-        for _, _, n in normals:
+        for n in normals:
             pick: dict[int, int] = {}
             err = 0.0
             for i in ids:

@@ -59,6 +59,14 @@ class FunctionalBasis:
             object.__setattr__(self, name, a)
         if self.coefficients.ndim != 2 or self.coefficients.shape[0] < 2:
             raise SkillError(f"fPCA basis: bad coefficient shape {self.coefficients.shape}")
+        # derivative coefficients (d/dtau = 2 d/dx), columns = functions, for legval
+        derivs = []
+        for d in range(3):
+            c = np.array([legendre.legder(row, d) * 2.0**d if d else row for row in self.coefficients])
+            c = c.T.copy()
+            c.setflags(write=False)
+            derivs.append(c)
+        object.__setattr__(self, "_derivs", tuple(derivs))
 
     @property
     def n_components(self) -> int:
@@ -68,10 +76,11 @@ class FunctionalBasis:
     def evaluate(self, tau: np.ndarray | float, derivative: int = 0) -> np.ndarray:
         """d^k S_i / d tau^k at normalised times ``tau``: shape (1 + k, len(tau))."""
         x = 2.0 * np.atleast_1d(np.asarray(tau, dtype=float)) - 1.0
+        if 0 <= derivative < 3:
+            return legendre.legval(x, self._derivs[derivative])  # type: ignore[attr-defined]
         out = np.empty((self.coefficients.shape[0], x.shape[0]))
         for i, c in enumerate(self.coefficients):
-            cd = legendre.legder(c, derivative) * (2.0**derivative) if derivative else c
-            out[i] = legendre.legval(x, cd)
+            out[i] = legendre.legval(x, legendre.legder(c, derivative) * (2.0**derivative))
         return out
 
 

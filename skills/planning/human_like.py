@@ -19,6 +19,10 @@ from skills.control.orientation import matrix_from_rotation_vector, rotation_vec
 from skills.planning.fpca import FunctionalBasis, load_basis
 
 
+TABLE_DT_S = 1e-3
+"""Resolution of the position table behind :meth:`HumanLikePlan.pose_at` [s]."""
+
+
 @dataclass(frozen=True)
 class BoundaryState:
     """Position [m], velocity [m/s] and acceleration [m/s^2] of one axis at one end."""
@@ -97,6 +101,8 @@ class HumanLikePlan:
         self.duration_s = float(duration_s)
         self._R0 = np.array(R_start, dtype=float)
         self._rotvec = rotation_vector(self._R0.T @ np.asarray(R_goal, dtype=float))
+        self._table: np.ndarray | None = None
+        self._table_t = np.zeros(0)
 
     def axis_values(self, t_s: np.ndarray | float, derivative: int = 0) -> np.ndarray:
         """d^k x / dt^k of the three axes at times ``t_s``: shape (3, len(t))."""
@@ -106,6 +112,26 @@ class HumanLikePlan:
         if derivative == 0:
             out += self.weights[:, :1]
         return out
+
+    def pose_at(self, t_s: float) -> np.ndarray:
+        """The planned pose (4x4) at ``t_s`` (clamped to [0, T]) for servo loops.
+
+        Positions come from a table of the exact path at ``TABLE_DT_S`` with linear
+        interpolation (error below 1e-7 m for reaching motions); :meth:`sample` is exact.
+        """
+        if self._table is None:
+            n = max(2, int(np.ceil(self.duration_s / TABLE_DT_S)) + 1)
+            self._table_t = np.linspace(0.0, self.duration_s, n)
+            self._table = self.axis_values(self._table_t, 0).T.copy()
+        s = min(max(t_s / self.duration_s, 0.0), 1.0)
+        u = s * (self._table.shape[0] - 1)
+        k = min(int(u), self._table.shape[0] - 2)
+        a = u - k
+        T = np.eye(4)
+        T[:3, 3] = (1.0 - a) * self._table[k] + a * self._table[k + 1]
+        s = 10 * s**3 - 15 * s**4 + 6 * s**5
+        T[:3, :3] = self._R0 @ matrix_from_rotation_vector(s * self._rotvec)
+        return T
 
     def sample(self, t_s: float) -> CartesianSample:
         """Planned state at ``t_s`` (clamped to [0, T])."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -145,3 +146,16 @@ def test_palms_squeeze_the_box_and_grippers_report_the_contact() -> None:
         assert abs(world.object_pose("box")[1, 3]) < 0.005
         f_left = world.robot.arms["left"].wrench()
         assert f_left is not None and f_left[1] > 5.0  # the box pushes the left palm toward +y
+
+
+def test_panda_scene_dynamics_match_the_pinocchio_model_the_observer_uses() -> None:
+    with build_world("dual_panda", seed=0) as world:
+        world.robot.arms["left"].command_torque(np.array([1.0, -2.0, 1.0, 2.0, 0.5, 0.3, 0.2]))
+        world.advance(0.05)
+        model, m, d = world.robot.model, world.model, world.data
+        mujoco.mj_forward(m, d)
+        M = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, M)
+        dof = [m.jnt_dofadr[m.joint(j).id] for j in model.joint_names]
+        q = d.qpos[[m.jnt_qposadr[m.joint(j).id] for j in model.joint_names]]
+        np.testing.assert_allclose(M[np.ix_(dof, dof)], model.mass_matrix(q), atol=1e-8)

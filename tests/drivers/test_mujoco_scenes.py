@@ -126,3 +126,16 @@ def test_commanded_velocity_is_realised_after_the_dead_time() -> None:
         world.advance(0.3)
         assert world.data.ncon == 4  # only the box on the table
         np.testing.assert_allclose((left.state().q - q0) / 0.3, dq, atol=2e-3)
+
+
+def test_capturing_images_does_not_change_the_trajectory() -> None:
+    def run(capture: bool) -> np.ndarray:
+        with build_world("torso_dual_arm", seed=4) as world:
+            world.robot.arms["left"].command_velocity(np.full(7, 0.05))
+            for _ in range(20):
+                world.advance(0.01)
+                if capture:
+                    world.robot.cameras["left_wrist"].capture()
+            return world.data.qpos.copy()
+
+    assert np.array_equal(run(False), run(True))

@@ -71,7 +71,9 @@ def test_wait_for_gesture_succeeds_on_the_meaning_and_ignores_others():
 
 
 def test_wait_for_gesture_filters_on_gesture_source_and_confidence():
-    params = WaitForGestureParams(event="start", gesture="kick", sources=("gesture",), min_confidence=0.8)
+    params = WaitForGestureParams(
+        event="start", gesture="kick", sources=("gesture",), min_confidence=0.8
+    )
     h = Harness(WaitForGesture("w", params))
     assert h.step(0.0) == Status.RUNNING
     assert h.step(0.1, [Event("start", "keyboard", 0.1)]) == Status.RUNNING
@@ -91,8 +93,13 @@ def test_wait_for_gesture_counts_only_events_after_it_started_and_times_out():
 def test_wait_for_emg_matches_the_class_from_emg_or_keyboard():
     h = Harness(WaitForEmg("e", WaitForEmgParams(emg_class="weak_extension")))
     assert h.step(0.0) == Status.RUNNING
-    assert h.step(0.5, [Event("adjust", "emg", 0.5, {"emg_class": "weak_flexion", "direction": 1})]) == Status.RUNNING
-    assert h.step(1.0, [Event("grasp", "emg", 1.0, {"emg_class": "strong_flexion"})]) == Status.RUNNING
+    assert (
+        h.step(0.5, [Event("adjust", "emg", 0.5, {"emg_class": "weak_flexion", "direction": 1})])
+        == Status.RUNNING
+    )
+    assert (
+        h.step(1.0, [Event("grasp", "emg", 1.0, {"emg_class": "strong_flexion"})]) == Status.RUNNING
+    )
     assert h.step(1.5, [Event("adjust", "keyboard", 1.5, {"direction": -1})]) == Status.SUCCESS
     g = Harness(WaitForEmg("g", WaitForEmgParams(timeout_s=0.5)))
     assert g.step(0.0) == Status.RUNNING
@@ -151,7 +158,14 @@ def test_emg_adjust_moves_the_target_by_halving_steps_until_grasp():
     h = Harness(EmgAdjust("adj", EmgAdjustParams(offset_key="/hand/offset")))
 
     def adjust(t, d):
-        return [Event("adjust", "emg", t, {"emg_class": "weak_flexion" if d > 0 else "weak_extension", "direction": d})]
+        return [
+            Event(
+                "adjust",
+                "emg",
+                t,
+                {"emg_class": "weak_flexion" if d > 0 else "weak_extension", "direction": d},
+            )
+        ]
 
     table = [
         (0.0, [], Status.RUNNING, 0.0),
@@ -159,7 +173,12 @@ def test_emg_adjust_moves_the_target_by_halving_steps_until_grasp():
         (1.0, adjust(1.0, +1), Status.RUNNING, 0.10),
         (1.5, adjust(1.5, -1), Status.RUNNING, 0.075),
         (2.0, adjust(2.0, +1), Status.RUNNING, 0.0875),
-        (2.5, [Event("grasp", "emg", 2.5, {"emg_class": "strong_flexion"})], Status.SUCCESS, 0.0875),
+        (
+            2.5,
+            [Event("grasp", "emg", 2.5, {"emg_class": "strong_flexion"})],
+            Status.SUCCESS,
+            0.0875,
+        ),
     ]
     for t, events, expected, offset in table:
         assert h.step(t, events) == expected, t

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -58,7 +59,9 @@ def _run(tmp_path: Path, tree: str, timeline: str, max_time_s: float = 10.0):
     problems = Problems()
     sources = load_timeline(tmp_path / "timeline.yaml", 0, problems)
     problems.raise_if_any()
-    runner = Runner(load_tree(tmp_path / "tree.yaml"), None, sources, RunOptions(max_time_s=max_time_s))
+    runner = Runner(
+        load_tree(tmp_path / "tree.yaml"), None, sources, RunOptions(max_time_s=max_time_s)
+    )
     return runner.run(), runner
 
 
@@ -70,7 +73,7 @@ def test_kick_starts_teleoperation_and_hands_apart_release_it(tmp_path: Path):
     samples = runner.metrics.samples("follow.target_m")
     # the box follows at most 0.25 m/s (the rate limit; samples are stamped at ticks, commands
     # at 30 Hz frames, hence one frame period of slack) ...
-    for a, b in zip(samples, samples[1:], strict=False):
+    for a, b in itertools.pairwise(samples):
         dt = b.stamp_s - a.stamp_s + 1 / 30
         assert np.linalg.norm(np.subtract(b.value, a.value)) <= 0.25 * dt + 1e-6
     # ... and settles on the hands' midpoint (0.5, 0.05, 1.2) plus the offset (0.2, 0, -0.2)

@@ -9,7 +9,9 @@ import numpy as np
 import py_trees
 import pytest
 from py_trees.common import Status
+from pydantic import ValidationError
 
+from ambidex.errors import BehaviourError
 from behaviours.context import LeafContext
 from behaviours.perception.estimate_box_cloud import EstimateBoxCloud, EstimateBoxCloudParams
 from behaviours.perception.localise_box_tags import LocaliseBoxTags, LocaliseBoxTagsParams
@@ -162,3 +164,18 @@ def test_rank_grasp_points_writes_a_grasp_on_a_table_object_and_the_pregrasp_10_
     assert metrics.metrics["grasps.objects"] == 3
     assert obj.pair.terms.antipodal * 90.0 <= 10.0
     world.close()
+
+
+def test_leaves_build_without_a_world_and_reject_an_inverted_workspace() -> None:
+    for leaf in (
+        LocaliseBoxTags("a", LocaliseBoxTagsParams()),
+        EstimateBoxCloud("b", EstimateBoxCloudParams()),
+        RankGraspPoints("c", RankGraspPointsParams()),
+    ):
+        assert leaf.status == Status.INVALID
+    with pytest.raises(ValidationError, match="must be below"):
+        EstimateBoxCloudParams(workspace_lower_m=(1.0, 0.0, 0.0), workspace_upper_m=(0.5, 1, 1))
+    with pytest.raises(BehaviourError, match="no camera 'nope'"):
+        LocaliseBoxTags("a", LocaliseBoxTagsParams(camera="nope")).setup(
+            context=context(world_of("torso_dual_arm"))[0]
+        )

@@ -77,7 +77,9 @@ def test_synthetic_emg_has_the_surface_emg_spectrum_floor_and_hum():
 
 
 def test_csv_recording_round_trips_and_replays(tmp_path: Path):
-    rec = EmgRecording(RATE, np.random.default_rng(0).normal(size=(3000, 2)), ("flexor", "extensor"))
+    rec = EmgRecording(
+        RATE, np.random.default_rng(0).normal(size=(3000, 2)), ("flexor", "extensor")
+    )
     path = tmp_path / "s.csv"
     write_emg_csv(path, rec)
     back = read_emg_file(path)

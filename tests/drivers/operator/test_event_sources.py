@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +24,7 @@ from skills.operator.emg_synthesis import ActivationProfile
 
 def _run(source, end_s: float, dt: float = 0.01) -> EventBus:
     bus = EventBus(mirror_blackboard=False)
-    for k in range(1, int(round(end_s / dt)) + 1):
+    for k in range(1, round(end_s / dt) + 1):
         source.poll(k * dt, bus)
         bus.deliver(k * dt)
     return bus
@@ -40,7 +41,11 @@ def test_kick_publishes_start_and_exit_once_with_gesture_payload():
 
 
 def test_box_pose_command_follows_the_hands_and_stops_when_tracking_is_lost():
-    ks = [keyframe(0.0, "hold_box"), keyframe(2.0, "hold_box", lost=True), keyframe(3.0, "hold_box")]
+    ks = [
+        keyframe(0.0, "hold_box"),
+        keyframe(2.0, "hold_box", lost=True),
+        keyframe(3.0, "hold_box"),
+    ]
     src = GestureEventSource(
         ScriptedSkeletonSource(ks), box_pose=BoxPoseParams(offset_m=np.array([0.5, 0.0, 0.0]))
     )
@@ -76,7 +81,11 @@ def test_emg_source_publishes_adjust_and_grasp_with_class_payload():
         ("adjust", -1),
         ("grasp", None),
     ]
-    assert [e.payload["emg_class"] for e in events] == ["weak_flexion", "weak_extension", "strong_flexion"]
+    assert [e.payload["emg_class"] for e in events] == [
+        "weak_flexion",
+        "weak_extension",
+        "strong_flexion",
+    ]
     for e, onset in zip(events, (1.0, 4.0, 7.0), strict=True):
         assert e.source == "emg"
         assert onset < e.stamp_s <= onset + 1.0 + 1e-9
@@ -87,7 +96,10 @@ def test_keyboard_lines_parse_into_events():
     assert parse_line("start") == ("start", {})
     assert parse_line("  +  ") == ("adjust", {"direction": 1})
     assert parse_line("adjust -") == ("adjust", {"direction": -1})
-    assert parse_line("grasp confidence=0.9 note=left") == ("grasp", {"confidence": 0.9, "note": "left"})
+    assert parse_line("grasp confidence=0.9 note=left") == (
+        "grasp",
+        {"confidence": 0.9, "note": "left"},
+    )
     assert parse_line("# comment") is None
     with pytest.raises(DriverError, match="use key=value"):
         parse_line("grasp now")
@@ -120,13 +132,21 @@ def test_timeline_sections_are_registered_and_build_sources(tmp_path: Path):
     timeline = tmp_path / "timeline.yaml"
     skeleton = build_source(
         "skeleton",
-        {"keyframes": [{"t": 0.0, "pose": "standing"}, {"t": 1.0, "pose": "hands_apart"}, {"t": 2.0, "pose": "hands_apart"}]},
+        {
+            "keyframes": [
+                {"t": 0.0, "pose": "standing"},
+                {"t": 1.0, "pose": "hands_apart"},
+                {"t": 2.0, "pose": "hands_apart"},
+            ]
+        },
         timeline,
         seed=0,
     )
     names = [e.name for e in _run(skeleton, 3.0).events_after(0)]
     assert names == ["home", "release"]
-    emg = build_source("emg", {"contractions": [{"t": 1.0, "class": "strong_flexion"}]}, timeline, seed=0)
+    emg = build_source(
+        "emg", {"contractions": [{"t": 1.0, "class": "strong_flexion"}]}, timeline, seed=0
+    )
     assert [e.name for e in _run(emg, 3.0, dt=0.05).events_after(0)] == ["grasp"]
 
 
@@ -134,7 +154,10 @@ def test_emg_section_reads_the_operators_calibration_file(tmp_path: Path):
     calibrate_synthetic(seed=9, operator="carol").save(tmp_path / "carol.yaml")
     emg = build_source(
         "emg",
-        {"contractions": [{"t": 1.0, "class": "weak_extension", "duration_s": 1.0}], "calibration": "carol.yaml"},
+        {
+            "contractions": [{"t": 1.0, "class": "weak_extension", "duration_s": 1.0}],
+            "calibration": "carol.yaml",
+        },
         tmp_path / "timeline.yaml",
         seed=1,
     )
@@ -158,3 +181,19 @@ def test_bad_sections_are_config_errors_naming_the_file(tmp_path: Path, key, dat
     with pytest.raises(ConfigError, match=message) as info:
         build_source(key, data, tmp_path / "timeline.yaml", seed=0)
     assert "timeline.yaml" in str(info.value)
+
+
+def test_documented_timeline_examples_build(tmp_path: Path):
+    import yaml
+
+    import drivers.operator.timeline_sections as sections
+
+    doc = sections.__doc__ or ""
+    blocks = [b.split("\n\n")[0] for b in doc.split("::\n\n")[1:]]
+    assert len(blocks) == 2
+    calibrate_synthetic(seed=5).save(tmp_path / "operator.yaml")
+    for block in blocks:
+        data = yaml.safe_load(textwrap.dedent(block))
+        ((key, value),) = data.items()
+        source = build_source(key, value, tmp_path / "timeline.yaml", seed=0)
+        assert _run(source, 8.0, dt=0.05).events_after(0)

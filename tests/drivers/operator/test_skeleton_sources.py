@@ -21,7 +21,10 @@ from drivers.operator.skeleton_timeline import ScriptedSkeletonSource, keyframe
 
 def test_scripted_source_interpolates_keyframes_at_the_tracker_rate():
     src = ScriptedSkeletonSource(
-        [keyframe(0.0, joints={"left_hand": [0, 0, 1]}), keyframe(1.0, joints={"left_hand": [1, 0, 1]})],
+        [
+            keyframe(0.0, joints={"left_hand": [0, 0, 1]}),
+            keyframe(1.0, joints={"left_hand": [1, 0, 1]}),
+        ],
         rate_hz=30.0,
     )
     first = src.read(0.5)
@@ -88,9 +91,16 @@ def test_kinect_named_file_maps_to_canonical_joints(tmp_path: Path):
     )
     frames = read_skeleton_file(path)
     assert len(frames) == 1
-    assert frames[0].confidence == {"left_hand": 0.5, "right_hand": 1.0, "left_wrist": 0.5, "right_wrist": 1.0}
+    assert frames[0].confidence == {
+        "left_hand": 0.5,
+        "right_hand": 1.0,
+        "left_wrist": 0.5,
+        "right_wrist": 1.0,
+    }
     csv = tmp_path / "kinect.csv"
-    csv.write_text("# tracker: kinect\nt,HandLeft_x,HandLeft_y,HandLeft_z\n5.0,0.1,0.2,0.3\n5.1,,,\n")
+    csv.write_text(
+        "# tracker: kinect\nt,HandLeft_x,HandLeft_y,HandLeft_z\n5.0,0.1,0.2,0.3\n5.1,,,\n"
+    )
     frames = read_skeleton_file(csv)
     np.testing.assert_array_equal(frames[0].joints_m["left_hand"], [0.1, 0.2, 0.3])
     assert len(frames) == 1
@@ -98,7 +108,10 @@ def test_kinect_named_file_maps_to_canonical_joints(tmp_path: Path):
 
 def test_recorded_source_replays_on_the_run_clock(tmp_path: Path):
     path = tmp_path / "rec.jsonl"
-    write_skeleton_jsonl(path, [SkeletonFrame(100.0 + k / 10, {"head": np.zeros(3)}, {"head": 1.0}) for k in range(10)])
+    write_skeleton_jsonl(
+        path,
+        [SkeletonFrame(100.0 + k / 10, {"head": np.zeros(3)}, {"head": 1.0}) for k in range(10)],
+    )
     src = RecordedSkeletonSource.from_file(path, start_s=2.0)
     assert src.read(1.9) == []
     got = src.read(2.25)

@@ -18,7 +18,7 @@ from skills.kinematics.model import RobotModel
 
 
 def test_adaptive_factors_follow_their_distances() -> None:
-    assert rho_imp(0.05, 0.01) == 1.0 and rho_imp(0.0, 0.01) == 0.0 and rho_imp(-0.01, 0.01) == 0.0
+    assert rho_imp(0.05, 0.01) == 1.0 and rho_imp(0.0, 0.01) == 0.0
     assert 0.0 < rho_imp(0.005, 0.01) < 1.0
     assert rho_frc(0.0, 0.05) == 1.0 and rho_frc(0.10, 0.05) == 0.0
     assert rho_frc(0.025, 0.05) == pytest.approx(0.5)

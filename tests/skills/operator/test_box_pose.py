@@ -63,7 +63,9 @@ def test_mapping_applies_rotation_scale_and_offset():
         workspace_min_m=np.array([-5.0, -5.0, -5.0]),
         workspace_max_m=np.array([5.0, 5.0, 5.0]),
     )
-    cmd = BoxPoseCommander(params).update(0.0, np.array([0.4, 0.2, 1.0]), np.array([0.4, -0.2, 1.0]))
+    cmd = BoxPoseCommander(params).update(
+        0.0, np.array([0.4, 0.2, 1.0]), np.array([0.4, -0.2, 1.0])
+    )
     assert cmd is not None and cmd.fresh
     np.testing.assert_allclose(cmd.T_world_box[:3, 3], [1.0 - 0.2, 0.0, 0.2 + 0.5], atol=1e-12)
     np.testing.assert_allclose(cmd.T_world_box[:3, 1], [0.0, -1.0, 0.0], atol=1e-12)
@@ -85,7 +87,9 @@ def test_commands_always_stay_inside_the_workspace(left, right):
 
 @settings(max_examples=30, deadline=None)
 @given(
-    steps=st.lists(st.tuples(vec3, st.floats(-np.pi, np.pi), st.floats(0.01, 0.2)), min_size=2, max_size=20)
+    steps=st.lists(
+        st.tuples(vec3, st.floats(-np.pi, np.pi), st.floats(0.01, 0.2)), min_size=2, max_size=20
+    )
 )
 def test_rate_limit_bounds_every_step(steps):
     params = BoxPoseParams(max_speed_m_s=0.2, max_angular_speed_rad_s=0.4)
@@ -99,7 +103,9 @@ def test_rate_limit_bounds_every_step(steps):
         if prev is not None:
             credited = min(dt, params.max_step_dt_s)
             moved = np.linalg.norm(cmd.T_world_box[:3, 3] - prev.T_world_box[:3, 3])
-            turned = Rotation.from_matrix(prev.T_world_box[:3, :3].T @ cmd.T_world_box[:3, :3]).magnitude()
+            turned = Rotation.from_matrix(
+                prev.T_world_box[:3, :3].T @ cmd.T_world_box[:3, :3]
+            ).magnitude()
             assert moved <= params.max_speed_m_s * credited + 1e-9
             assert turned <= params.max_angular_speed_rad_s * credited + 1e-9
         prev = cmd

@@ -64,8 +64,10 @@ def test_bad_operator_files_name_the_file_and_the_problem(tmp_path: Path):
     path.write_text("rest_flexor: 0.01\n")
     with pytest.raises(SkillError, match=r"bob.yaml: EMG thresholds miss rest_extensor"):
         EmgThresholds.load(path)
-    path.write_text("rest_flexor: 0.01\nrest_extensor: 0.01\nweak_flexion: 0.1\n"
-                    "strong_flexion: 0.05\nweak_extension: 0.1\n")
+    path.write_text(
+        "rest_flexor: 0.01\nrest_extensor: 0.01\nweak_flexion: 0.1\n"
+        "strong_flexion: 0.05\nweak_extension: 0.1\n"
+    )
     with pytest.raises(SkillError, match="rest < weak < strong"):
         EmgThresholds.load(path)
     with pytest.raises(SkillError, match="cannot read"):

@@ -43,9 +43,11 @@ def test_levels_classify_against_the_thresholds():
 @settings(max_examples=20, deadline=None)
 @given(step_s=st.floats(1.0, 2.0), seed=st.integers(0, 500))
 def test_a_step_in_activation_crosses_the_threshold_within_one_window(step_s, seed):
-    profile = ActivationProfile.from_classes([(0.0, EmgClass.REST), (step_s, EmgClass.WEAK_FLEXION)])
+    profile = ActivationProfile.from_classes(
+        [(0.0, EmgClass.REST), (step_s, EmgClass.WEAK_FLEXION)]
+    )
     raw = EmgSynthesizer(profile, seed=seed).generate(int(4 * RATE))
-    windows, commands, _ = _decode(raw)
+    _windows, commands, _ = _decode(raw)
     env = EmgEnvelope(2).process(raw)[:, 0]
     first_cross = np.argmax(env[int(step_s * RATE) :] > THRESHOLDS.weak_flexion) / RATE
     assert first_cross < 0.5
@@ -73,7 +75,9 @@ def test_windows_do_not_depend_on_the_chunk_size(chunk):
     ref, ref_cmd, _ = _decode(raw, chunk=750)
     got, got_cmd, _ = _decode(raw, chunk=chunk)
     assert [(w.start_s, w.emg_class) for w in got] == [(w.start_s, w.emg_class) for w in ref]
-    np.testing.assert_allclose([w.mean_levels for w in got], [w.mean_levels for w in ref], atol=1e-12)
+    np.testing.assert_allclose(
+        [w.mean_levels for w in got], [w.mean_levels for w in ref], atol=1e-12
+    )
     assert got_cmd == ref_cmd
 
 
@@ -97,5 +101,7 @@ def test_held_out_session_is_classified_like_table_1():
     assert report.trials == 40
     assert report.accuracy >= 0.95
     table = report.to_markdown()
-    assert table.splitlines()[0] == "| class | trials | correct | errors | no detection | accuracy |"
+    assert (
+        table.splitlines()[0] == "| class | trials | correct | errors | no detection | accuracy |"
+    )
     assert len(table.splitlines()) == 2 + len(report.rows) + 1

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -25,7 +27,7 @@ def test_any_chunking_gives_the_same_envelope(cuts, seed):
     whole = EmgEnvelope(2).process(x)
     env = EmgEnvelope(2)
     edges = [0, *sorted(cuts), x.shape[0]]
-    parts = [env.process(x[a:b]) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+    parts = [env.process(x[a:b]) for a, b in itertools.pairwise(edges)]
     np.testing.assert_allclose(np.concatenate(parts), whole, rtol=0, atol=1e-12)
 
 

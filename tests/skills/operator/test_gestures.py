@@ -77,7 +77,11 @@ def test_walking_in_place_fires_nothing(step_s, seed):
 @settings(max_examples=10, deadline=None)
 @given(seed=st.integers(0, 1000), hold_s=st.floats(0.5, 2.0))
 def test_reaching_fires_nothing(seed, hold_s):
-    ks = [keyframe(0.0, "standing"), keyframe(0.5, "reach_forward"), keyframe(0.5 + hold_s, "reach_forward")]
+    ks = [
+        keyframe(0.0, "standing"),
+        keyframe(0.5, "reach_forward"),
+        keyframe(0.5 + hold_s, "reach_forward"),
+    ]
     ks += [keyframe(1.0 + hold_s, "standing"), keyframe(1.5 + hold_s, "reach_right")]
     ks += [keyframe(1.5 + 2 * hold_s, "reach_right"), keyframe(2.0 + 2 * hold_s, "standing")]
     ks += [keyframe(2.5 + 2 * hold_s, "hold_box"), keyframe(3.0 + 2 * hold_s, "standing")]
@@ -132,7 +136,7 @@ def test_confidence_is_the_lowest_joint_confidence_during_the_hold():
 
 def test_recogniser_does_not_depend_on_the_tracker_frame():
     """A rotated and shifted tracker frame (e.g. Kinect's y-up) sees the same gestures."""
-    src = ScriptedSkeletonSource(_hold("kick", 1.0, 1.5) + [keyframe(3.0, "hands_together")], 30.0)
+    src = ScriptedSkeletonSource([*_hold("kick", 1.0, 1.5), keyframe(3.0, "hands_together")], 30.0)
     R = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
     rec = GestureRecogniser()
     fired = []

@@ -11,7 +11,13 @@ import pytest
 
 from drivers.mujoco.tag_box import add_tagged_box
 from skills.perception.tag_detector import TagDetector
-from skills.perception.tag_layout import BoxTagLayout, TagPlacement, default_box_layout
+from skills.perception.tag_layout import (
+    BoxTagLayout,
+    TagPlacement,
+    default_box_layout,
+    tag_object_points,
+)
+from skills.perception.tag_pose import project_points
 from skills.perception.tags import BoxTagEstimate, BoxTagLocaliser, TagsNotFound
 from tests.skills.perception.render_scene import (
     SimCamera,
@@ -86,6 +92,27 @@ def localise(
             found, frame.intrinsics.K, frame.intrinsics.dist, frame.T_world_camera, name
         )
     return out, body_pose(model, data, "box")
+
+
+def test_decal_tag_corners_render_where_t_box_tag_puts_them() -> None:
+    """add_tagged_box: every detected corner within 1 px of its projected model corner."""
+    layout = default_box_layout(SYSTEM_A_BOX)
+    spec = base_spec(TABLE_Z)
+    centre = [0.0, 0.0, TABLE_Z + SYSTEM_A_BOX[2] / 2]
+    add_tagged_box(spec, "box", layout, 1.0, pos=centre, quat=[0.995, 0.0, 0.0, 0.0998])
+    add_camera(spec, "cam", eye_at(0.6, 0.3, 0.3, SYSTEM_A_BOX), face_centre(SYSTEM_A_BOX))
+    model, data = compile_scene(spec)
+    cam = SimCamera(model, data, "cam")
+    frame = cam.capture(depth=False)
+    cam.close()
+    T_camera_box = np.linalg.inv(frame.T_world_camera) @ body_pose(model, data, "box")
+    found = TagDetector().detect(frame.rgb)
+    assert [d.tag_id for d in found] == layout.tag_ids("+y")
+    for d in found:
+        T_bt = layout.T_box_tag(d.tag_id)
+        corners = tag_object_points(layout.tag(d.tag_id).size_m)
+        uv = project_points(corners, T_camera_box @ T_bt, frame.intrinsics.K, frame.intrinsics.dist)
+        assert np.abs(d.corners_px - uv).max() < 1.0, d.tag_id
 
 
 @pytest.mark.parametrize("extents", [EXTENTS, SYSTEM_A_BOX])

@@ -73,3 +73,12 @@ def test_extraction_recovers_the_mean_and_orders_components_by_variance(tmp_path
 def test_solver_rejects_a_nonpositive_duration() -> None:
     with pytest.raises(SkillError):
         solve_axis(load_basis(), BoundaryState(0.0), BoundaryState(1.0), 0.0)
+
+
+def test_servo_rate_pose_lookup_matches_the_exact_plan() -> None:
+    T1 = np.eye(4)
+    T1[:3, 3] = [0.3, -0.2, 0.25]
+    plan = HumanLikePlanner().plan(np.eye(4), T1, 2.0)
+    for t in np.linspace(0.0, 2.0, 37):
+        np.testing.assert_allclose(plan.pose_at(t), plan.sample(t).pose, atol=1e-6)
+    np.testing.assert_allclose(plan.pose_at(2.0)[:3, 3], T1[:3, 3], atol=1e-9)

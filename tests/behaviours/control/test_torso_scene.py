@@ -1,0 +1,151 @@
+"""System A leaves on the torso scene: servo, squeeze to 10 N, carry through a sinusoid, release.
+
+One scenario (module fixture) runs the leaves in sequence on the real MuJoCo world, recording
+what the tests below check: visual servoing to the pre-grasp (the perception role is played by
+writing the simulator's box pose to ``/box/pose``), the squeeze regulating to 10 N, the box
+carried through a 0.1 m, 0.2 Hz vertical sinusoid (lifted off the table: 0.1 (1 - cos) m) of ``/operator/box_pose`` with the slip and
+crush guards running beside it, and the release.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from py_trees.common import Status
+
+from behaviours.control.common import WallSpec, installed_dls
+from behaviours.control.move_held_object import MoveHeldObject, MoveHeldObjectParams
+from behaviours.control.release import Release, ReleaseParams
+from behaviours.control.servo_to_target import ServoToTarget, ServoToTargetParams
+from behaviours.control.squeeze_to_force import SqueezeToForce, SqueezeToForceParams
+from behaviours.guards.crush_guard import CrushGuard, CrushGuardParams
+from behaviours.guards.slip_guard import SlipGuard, SlipGuardParams
+from skills.metrics import phase_delay, tracking_rmse
+
+from tests.behaviours.control.harness import (
+    BOX_EXTENTS_M,
+    Harness,
+    halt,
+    relative_position,
+    set_key,
+    torso_world,
+)
+
+FLOOR_WALL_Z_M = 0.93  # keep the palms above the table top (0.90 m) plus a margin
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    import py_trees
+
+    py_trees.blackboard.Blackboard.clear()
+    world = torso_world()
+    h = Harness(world)
+    arm = world.robot.arms["both"]
+    out: dict = {"world": world}
+
+    def perceive(_: float) -> None:
+        set_key("/box/pose", world.object_pose("box"))
+
+    servo = ServoToTarget(
+        "servo",
+        ServoToTargetParams(
+            box_extents_m=BOX_EXTENTS_M,
+            standoff_m=0.001,
+            walls=(WallSpec(centre_m=(0.0, 0.0, FLOOR_WALL_Z_M), inward_normal=(0.0, 0.0, 1.0)),),
+        ),
+    )
+    h.setup(servo)
+    min_z, q_ok = np.inf, True
+
+    def watch(t: float) -> None:
+        nonlocal min_z, q_ok
+        perceive(t)
+        for f in ("left_gripper", "right_gripper"):
+            min_z = min(min_z, arm.frame_pose(f)[2, 3])
+        q = arm.state().q
+        q_ok = q_ok and bool(np.all(q >= arm.limits.q_min) and np.all(q <= arm.limits.q_max))
+
+    out["servo"] = h.run([servo], 8.0, until=lambda s: s[0] is not Status.RUNNING, each=watch)
+    out["servo_min_z"], out["servo_q_ok"] = min_z, q_ok
+
+    squeeze = SqueezeToForce("squeeze", SqueezeToForceParams(force_n=10.0, settle_s=1.0))
+    h.setup(squeeze)
+    out["squeeze"] = h.run([squeeze], 15.0, until=lambda s: s[0] is not Status.RUNNING)
+    out["squeeze_time_s"] = world.now_s()
+    ctl = installed_dls(arm)
+    forces = []
+    h.run([], 2.0, each=lambda t: forces.append(ctl.status.squeeze_force_n))
+    out["steady_forces"] = np.array(forces)
+
+    T_box0 = world.object_pose("box")
+    T_rel0 = relative_position(arm.frame_pose("left_gripper"), T_box0)
+    t0 = world.now_s()
+
+    def operator(t: float) -> None:
+        T = T_box0.copy()
+        T[2, 3] += 0.1 * (1.0 - np.cos(2 * np.pi * 0.2 * (t - t0)))
+        set_key("/operator/box_pose", T)
+
+    operator(t0)
+    move = MoveHeldObject(
+        "move",
+        MoveHeldObjectParams(max_speed_m_s=0.25, max_acceleration_m_s2=1.0, max_jerk_m_s3=10.0),
+    )
+    slip = SlipGuard("slip", SlipGuardParams(min_force_n=5.0))
+    crush = CrushGuard("crush", CrushGuardParams(max_force_n=25.0))
+    h.setup(move, slip, crush)
+    drift, box_z, ref_z, sinus_forces = [], [], [], []
+
+    def carry(t: float) -> None:
+        operator(t)
+        T_box = world.object_pose("box")
+        drift.append(np.linalg.norm(relative_position(arm.frame_pose("left_gripper"), T_box) - T_rel0))
+        box_z.append(T_box[2, 3])
+        ref_z.append(T_box0[2, 3] + 0.1 * (1.0 - np.cos(2 * np.pi * 0.2 * (t - t0))))
+        sinus_forces.append(installed_dls(arm).status.squeeze_force_n)
+
+    out["carry"] = h.run(
+        [move, slip, crush], 6.0, until=lambda s: Status.FAILURE in s, each=carry
+    )
+    out["drift_m"], out["box_z"], out["ref_z"] = np.array(drift), np.array(box_z), np.array(ref_z)
+    out["carry_forces"] = np.array(sinus_forces)
+    halt(move, slip, crush)
+
+    release = Release("release", ReleaseParams())
+    h.setup(release)
+    out["release"] = h.run([release], 5.0, until=lambda s: s[0] is not Status.RUNNING)
+    h.run([], 0.3)
+    out["release_force"] = installed_dls(arm).status.squeeze_force_n
+    out["metrics"] = h.metrics
+    yield out
+    world.close()
+    py_trees.blackboard.Blackboard.clear()
+
+
+def test_servoing_reaches_the_pre_grasp_without_leaving_limits_or_the_table_wall(scenario) -> None:
+    assert scenario["servo"] == [Status.SUCCESS]
+    assert scenario["servo_q_ok"]
+    assert scenario["servo_min_z"] > FLOOR_WALL_Z_M
+
+
+def test_squeeze_regulates_to_10_n_within_1_n_in_steady_state(scenario) -> None:
+    assert scenario["squeeze"] == [Status.SUCCESS]
+    f = scenario["steady_forces"]
+    assert np.all(np.abs(f - 10.0) <= 1.0), (f.min(), f.max())
+
+
+def test_no_grasp_loss_while_the_held_box_follows_a_0_1_m_0_2_hz_sinusoid(scenario) -> None:
+    assert scenario["carry"] == [Status.RUNNING] * 3  # neither guard tripped for 6 s
+    assert scenario["drift_m"].max() < 0.01  # the box stays in the grasp
+    assert scenario["carry_forces"].min() > 5.0
+    z, ref = scenario["box_z"], scenario["ref_z"]
+    assert np.ptp(z) > 0.15  # it really moved about 0.2 m peak to peak
+    # the box lags by the interface's 0.12 s dead time + 0.03 s lag + 1/K (0.125 s)
+    assert 0.15 < phase_delay(ref, z, 0.01) < 0.35
+    assert tracking_rmse(ref, z) < 0.04
+
+
+def test_release_backs_off_and_the_force_vanishes(scenario) -> None:
+    assert scenario["release"] == [Status.SUCCESS]
+    assert scenario["release_force"] < 0.5
