@@ -19,8 +19,6 @@ Leaves read the log through the ``behaviours.context.EventView`` methods (``curs
 from __future__ import annotations
 
 from collections.abc import Collection
-from dataclasses import dataclass
-
 from py_trees.blackboard import Blackboard
 
 from ambidex.events import Command, Event
@@ -30,12 +28,8 @@ EVENTS_COUNT_PREFIX = "/events/count/"
 COMMANDS_PREFIX = "/commands/"
 
 
-@dataclass(frozen=True)
-class Delivery:
-    """What one ``deliver`` call moved: events and commands in publication order."""
-
-    now_s: float
-    items: tuple[Event | Command, ...]
+Delivery = tuple[Event | Command, ...]
+"""What one ``deliver`` call moved: events and commands in publication order."""
 
 
 class EventBus:
@@ -73,7 +67,7 @@ class EventBus:
         self._now_s = now_s
         self._tick_cursor = len(self._events)
         if not self._queue:
-            return Delivery(now_s, ())
+            return ()
         items = tuple(self._queue)
         self._queue.clear()
         for item in items:
@@ -88,7 +82,7 @@ class EventBus:
                 self._commands[item.name] = item
                 if self._mirror:
                     Blackboard.set(COMMANDS_PREFIX + item.name, item.value)
-        return Delivery(now_s, items)
+        return items
 
     def now_s(self) -> float:
         """The run's clock at the last delivery [s]."""

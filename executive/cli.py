@@ -190,6 +190,12 @@ def _run(args: argparse.Namespace) -> int:
         world = build_world(scene, args.seed, _key_values(args.scene_option, "--scene-option"))
     run_dir = args.record or Path("runs") / f"{tree.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     runner = Runner(tree, world, sources, options, Recorder(run_dir))
+    if not args.quiet:
+        runner.on_start = lambda r: print(
+            f"running '{tree.name}' ({len(r.nodes)} nodes, {options.rate_hz:g} Hz, "
+            f"{'wall' if options.realtime else 'sim'} clock); recording in {run_dir}",
+            flush=True,
+        )
     server = None
     if args.view:
         from executive.liveview import LiveView

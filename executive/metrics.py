@@ -10,7 +10,7 @@ value)`` records a time-stamped sample for the recording (``signals.jsonl``). Fo
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -61,8 +61,10 @@ class RunMetrics:
             return list(self._signals)
         return [s for s in self._signals if s.name == name]
 
-    def drain(self) -> list[SignalSample]:
+    def drain(self) -> Sequence[SignalSample]:
         """Samples recorded since the previous ``drain`` (the recorder writes them out)."""
+        if self._drained == len(self._signals):
+            return ()  # the hot path: no allocation when nothing was signalled
         fresh = self._signals[self._drained :]
         self._drained = len(self._signals)
         return fresh

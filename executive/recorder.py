@@ -88,12 +88,12 @@ class Recorder:
         t_s: float,
         changes: list[StatusChange] | None,
         delivery: Delivery,
-        samples: list[SignalSample],
+        samples: Sequence[SignalSample],
         halt: bool = False,
     ) -> None:
         """Record one tick: its status changes, the items delivered before it, new samples."""
-        if delivery.items:
-            for item in delivery.items:
+        if delivery:
+            for item in delivery:
                 record: dict[str, Any] = {"tick": tick, "t": t_s, "name": item.name}
                 record["source"] = item.source
                 record["stamp_s"] = item.stamp_s

@@ -153,7 +153,12 @@ class Runner:
         self._stop_reason: Outcome | None = None
         self._clock: TickClock = WallClock() if self.options.realtime else SimClock()
         self._last = [Status.INVALID] * len(self.nodes)
+        self.stats = TickStats(self.options.period_s)
+        """Tick timing of the current (or last) run."""
+        self.on_start: Callable[[Runner], None] | None = None
+        """Called once after setup, before the first tick."""
         self.on_tick: Callable[[Runner], None] | None = None
+        """Called after every tick (the live view reads statuses here)."""
 
     def request_stop(self) -> None:
         """Halt before the next tick (safe from signal handlers and other threads)."""
@@ -204,7 +209,7 @@ class Runner:
     def _run(self) -> RunResult:
         opts = self.options
         period = opts.period_s
-        stats = TickStats(period)
+        stats = self.stats = TickStats(period)
         if self.recorder is not None:
             self.recorder.start(self.tree, self.rows, self._run_info())
         wall_start = time.perf_counter()
@@ -212,30 +217,34 @@ class Runner:
         error: BaseException | None = None
         try:
             self.setup()
+            if self.on_start is not None:
+                self.on_start(self)
             clock = self._clock
             clock.start()
             k = 0
             bus, root, sources, recorder = self.bus, self.root, self.sources, self.recorder
+            drain, now = self.metrics.drain, time.perf_counter
             exit_event = opts.exit_event
             while True:
                 t = k * period
                 lateness = clock.wait_until(t)
-                t0 = time.perf_counter()
+                t0 = now()
                 self.tick_index, self.now_s = k, t
                 for source in sources:
                     source.poll(t, bus)
                 delivery = bus.deliver(t)
                 if exit_event is not None and any(
-                    isinstance(item, Event) and item.name == exit_event for item in delivery.items
+                    isinstance(item, Event) and item.name == exit_event for item in delivery
                 ):
                     self._record(k, t, self._changes(), delivery)
                     outcome = Outcome.EXIT_EVENT
                     break
                 root.tick_once()
                 changes = self._changes()
-                if recorder is not None:
-                    recorder.tick(k, t, changes, delivery, self.metrics.drain())
-                stats.add(time.perf_counter() - t0, lateness)
+                samples = drain()
+                if recorder is not None and (changes or delivery or samples):
+                    recorder.tick(k, t, changes, delivery, samples)
+                stats.add(now() - t0, lateness)
                 if self.on_tick is not None:
                     self.on_tick(self)
                 status = root.status
@@ -309,7 +318,7 @@ class Runner:
     ) -> None:
         if self.recorder is not None:
             self.recorder.tick(
-                k, t, changes, delivery or Delivery(t, ()), self.metrics.drain(), halt=halt
+                k, t, changes, delivery or (), self.metrics.drain(), halt=halt
             )
 
     def _changes(self) -> list[StatusChange] | None:

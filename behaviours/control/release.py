@@ -64,6 +64,8 @@ class Release(ArmLeaf):
     def update(self) -> Status:
         """Succeed when the palms have backed off."""
         st = self._ctl.status
+        if not st.stamp_s > self._start_s:  # no servo step with the new targets yet
+            return Status.RUNNING
         if st.position_error_m and max(st.position_error_m) <= self.params.tolerance_m:
             self.feedback_message = "released"
             return Status.SUCCESS

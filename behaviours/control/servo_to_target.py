@@ -110,7 +110,7 @@ class ServoToTarget(ArmLeaf):
             self._installed = True
             return Status.RUNNING
         st = self._ctl.status
-        if not st.position_error_m:
+        if not st.position_error_m or not st.stamp_s > self._start_s:
             return Status.RUNNING
         e_p, e_o = max(st.position_error_m), max(st.orientation_error_rad)
         if e_p <= p.position_tolerance_m and e_o <= p.orientation_tolerance_rad:

@@ -96,6 +96,8 @@ class SqueezeToForce(ArmLeaf):
         f = st.squeeze_force_n
         now = self.ctx.events.now_s()
         self.ctx.metrics.signal(f"{self.name}.force_n", None if math.isnan(f) else f)
+        if not st.stamp_s > self._start_s:  # no servo step of this squeeze yet
+            return Status.RUNNING
         if st.missing_sensors:
             self.feedback_message = f"no reading from F/T sensors {list(st.missing_sensors)}"
             return Status.FAILURE

@@ -11,6 +11,7 @@ from ambidex.errors import BehaviourError
 from behaviours.operator.base import OperatorLeaf
 from behaviours.registry import bb_write, register_leaf
 from skills.operator.deadman import DeadmanMonitor
+from skills.operator.gestures import event_means, names_meaning
 
 
 class FollowOperatorPoseParams(BaseModel):
@@ -23,7 +24,9 @@ class FollowOperatorPoseParams(BaseModel):
         0.5, gt=0, description="fail when no fresh command arrived for this long [s]"
     )
     until_event: str = Field(
-        "", description="succeed when this event arrives, e.g. release (empty: run until halted)"
+        "",
+        description="succeed on an event or gesture meaning this, e.g. release (hands far "
+        "apart); empty: run until halted",
     )
 
 
@@ -53,7 +56,10 @@ class FollowOperatorPose(OperatorLeaf):
         """Write a fresh command, succeed on ``until_event``, fail when the command is stale."""
         view = self.events()
         p = self.params
-        if p.until_event and view.events_after(self._cursor, (p.until_event,)):
+        if p.until_event and any(
+            event_means(e.name, e.payload, p.until_event)
+            for e in view.events_after(self._cursor, names_meaning(p.until_event))
+        ):
             self.feedback_message = f"'{p.until_event}' received after {self._updates} updates"
             return Status.SUCCESS
         self._cursor = view.cursor()

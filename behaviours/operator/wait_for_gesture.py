@@ -9,6 +9,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from ambidex.events import Event
 from behaviours.operator.base import EventWaitLeaf
 from behaviours.registry import bb_write, register_leaf
+from skills.operator.gestures import event_means, names_meaning
 
 
 class WaitForGestureParams(BaseModel):
@@ -34,7 +35,9 @@ class WaitForGestureParams(BaseModel):
 
 
 def accepts(params: WaitForGestureParams, event: Event) -> bool:
-    """Whether ``event`` satisfies the leaf's filter."""
+    """Whether ``event`` means ``params.event`` and satisfies the leaf's filter."""
+    if not event_means(event.name, event.payload, params.event):
+        return False
     if params.sources and event.source not in params.sources:
         return False
     if params.gesture and event.payload.get("gesture") != params.gesture:
@@ -50,7 +53,7 @@ class WaitForGesture(EventWaitLeaf):
     def __init__(self, name: str, params: WaitForGestureParams) -> None:
         super().__init__(
             name,
-            (params.event,),
+            names_meaning(params.event),
             f"a gesture meaning '{params.event}'",
             params.timeout_s,
             params.payload_to,

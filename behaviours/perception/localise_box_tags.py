@@ -1,4 +1,4 @@
-"""``localise_box_tags`` leaf: box pose from the tags in one camera's images (system A)."""
+"""``localise_box_tags`` leaf: box pose from the tags in the wrist cameras' images (system A)."""
 
 from __future__ import annotations
 
@@ -14,6 +14,7 @@ from behaviours.context import EventView, MetricsSink, context_from_kwargs
 from behaviours.registry import bb_write, register_leaf
 from drivers.interfaces import Camera
 from skills.perception.tag_detector import TagDetector
+from skills.perception.tag_fusion import FusedBoxEstimate, fuse_box_estimates
 from skills.perception.tag_layout import default_box_layout
 from skills.perception.tags import BoxTagEstimate, BoxTagLocaliser, BoxTagLocaliserParams
 
@@ -22,7 +23,11 @@ class LocaliseBoxTagsParams(BaseModel):
     """Parameters of ``localise_box_tags``."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
-    camera: str = Field("left_wrist", min_length=1, description="camera that looks at the box")
+    cameras: tuple[str, ...] = Field(
+        ("left_wrist", "right_wrist"),
+        min_length=1,
+        description="cameras that look at the box; estimates of opposite faces are fused",
+    )
     box_extents_m: tuple[float, float, float] = Field(
         (0.20, 0.30, 0.20),
         description="box edge lengths x, y, z [m]; the tags are default_box_layout's on ±y",
@@ -72,7 +77,7 @@ class LocaliseBoxTags(py_trees.behaviour.Behaviour):
                 palm_standoff_m=params.palm_standoff_m,
             ),
         )
-        self._camera: Camera | None = None
+        self._cameras: list[Camera] = []
         self._view: EventView | None = None
         self._metrics: MetricsSink | None = None
         self._last_capture_s = -np.inf
@@ -83,15 +88,15 @@ class LocaliseBoxTags(py_trees.behaviour.Behaviour):
         self._bb.register_key(params.grasp_poses_key, access=py_trees.common.Access.WRITE)
 
     def setup(self, **kwargs: Any) -> None:
-        """Take the camera, the event view (for the clock) and the metrics sink."""
+        """Take the cameras, the event view (for the clock) and the metrics sink."""
         ctx = context_from_kwargs(kwargs, self.name)
-        self._camera = ctx.camera(self.params.camera, self.name)
+        self._cameras = [ctx.camera(c, self.name) for c in self.params.cameras]
         self._view, self._metrics = ctx.events, ctx.metrics
 
-    def _parts(self) -> tuple[Camera, EventView]:
-        if self._camera is None or self._view is None:
+    def _parts(self) -> tuple[list[Camera], EventView]:
+        if not self._cameras or self._view is None:
             raise BehaviourError(f"{self.name}: ticked before setup()")
-        return self._camera, self._view
+        return self._cameras, self._view
 
     def initialise(self) -> None:
         """Capture on the first tick; the lost-object clock starts now."""
@@ -102,32 +107,44 @@ class LocaliseBoxTags(py_trees.behaviour.Behaviour):
 
     def update(self) -> Status:
         """Capture (at most once per period), localise, write the estimate or fail."""
-        camera, view = self._parts()
+        cameras, view = self._parts()
         p = self.params
         now = view.now_s()
         if p.continuous and now - self._last_capture_s < p.period_s - 1e-9:
             return Status.RUNNING
         self._last_capture_s = now
-        frame = camera.capture(depth=False)
-        K, dist = frame.intrinsics.K, frame.intrinsics.dist
-        found = self._detector.detect(frame.rgb)
-        est = self._localiser.localise(
-            found, K, dist, frame.T_world_camera, camera.name, frame.stamp_s
-        )
-        if not isinstance(est, BoxTagEstimate):
-            self.feedback_message = est.message
+        found: list[BoxTagEstimate] = []
+        misses: list[str] = []
+        for camera in cameras:
+            frame = camera.capture(depth=False)
+            est = self._localiser.localise(
+                self._detector.detect(frame.rgb),
+                frame.intrinsics.K,
+                frame.intrinsics.dist,
+                frame.T_world_camera,
+                camera.name,
+                frame.stamp_s,
+            )
+            if isinstance(est, BoxTagEstimate):
+                found.append(est)
+            else:
+                misses.append(est.message)
+        if not found:
+            self.feedback_message = "; ".join(misses)
             if p.continuous and now - self._last_found_s <= p.lost_after_s:
                 return Status.RUNNING
             return Status.FAILURE
-        self._write(est)
+        fused = fuse_box_estimates(found, self._layout, p.palm_standoff_m)
+        self._write(fused)
         self._last_found_s = now
         self.feedback_message = (
-            f"box at {np.round(est.T_world_box[:3, 3], 3).tolist()} m from {est.votes} tags, "
-            f"{est.reprojection_px:.2f} px"
+            f"box at {np.round(fused.T_world_box[:3, 3], 3).tolist()} m from {fused.votes} tags "
+            f"on {list(fused.faces_seen)} ({', '.join(fused.cameras)}), "
+            f"{fused.reprojection_px:.2f} px"
         )
         return Status.RUNNING if p.continuous else Status.SUCCESS
 
-    def _write(self, est: BoxTagEstimate) -> None:
+    def _write(self, est: FusedBoxEstimate) -> None:
         p = self.params
         T_box = est.T_world_box.copy()
         T_box.setflags(write=False)

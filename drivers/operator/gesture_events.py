@@ -1,8 +1,8 @@
 """Event source running the gesture recogniser and the box-pose commander on a skeleton stream.
 
-On every ``poll`` it reads the frames due, publishes one ``Event`` per meaning of each recognised
-gesture (a kick publishes ``start`` and ``exit``; hands together ``pause``; hands far apart
-``home`` and ``release``; payload ``gesture``, ``confidence``, ``occurrence``), and the newest
+On every ``poll`` it reads the frames due, publishes one ``Event`` per recognised gesture, named
+by the gesture (``kick``, ``hands_together``, ``hands_apart``; payload ``gesture``, ``means`` --
+e.g. ``["start", "exit"]`` for a kick --, ``confidence``, ``occurrence``), and the newest
 fresh ``box_pose`` ``Command`` (a 4x4 ``T_world_box`` [m]). When the hands are not tracked no
 command is published, so the command's stamp ages and the dead-man guard can fail.
 """
@@ -56,11 +56,11 @@ class GestureEventSource:
                 self.occurrences += 1
                 payload = {
                     "gesture": det.gesture,
+                    "means": list(det.meanings),
                     "confidence": det.confidence,
                     "occurrence": self.occurrences,
                 }
-                for meaning in det.meanings:
-                    sink.publish_event(Event(meaning, self.source_name, det.stamp_s, dict(payload)))
+                sink.publish_event(Event(det.gesture, self.source_name, det.stamp_s, payload))
             if self.commander is None:
                 continue
             hands = ("left_hand", "right_hand")

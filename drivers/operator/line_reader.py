@@ -20,15 +20,19 @@ class LineReader:
         self._cond = threading.Condition()
         self._lines = 0
         self._eof = False
+        self.error: str | None = None
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self._thread.start()
 
     def _run(self) -> None:
-        for number, line in enumerate(iter(self._stream.readline, ""), start=1):
-            self._handle(number, line)
-            with self._cond:
-                self._lines = number
-                self._cond.notify_all()
+        try:
+            for number, line in enumerate(iter(self._stream.readline, ""), start=1):
+                self._handle(number, line)
+                with self._cond:
+                    self._lines = number
+                    self._cond.notify_all()
+        except (OSError, ValueError) as e:  # closed or unreadable stream: same as its end
+            self.error = f"{self._thread.name}: cannot read: {e}"
         with self._cond:
             self._eof = True
             self._cond.notify_all()

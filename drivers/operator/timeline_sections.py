@@ -27,6 +27,11 @@
       synthesis: {noise_floor_mv: 0.005}          # any EmgSynthesisParams field
       # file: session.h5  (CSV or OpenSignals HDF5), channels: [flexor, extensor]
 
+``keyboard:`` — events typed on stdin, one per line (``start``, ``+``, ``grasp``...; see
+``drivers.operator.keyboard``), for ``--realtime`` debugging runs::
+
+    keyboard: {source: keyboard}
+
 Paths are relative to the timeline file.
 """
 
@@ -45,6 +50,7 @@ from drivers.operator.emg_events import EmgEventSource
 from drivers.operator.emg_file import RecordedEmgSource, read_emg_file
 from drivers.operator.emg_synthetic import SyntheticEmgSource, calibrate_synthetic
 from drivers.operator.gesture_events import GestureEventSource
+from drivers.operator.keyboard import KeyboardEventSource
 from drivers.operator.skeleton_file import RecordedSkeletonSource
 from drivers.operator.skeleton_timeline import ScriptedSkeletonSource, keyframe
 from skills.operator.box_pose import BoxPoseParams
@@ -75,6 +81,12 @@ class BoxPoseSpec(_Strict):
 
     scale: float = Field(1.0, gt=0, description="operator metres -> robot metres")
     yaw_deg: float = Field(0.0, description="rotation of the operator frame about world z [deg]")
+    R_world_operator: tuple[Vec3, Vec3, Vec3] | None = Field(
+        None, description="full rotation of the operator frame in the world (rows); overrides yaw"
+    )
+    up_operator: Vec3 = Field(
+        (0.0, 0.0, 1.0), description="up in the operator frame (Kinect camera frame: [0, 1, 0])"
+    )
     offset_m: Vec3 = Field((0.0, 0.0, 0.0), description="world position of the operator origin [m]")
     workspace_min_m: Vec3 = Field((-1.0, -1.0, 0.0), description="workspace lower corner [m]")
     workspace_max_m: Vec3 = Field((1.0, 1.0, 2.0), description="workspace upper corner [m]")
@@ -84,9 +96,12 @@ class BoxPoseSpec(_Strict):
     def to_params(self) -> BoxPoseParams:
         c, s = np.cos(np.radians(self.yaw_deg)), np.sin(np.radians(self.yaw_deg))
         R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        if self.R_world_operator is not None:
+            R = np.array(self.R_world_operator, dtype=float)
         return BoxPoseParams(
             scale=self.scale,
             R_world_operator=R,
+            up_operator=np.array(self.up_operator),
             offset_m=np.array(self.offset_m),
             workspace_min_m=np.array(self.workspace_min_m),
             workspace_max_m=np.array(self.workspace_max_m),
@@ -156,6 +171,12 @@ class EmgSection(_Strict):
         if self.calibration is not None and self.thresholds is not None:
             raise ValueError("give at most one of 'calibration' and 'thresholds'")
         return self
+
+
+class KeyboardSection(_Strict):
+    """The ``keyboard:`` section."""
+
+    source: str = Field("keyboard", min_length=1, description="source name stamped on events")
 
 
 def _parse(model: type[_Strict], data: Any, path: Path, key: str) -> Any:
@@ -235,3 +256,9 @@ def build_emg_source(data: Any, path: Path, seed: int) -> EventSource:
     except AmbidexError as e:
         raise ConfigError(f"{path}: section 'emg': {e}") from e
     return EmgEventSource(emg, thresholds)
+
+
+def build_keyboard_source(data: Any, path: Path, seed: int) -> EventSource:
+    """Factory of the ``keyboard`` section: reads stdin in a background thread."""
+    spec: KeyboardSection = _parse(KeyboardSection, data, path, "keyboard")
+    return KeyboardEventSource(source_name=spec.source)

@@ -5,13 +5,17 @@ recogniser does not depend on how the tracker is mounted. Each gesture is a ``Hy
 on one scalar feature; the thresholds below are named parameters with their reasons.
 
 The tree gives a gesture its meaning by where it waits for it; ``GESTURE_MEANINGS`` lists the
-event names a gesture stands for (a kick is both ``start`` and ``exit``).
+meanings a gesture can have (a kick is ``start`` in one branch and ``exit`` in another). A gesture
+is published once, as an event named by the gesture (``kick``) whose payload lists its meanings,
+so that it never triggers a run-level ``exit`` when it was meant as ``start``; ``event_means``
+tells whether an event (a gesture, or a plain ``start`` from a keyboard or timeline) has a meaning.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -24,7 +28,25 @@ GESTURE_MEANINGS: Mapping[str, tuple[str, ...]] = {
     "hands_together": ("pause",),
     "hands_apart": ("home", "release"),
 }
-"""Gesture name -> the event names it stands for."""
+"""Gesture name -> the meanings it can stand for."""
+
+
+def names_meaning(meaning: str) -> tuple[str, ...]:
+    """Event names that can carry ``meaning``: the meaning itself and every gesture having it."""
+    return (meaning, *(g for g, ms in GESTURE_MEANINGS.items() if meaning in ms))
+
+
+def event_means(name: str, payload: Mapping[str, Any], meaning: str) -> bool:
+    """Whether an event named ``name`` with ``payload`` stands for ``meaning``.
+
+    An event named ``meaning`` does (a keyboard or timeline ``start``); a gesture event does when
+    its payload's ``means`` (or, without one, the vocabulary) lists the meaning.
+    """
+    if name == meaning:
+        return True
+    means = payload.get("means", GESTURE_MEANINGS.get(name, ()))
+    return isinstance(means, list | tuple) and meaning in means
+
 
 _KICK_JOINTS = ("left_hip", "left_knee", "left_ankle", "pelvis", "neck")
 _HAND_JOINTS = ("left_hand", "right_hand", "pelvis", "neck")
@@ -101,7 +123,7 @@ class GestureDetection:
         gesture: ``kick``, ``hands_together`` or ``hands_apart``.
         stamp_s: time of the frame on which it fired [s].
         confidence: lowest tracking confidence of its joints during the hold, in [0, 1].
-        meanings: the event names it stands for (``GESTURE_MEANINGS``).
+        meanings: what it can stand for (``GESTURE_MEANINGS``).
     """
 
     gesture: str

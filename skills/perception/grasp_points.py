@@ -20,7 +20,7 @@ normals lean towards the camera; there they are replaced by axis × line of sigh
 view: a 640 x 480 camera sees a 6-8 cm can's section only to about ±75° of the line of sight
 (grazing pixels run out, and the plane removal takes the lowest centimetre), so the best pair it
 can see is a chord whose true surface normals are 25-50° from antipodal; by the contour normals
-that pair is antipodal within a few degrees, and a closing hand slides onto the diameter.
+that pair is antipodal within a few degrees.
 
 The best pair gives the hand pose: grasp frame at the pair's midpoint, z (the approach, palm
 facing the object) perpendicular to the pair's line, from the camera's side unless a hint is

@@ -95,6 +95,7 @@ class BoxTagEstimate:
         votes: total agreeing tags over the faces used.
         face_votes: the vote on each face in view.
         reprojection_px: RMS corner reprojection error of the refined pose [px].
+        faces_used: the faces whose tags gave the pose.
     """
 
     camera: str
@@ -106,6 +107,7 @@ class BoxTagEstimate:
     votes: int
     face_votes: tuple[FaceVote, ...]
     reprojection_px: float
+    faces_used: tuple[Face, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -308,4 +310,5 @@ class BoxTagLocaliser:
             votes=sum(v.votes for v in used),
             face_votes=tuple(votes),
             reprojection_px=rms,
+            faces_used=tuple(v.face for v in used),
         )

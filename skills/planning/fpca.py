@@ -62,7 +62,9 @@ class FunctionalBasis:
         # derivative coefficients (d/dtau = 2 d/dx), columns = functions, for legval
         derivs = []
         for d in range(3):
-            c = np.array([legendre.legder(row, d) * 2.0**d if d else row for row in self.coefficients])
+            c = np.array(
+                [legendre.legder(row, d) * 2.0**d if d else row for row in self.coefficients]
+            )
             c = c.T.copy()
             c.setflags(write=False)
             derivs.append(c)

@@ -18,7 +18,6 @@ from ambidex.errors import SkillError
 from skills.control.orientation import matrix_from_rotation_vector, rotation_vector
 from skills.planning.fpca import FunctionalBasis, load_basis
 
-
 TABLE_DT_S = 1e-3
 """Resolution of the position table behind :meth:`HumanLikePlan.pose_at` [s]."""
 

@@ -20,6 +20,7 @@ import ruckig
 
 from ambidex.errors import SkillError
 from ambidex.servo import CommandMode, ServoInput
+from skills.control.monitor import MonitorList
 from skills.control.orientation import matrix_from_rotation_vector, rotation_vector
 
 
@@ -224,6 +225,8 @@ class JointTrajectoryController:
         self._gravity = gravity
         self._target = np.array(target, dtype=float)
         self._otg: OnlineJerkLimited | None = None
+        self.monitors = MonitorList()
+        self.status = None
 
     @property
     def mode(self) -> CommandMode:
@@ -253,6 +256,7 @@ class JointTrajectoryController:
             self._otg = OnlineJerkLimited(self._limits, inp.dt_s, np.asarray(inp.q))
             self._otg.set_target(self._target)
         ref = self._otg.update()
+        self.monitors.observe(inp, self.status)
         if self._mode is CommandMode.POSITION:
             return ref.position
         assert self._gains is not None

@@ -15,7 +15,7 @@ def test_events_wait_in_the_queue_until_deliver_and_arrive_in_publication_order(
     bus.publish_event(Event("pause", "b", 0.2))
     assert bus.cursor() == 0 and bus.events_after(0) == []
     delivery = bus.deliver(0.3)
-    assert [e.name for e in delivery.items] == ["start", "pause"]
+    assert [e.name for e in delivery] == ["start", "pause"]
     assert [e.name for e in bus.events_after(0)] == ["start", "pause"]
     assert bus.now_s() == 0.3 and bus.cursor() == 2 and bus.pending() == 0
 

@@ -130,19 +130,15 @@ def _readme_trees(repo: Path) -> list[str]:
     return [b for b in blocks if re.search(r"^root:", b, flags=re.M)]
 
 
-def test_every_tree_example_in_the_readme_loads(
-    repo: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
+def test_every_tree_example_in_the_readme_loads(repo: Path, tmp_path: Path) -> None:
+    """Blocks that are shipped files load from there (so includes resolve), others from tmp."""
     blocks = _readme_trees(repo)
-    assert blocks, "README has no tree examples"
-    monkeypatch.chdir(repo)
+    shipped = {p.read_text(encoding="utf-8"): p for p in (repo / "trees").rglob("*.yaml")}
+    assert len(blocks) >= 2, "README has no complete tree example"
+    assert any(b in shipped for b in blocks), "the README's complete example is not a shipped tree"
     for i, block in enumerate(blocks):
-        first = block.splitlines()[0]
-        if first.startswith("# file: "):
-            shipped = repo / first.removeprefix("# file: ").strip()
-            assert shipped.read_text(encoding="utf-8") == block, f"README differs from {shipped}"
-            load_tree(shipped)
-        else:
+        path = shipped.get(block)
+        if path is None:
             path = tmp_path / f"readme_{i}.yaml"
             path.write_text(block, encoding="utf-8")
-            load_tree(path)
+        assert load_tree(path).nodes()

@@ -35,7 +35,7 @@ def test_events_are_delivered_at_the_first_tick_at_or_after_their_time(
     delivered = []
     for k in range(4):
         sources[0].poll(k * 0.01, bus)
-        delivered.append([(i.name, i.stamp_s) for i in bus.deliver(k * 0.01).items])
+        delivered.append([(i.name, i.stamp_s) for i in bus.deliver(k * 0.01)])
     assert delivered == [[("zero", 0.0)], [], [("start", 0.015), ("box_pose", 0.02)], []]
     assert bus.events_after(0, {"start"})[0].payload == {"hand": "left"}
     command = bus.latest_command("box_pose")
@@ -58,7 +58,7 @@ def test_a_condition_entry_fires_once_after_its_delay(write: Callable[[str, str]
         if k == 2:
             Blackboard.set("/task/phase", "lift")
         sources[0].poll(k * 0.01, bus)
-        fired.append(len(bus.deliver(k * 0.01).items))
+        fired.append(len(bus.deliver(k * 0.01)))
     assert fired == [0, 0, 0, 0, 1, 0, 0, 0]  # true from t = 0.02, fires at 0.02 + 0.02
 
 

@@ -39,7 +39,7 @@ class Harness:
         """Tick every leaf each 10 ms for up to ``seconds``; stop when ``until(statuses)``."""
         leaves = list(leaves)
         statuses = [Status.INVALID] * len(leaves)
-        for _ in range(int(round(seconds / 0.01))):
+        for _ in range(round(seconds / 0.01)):
             self.bus.deliver(self.world.now_s())
             if each is not None:
                 each(self.world.now_s())

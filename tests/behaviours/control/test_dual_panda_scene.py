@@ -63,9 +63,7 @@ def scenario():
         T_pre = Tc.copy()
         T_pre[:3, 3] -= 0.08 * z
         plan = planner.plan(T0, T_pre, 2.5)
-        arm.install(
-            PlannedTargets(ctl, lambda Ts, c=ctl: c.set_target(Ts[0]), [plan.pose_at], 2.5)
-        )
+        arm.install(PlannedTargets(ctl, lambda Ts, c=ctl: c.set_target(Ts[0]), [plan.pose_at], 2.5))
         ctls[side], contacts[side] = ctl, Tc
     out: dict = {}
     world.advance(3.0)

@@ -3,7 +3,8 @@
 One scenario (module fixture) runs the leaves in sequence on the real MuJoCo world, recording
 what the tests below check: visual servoing to the pre-grasp (the perception role is played by
 writing the simulator's box pose to ``/box/pose``), the squeeze regulating to 10 N, the box
-carried through a 0.1 m, 0.2 Hz vertical sinusoid (lifted off the table: 0.1 (1 - cos) m) of ``/operator/box_pose`` with the slip and
+carried through a 0.1 m, 0.2 Hz vertical sinusoid of ``/operator/box_pose`` (lifted off the
+table: 0.1 (1 - cos) m) with the slip and
 crush guards running beside it, and the release.
 """
 
@@ -14,6 +15,7 @@ import pytest
 from py_trees.common import Status
 
 from behaviours.control.common import WallSpec, installed_dls
+from behaviours.control.hold_squeeze import HoldSqueeze, HoldSqueezeParams
 from behaviours.control.move_held_object import MoveHeldObject, MoveHeldObjectParams
 from behaviours.control.release import Release, ReleaseParams
 from behaviours.control.servo_to_target import ServoToTarget, ServoToTargetParams
@@ -21,7 +23,6 @@ from behaviours.control.squeeze_to_force import SqueezeToForce, SqueezeToForcePa
 from behaviours.guards.crush_guard import CrushGuard, CrushGuardParams
 from behaviours.guards.slip_guard import SlipGuard, SlipGuardParams
 from skills.metrics import phase_delay, tracking_rmse
-
 from tests.behaviours.control.harness import (
     BOX_EXTENTS_M,
     Harness,
@@ -100,20 +101,57 @@ def scenario():
     def carry(t: float) -> None:
         operator(t)
         T_box = world.object_pose("box")
-        drift.append(np.linalg.norm(relative_position(arm.frame_pose("left_gripper"), T_box) - T_rel0))
+        drift.append(
+            np.linalg.norm(relative_position(arm.frame_pose("left_gripper"), T_box) - T_rel0)
+        )
         box_z.append(T_box[2, 3])
         ref_z.append(T_box0[2, 3] + 0.1 * (1.0 - np.cos(2 * np.pi * 0.2 * (t - t0))))
         sinus_forces.append(installed_dls(arm).status.squeeze_force_n)
 
-    out["carry"] = h.run(
-        [move, slip, crush], 6.0, until=lambda s: Status.FAILURE in s, each=carry
-    )
+    out["carry"] = h.run([move, slip, crush], 6.0, until=lambda s: Status.FAILURE in s, each=carry)
     out["drift_m"], out["box_z"], out["ref_z"] = np.array(drift), np.array(box_z), np.array(ref_z)
     out["carry_forces"] = np.array(sinus_forces)
     halt(move, slip, crush)
 
+    class Recorder:
+        """Sees every servo step of the squeeze controller, as the guards' latches do."""
+
+        def __init__(self) -> None:
+            self.samples: list[tuple[float, float]] = []
+
+        def observe(self, inp, status) -> None:
+            self.samples.append((inp.stamp_s, status.squeeze_force_n))
+
     release = Release("release", ReleaseParams())
-    h.setup(release)
+    for name, guard, active in (
+        # overshoot: the squeeze is told 30 N; the crush guard (25 N) must stop it
+        (
+            "crush",
+            CrushGuard("crush2", CrushGuardParams(max_force_n=25.0)),
+            HoldSqueeze("hold_30_n", HoldSqueezeParams(force_n=30.0)),
+        ),
+        # grasp loss: the palms open while the slip guard (5 N) watches
+        ("slip", SlipGuard("slip2", SlipGuardParams(min_force_n=5.0)), release),
+    ):
+        rec = Recorder()
+        installed_dls(arm).monitors.attach(rec)
+        h.setup(active, guard)
+        ticks: list[tuple[float, Status]] = []
+
+        def tick_record(st: list[Status], ticks=ticks) -> bool:
+            ticks.append((world.now_s(), st[1]))  # the tick's time and the guard's status
+            return st[1] is Status.FAILURE
+
+        h.run([active, guard], 4.0, until=tick_record)
+        out[f"{name}_trip"] = guard.latch.trip
+        out[f"{name}_samples"] = rec.samples
+        out[f"{name}_ticks"] = ticks
+        out[f"{name}_message"] = guard.feedback_message
+        installed_dls(arm).monitors.detach(rec)
+        halt(guard)
+        if active is not release:
+            halt(active)
+
     out["release"] = h.run([release], 5.0, until=lambda s: s[0] is not Status.RUNNING)
     h.run([], 0.3)
     out["release_force"] = installed_dls(arm).status.squeeze_force_n
@@ -144,6 +182,24 @@ def test_no_grasp_loss_while_the_held_box_follows_a_0_1_m_0_2_hz_sinusoid(scenar
     # the box lags by the interface's 0.12 s dead time + 0.03 s lag + 1/K (0.125 s)
     assert 0.15 < phase_delay(ref, z, 0.01) < 0.35
     assert tracking_rmse(ref, z) < 0.04
+
+
+@pytest.mark.parametrize(
+    ("guard", "crossed"),
+    [("crush", lambda f: f > 25.0), ("slip", lambda f: f < 5.0)],
+)
+def test_guards_latch_on_the_servo_step_of_the_condition_and_fail_on_the_next_tick(
+    scenario, guard, crossed
+) -> None:
+    trip = scenario[f"{guard}_trip"]
+    assert trip is not None, scenario[f"{guard}_message"]
+    first = next(t for t, f in scenario[f"{guard}_samples"] if crossed(f))
+    assert trip.stamp_s == first  # caught on the very servo step (2 ms) where it happened
+    ticks = scenario[f"{guard}_ticks"]
+    failed_at = next(t for t, st in ticks if st is Status.FAILURE)
+    last_running = max(t for t, st in ticks if st is Status.RUNNING)
+    assert last_running <= first + 1e-9 < failed_at <= first + 0.01 + 1e-9  # the next tick
+    assert f"{trip.threshold:.2f} N" in scenario[f"{guard}_message"]
 
 
 def test_release_backs_off_and_the_force_vanishes(scenario) -> None:

@@ -48,8 +48,8 @@ class Harness:
 
 
 def _kick(t: float, confidence: float = 0.9) -> list[Event]:
-    payload = {"gesture": "kick", "confidence": confidence, "occurrence": 1}
-    return [Event("start", "gesture", t, payload), Event("exit", "gesture", t, payload)]
+    payload = {"gesture": "kick", "means": ["start", "exit"], "confidence": confidence}
+    return [Event("kick", "gesture", t, payload)]
 
 
 def _pose(x: float) -> np.ndarray:
@@ -62,7 +62,8 @@ def test_wait_for_gesture_succeeds_on_the_meaning_and_ignores_others():
     h = Harness(WaitForGesture("w", WaitForGestureParams(event="exit", payload_to="/op/exit")))
     table = [
         (0.0, [], Status.RUNNING),
-        (0.1, [Event("pause", "gesture", 0.1, {"gesture": "hands_together"})], Status.RUNNING),
+        (0.1, [Event("hands_together", "gesture", 0.1, {"means": ["pause"]})], Status.RUNNING),
+        (0.15, [Event("kick", "gesture", 0.15, {"means": ["start"]})], Status.RUNNING),
         (0.2, _kick(0.2), Status.SUCCESS),
     ]
     for t, events, expected in table:
@@ -135,7 +136,14 @@ def test_follow_operator_pose_needs_a_first_command_within_the_deadman_time():
 def test_follow_operator_pose_succeeds_on_its_until_event():
     h = Harness(FollowOperatorPose("f", FollowOperatorPoseParams(until_event="release")))
     assert h.step(0.0, commands=[Command("box_pose", "gesture", 0.0, _pose(0.3))]) == Status.RUNNING
-    assert h.step(0.1, [Event("release", "gesture", 0.1)]) == Status.SUCCESS
+    assert (
+        h.step(0.1, [Event("hands_together", "gesture", 0.1, {"means": ["pause"]})])
+        == Status.RUNNING
+    )
+    assert (
+        h.step(0.2, [Event("hands_apart", "gesture", 0.2, {"means": ["home", "release"]})])
+        == Status.SUCCESS
+    )
 
 
 def test_operator_deadman_runs_while_fresh_and_fails_when_stale():
@@ -207,3 +215,9 @@ def test_leaves_load_and_draw_without_a_world():
         assert leaf.status == Status.INVALID
         with pytest.raises(BehaviourError, match="ticked before setup"):
             leaf.tick_once()
+
+
+def test_wait_for_gesture_takes_a_plain_event_of_that_meaning_from_any_source():
+    h = Harness(WaitForGesture("w", WaitForGestureParams(event="start")))
+    assert h.step(0.0, [Event("exit", "keyboard", 0.0)]) == Status.RUNNING
+    assert h.step(0.1, [Event("start", "keyboard", 0.1)]) == Status.SUCCESS

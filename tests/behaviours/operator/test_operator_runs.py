@@ -105,3 +105,9 @@ emg:
     result, _ = _run(tmp_path, tree, timeline)
     assert result.outcome == Outcome.SUCCESS
     assert 4.0 < result.sim_time_s <= 5.1
+
+
+def test_a_kick_meant_as_start_does_not_trigger_the_runs_exit_event(tmp_path: Path):
+    tree = TELEOP_TREE.replace("name: teleop\n", "name: teleop\nexit_event: exit\n", 1)
+    result, _ = _run(tmp_path, tree, TELEOP_TIMELINE % RELEASE)
+    assert result.outcome == Outcome.SUCCESS

@@ -50,7 +50,7 @@ def angle_deg(R_a: np.ndarray, R_b: np.ndarray) -> float:
 def test_localise_box_tags_writes_the_box_and_one_palm_target_per_arm() -> None:
     world = world_of("torso_dual_arm")
     ctx, _, metrics = context(world)
-    leaf = LocaliseBoxTags("localise", LocaliseBoxTagsParams(camera="left_wrist"))
+    leaf = LocaliseBoxTags("localise", LocaliseBoxTagsParams(cameras=("left_wrist",)))
     leaf.setup(context=ctx)
     leaf.tick_once()
     assert leaf.status == Status.SUCCESS, leaf.feedback_message
@@ -65,17 +65,37 @@ def test_localise_box_tags_writes_the_box_and_one_palm_target_per_arm() -> None:
     world.close()
 
 
-def test_localise_box_tags_fails_naming_the_camera_when_the_face_is_covered() -> None:
-    plate = {"object": "box", "face": "+y", "size_m": 0.22, "distance_m": 0.02}
-    world = world_of("torso_dual_arm", faults={"occluders": [plate]})
+@pytest.mark.parametrize("seed", [1, 2])
+def test_two_wrist_cameras_fix_the_box_centre_of_a_randomised_box(seed: int) -> None:
+    """One camera places the box centre by the nominal size; the two opposite faces measure it."""
+    world = build_world("torso_dual_arm", seed=seed)
+    ctx, _, _ = context(world)
+    leaf = LocaliseBoxTags("localise", LocaliseBoxTagsParams())
+    leaf.setup(context=ctx)
+    leaf.tick_once()
+    assert leaf.status == Status.SUCCESS, leaf.feedback_message
+    assert "['+y', '-y']" in leaf.feedback_message
+    T_true = world.object_pose("box")
+    assert np.linalg.norm(bb("/box/pose")[:3, 3] - T_true[:3, 3]) <= 0.002
+    assert angle_deg(bb("/box/pose")[:3, :3], T_true[:3, :3]) <= 0.5
+    world.close()
+
+
+def test_localise_box_tags_fails_naming_the_cameras_when_the_faces_are_covered() -> None:
+    plates = [
+        {"object": "box", "face": face, "size_m": 0.22, "distance_m": 0.02} for face in ("+y", "-y")
+    ]
+    world = world_of("torso_dual_arm", faults={"occluders": plates})
     world.advance(0.01)
     ctx, bus, _ = context(world)
     bus.deliver(world.now_s())
-    leaf = LocaliseBoxTags("localise", LocaliseBoxTagsParams(camera="left_wrist"))
+    leaf = LocaliseBoxTags("localise", LocaliseBoxTagsParams())
     leaf.setup(context=ctx)
     leaf.tick_once()
     assert leaf.status == Status.FAILURE
-    assert "'left_wrist'" in leaf.feedback_message and "[0, 1, 2" in leaf.feedback_message
+    for camera in ("'left_wrist'", "'right_wrist'"):
+        assert camera in leaf.feedback_message
+    assert "[0, 1, 2, 3, 4, 5, 6, 7, 8, 9]" in leaf.feedback_message
     assert not py_trees.blackboard.Blackboard.exists("/box/pose")
     world.close()
 
@@ -86,7 +106,7 @@ def test_localise_box_tags_still_finds_the_box_when_only_the_target_tag_is_cover
     world.advance(0.01)
     ctx, bus, _ = context(world)
     bus.deliver(world.now_s())
-    leaf = LocaliseBoxTags("localise", LocaliseBoxTagsParams(camera="left_wrist"))
+    leaf = LocaliseBoxTags("localise", LocaliseBoxTagsParams(cameras=("left_wrist",)))
     leaf.setup(context=ctx)
     leaf.tick_once()
     assert leaf.status == Status.SUCCESS, leaf.feedback_message
@@ -99,7 +119,9 @@ def test_continuous_localisation_refreshes_at_the_camera_rate_and_fails_when_los
     dropout = {"sensor": "left_wrist", "start_s": 0.2}
     world = world_of("torso_dual_arm", faults={"dropouts": [dropout]})
     ctx, bus, metrics = context(world)
-    params = LocaliseBoxTagsParams(continuous=True, period_s=0.05, lost_after_s=0.2)
+    params = LocaliseBoxTagsParams(
+        cameras=("left_wrist",), continuous=True, period_s=0.05, lost_after_s=0.2
+    )
     leaf = LocaliseBoxTags("servo_tags", params)
     leaf.setup(context=ctx)
     statuses = []
@@ -176,6 +198,6 @@ def test_leaves_build_without_a_world_and_reject_an_inverted_workspace() -> None
     with pytest.raises(ValidationError, match="must be below"):
         EstimateBoxCloudParams(workspace_lower_m=(1.0, 0.0, 0.0), workspace_upper_m=(0.5, 1, 1))
     with pytest.raises(BehaviourError, match="no camera 'nope'"):
-        LocaliseBoxTags("a", LocaliseBoxTagsParams(camera="nope")).setup(
+        LocaliseBoxTags("a", LocaliseBoxTagsParams(cameras=("nope",))).setup(
             context=context(world_of("torso_dual_arm"))[0]
         )

@@ -144,3 +144,26 @@ def test_real_opensignals_recording_reads_as_biceps_emg():
     # biceps surface EMG: sub-millivolt around zero once the offset is removed
     x = rec.samples[:, 0] - np.median(rec.samples[:, 0])
     assert 0.005 < np.std(x) < 1.0
+
+
+def test_calibration_command_writes_the_operator_file(tmp_path: Path, capsys):
+    from drivers.operator.calibrate import main
+    from drivers.operator.emg_synthetic import CALIBRATION_PROTOCOL, calibrate_synthetic
+    from skills.operator.emg_calibration import EmgThresholds
+
+    schedule, segments, t = [], [], 0.0
+    for name, length in CALIBRATION_PROTOCOL:
+        schedule.append((t, EmgClass.REST if name == "pause" else EmgClass(name)))
+        if name != "pause":
+            segments.append(f"{name}={t}:{t + length}")
+        t += length
+    src = SyntheticEmgSource(ActivationProfile.from_classes(schedule), seed=21)
+    rec = EmgRecording(RATE, src.read(t)[0].samples, ("flexor", "extensor"))
+    write_emg_csv(tmp_path / "cal.csv", rec)
+    argv = [str(tmp_path / "cal.csv"), "--operator", "dana", "-o", str(tmp_path / "dana.yaml")]
+    assert main([*argv, *(x for s in segments for x in ("--segment", s))]) == 0
+    th = EmgThresholds.load(tmp_path / "dana.yaml")
+    reference = calibrate_synthetic(seed=21, operator="dana")
+    assert th == reference  # the same recording calibrates to the same thresholds
+    assert main([*argv, "--segment", "rest=0:3"]) == 2
+    assert "lacks segments" in capsys.readouterr().err

@@ -30,14 +30,16 @@ def _run(source, end_s: float, dt: float = 0.01) -> EventBus:
     return bus
 
 
-def test_kick_publishes_start_and_exit_once_with_gesture_payload():
+def test_kick_publishes_one_kick_event_meaning_start_and_exit():
     ks = [keyframe(0.0), keyframe(1.0), keyframe(1.2, "kick"), keyframe(1.6, "kick"), keyframe(1.8)]
     bus = _run(GestureEventSource(ScriptedSkeletonSource(ks)), 3.0)
     events = bus.events_after(0)
-    assert [e.name for e in events] == ["start", "exit"]
-    assert all(e.source == "gesture" and e.payload["gesture"] == "kick" for e in events)
-    assert events[0].payload["occurrence"] == events[1].payload["occurrence"] == 1
+    assert [(e.name, e.source) for e in events] == [("kick", "gesture")]
+    assert events[0].payload["means"] == ["start", "exit"]
+    assert events[0].payload["occurrence"] == 1 and events[0].payload["confidence"] == 1.0
     assert 1.0 < events[0].stamp_s < 1.6
+    # a kick meant as 'start' must not look like a run-level 'exit' event
+    assert bus.events_after(0, ["exit"]) == []
 
 
 def test_box_pose_command_follows_the_hands_and_stops_when_tracking_is_lost():
@@ -128,7 +130,9 @@ def test_keyboard_source_reads_a_pipe_without_blocking_the_poll():
 
 
 def test_timeline_sections_are_registered_and_build_sources(tmp_path: Path):
-    assert {"skeleton", "emg"} <= set(section_names())
+    assert {"skeleton", "emg", "keyboard"} <= set(section_names())
+    keyboard = build_source("keyboard", {"source": "kbd"}, tmp_path / "timeline.yaml", seed=0)
+    assert isinstance(keyboard, KeyboardEventSource) and keyboard.source_name == "kbd"
     timeline = tmp_path / "timeline.yaml"
     skeleton = build_source(
         "skeleton",
@@ -143,7 +147,7 @@ def test_timeline_sections_are_registered_and_build_sources(tmp_path: Path):
         seed=0,
     )
     names = [e.name for e in _run(skeleton, 3.0).events_after(0)]
-    assert names == ["home", "release"]
+    assert names == ["hands_apart"]
     emg = build_source(
         "emg", {"contractions": [{"t": 1.0, "class": "strong_flexion"}]}, timeline, seed=0
     )
@@ -190,10 +194,43 @@ def test_documented_timeline_examples_build(tmp_path: Path):
 
     doc = sections.__doc__ or ""
     blocks = [b.split("\n\n")[0] for b in doc.split("::\n\n")[1:]]
-    assert len(blocks) == 2
+    assert len(blocks) == 3
     calibrate_synthetic(seed=5).save(tmp_path / "operator.yaml")
     for block in blocks:
         data = yaml.safe_load(textwrap.dedent(block))
         ((key, value),) = data.items()
         source = build_source(key, value, tmp_path / "timeline.yaml", seed=0)
-        assert _run(source, 8.0, dt=0.05).events_after(0)
+        if key != "keyboard":  # nobody types on stdin under pytest
+            assert _run(source, 8.0, dt=0.05).events_after(0)
+
+
+def test_sections_play_recorded_skeleton_and_emg_files(tmp_path: Path):
+    from drivers.operator.emg_file import EmgRecording, write_emg_csv
+    from drivers.operator.skeleton_file import write_skeleton_jsonl
+
+    ks = [keyframe(0.0), keyframe(0.5), keyframe(0.7, "kick"), keyframe(1.0, "kick"), keyframe(1.2)]
+    write_skeleton_jsonl(tmp_path / "op.jsonl", ScriptedSkeletonSource(ks).read(2.0))
+    skeleton = build_source(
+        "skeleton", {"file": "op.jsonl", "start_s": 1.0}, tmp_path / "t.yaml", 0
+    )
+    events = _run(skeleton, 4.0).events_after(0)
+    assert [e.name for e in events] == ["kick"] and events[0].stamp_s > 1.7
+
+    schedule = [(0.0, EmgClass.REST), (1.0, EmgClass.STRONG_FLEXION), (2.5, EmgClass.REST)]
+    raw = SyntheticEmgSource(ActivationProfile.from_classes(schedule), seed=8).read(4.0)[0].samples
+    write_emg_csv(tmp_path / "emg.csv", EmgRecording(1500.0, raw, ("flexor", "extensor")))
+    th = calibrate_synthetic(seed=9)
+    inline = {
+        k: getattr(th, k)
+        for k in (
+            "rest_flexor",
+            "rest_extensor",
+            "weak_flexion",
+            "strong_flexion",
+            "weak_extension",
+        )
+    }
+    emg = build_source("emg", {"file": "emg.csv", "thresholds": inline}, tmp_path / "t.yaml", 0)
+    assert [e.name for e in _run(emg, 4.0, dt=0.05).events_after(0)] == ["grasp"]
+    with pytest.raises(ConfigError, match="needs 'calibration' or 'thresholds'"):
+        build_source("emg", {"file": "emg.csv"}, tmp_path / "t.yaml", 0)
