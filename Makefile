@@ -24,6 +24,8 @@ debs:
 $(STAMP): pyproject.toml
 	@[ -x $(BIN)/python ] || $(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install -q -e '.[dev]'
+	@# real surface-EMG recordings (OpenSignals HDF5) for the EMG tests; data only, hence --no-deps
+	$(BIN)/pip install -q --no-deps 'biosignalsnotebooks>=0.6'
 	@touch $(STAMP)
 
 demo: setup

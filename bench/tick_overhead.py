@@ -25,9 +25,9 @@ import py_trees
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from executive.loader import load_tree  # noqa: E402
-from executive.recorder import Recorder  # noqa: E402
-from executive.runner import Runner, RunOptions  # noqa: E402
+from executive.loader import load_tree
+from executive.recorder import Recorder
+from executive.runner import Runner, RunOptions
 
 GROUP = 10
 ROUNDS = 3

@@ -19,6 +19,7 @@ Leaves read the log through the ``behaviours.context.EventView`` methods (``curs
 from __future__ import annotations
 
 from collections.abc import Collection
+
 from py_trees.blackboard import Blackboard
 
 from ambidex.events import Command, Event

@@ -317,9 +317,7 @@ class Runner:
         halt: bool = False,
     ) -> None:
         if self.recorder is not None:
-            self.recorder.tick(
-                k, t, changes, delivery or (), self.metrics.drain(), halt=halt
-            )
+            self.recorder.tick(k, t, changes, delivery or (), self.metrics.drain(), halt=halt)
 
     def _changes(self) -> list[StatusChange] | None:
         """Nodes whose status changed since the last call (None when none did)."""

@@ -68,7 +68,9 @@ def _unique_names(tree: LoadedTree) -> None:
         if isinstance(params, ParallelParams) and params.selected:
             by_old = {renamed.get(id(c), c.name): c.name for c in decl.children}
             decl.set_params(
-                params.model_copy(update={"selected": tuple(by_old.get(s, s) for s in params.selected)})
+                params.model_copy(
+                    update={"selected": tuple(by_old.get(s, s) for s in params.selected)}
+                )
             )
 
 

@@ -26,7 +26,11 @@ def _setup(text: str, write: Callable[[str, str], Path]) -> tuple[Behaviour, Eve
 
 
 def _run(
-    root: Behaviour, bus: EventBus, period_s: float, ticks: int, events: dict[int, str] | None = None
+    root: Behaviour,
+    bus: EventBus,
+    period_s: float,
+    ticks: int,
+    events: dict[int, str] | None = None,
 ) -> list[str]:
     out = []
     for k in range(ticks):

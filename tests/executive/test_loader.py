@@ -7,7 +7,6 @@ from collections.abc import Callable
 from pathlib import Path
 
 import py_trees
-import pytest
 import yaml
 
 from executive.discovery import node_type_names
@@ -23,7 +22,7 @@ CORE_TYPES = {
 
 
 def test_discovery_finds_every_built_in_node_type() -> None:
-    assert CORE_TYPES <= set(node_type_names())
+    assert set(node_type_names()) >= CORE_TYPES
 
 
 def test_parameters_defaults_references_and_string_interpolation(
@@ -111,9 +110,7 @@ def test_build_gives_a_fresh_py_trees_tree_each_time(repo: Path) -> None:
 
 def _tree_files(repo: Path) -> list[Path]:
     return [
-        p
-        for p in sorted((repo / "trees/examples").rglob("*.yaml"))
-        if "timelines" not in p.parts
+        p for p in sorted((repo / "trees/examples").rglob("*.yaml")) if "timelines" not in p.parts
     ]
 
 

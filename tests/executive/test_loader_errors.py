@@ -10,6 +10,8 @@ import pytest
 from executive.diagnostics import TreeLoadError
 from executive.loader import load_tree
 
+SUB = "parameters:\n  duration_s: 1.0\nroot:\n  wait: {duration_s: $duration_s}\n"
+
 # (case id, {file name: text}, expected lines "FILE:LINE:COL: error: MESSAGE"); t.yaml is loaded.
 CASES: list[tuple[str, dict[str, str], list[str]]] = [
     (
@@ -20,7 +22,10 @@ CASES: list[tuple[str, dict[str, str], list[str]]] = [
     (
         "yaml_bad_indentation",
         {"t.yaml": "root:\n  wait:\n    duration_s: 1\n   bad: 2\n"},
-        ["t.yaml:4:4: error: YAML syntax error: expected <block end>, but found '<block mapping start>'"],
+        [
+            "t.yaml:4:4: error: YAML syntax error: expected <block end>, but found "
+            "'<block mapping start>'"
+        ],
     ),
     (
         "empty_file",
@@ -45,7 +50,10 @@ CASES: list[tuple[str, dict[str, str], list[str]]] = [
     (
         "unknown_node_type_without_close_name",
         {"t.yaml": "root:\n  frobnicate_widget: {}\n"},
-        ["t.yaml:2:3: error: unknown node type 'frobnicate_widget'; run 'ambidex nodes' for the list"],
+        [
+            "t.yaml:2:3: error: unknown node type 'frobnicate_widget'; "
+            "run 'ambidex nodes' for the list"
+        ],
     ),
     (
         "unknown_parameter_at_its_key",
@@ -148,7 +156,10 @@ CASES: list[tuple[str, dict[str, str], list[str]]] = [
     (
         "missing_subtree_file",
         {"t.yaml": "root:\n  include: {file: sub/missing.yaml}\n"},
-        ["t.yaml:2:19: error: subtree file 'sub/missing.yaml' not found (looked for sub/missing.yaml)"],
+        [
+            "t.yaml:2:19: error: subtree file 'sub/missing.yaml' not found "
+            "(looked for sub/missing.yaml)"
+        ],
     ),
     (
         "include_cycle",
@@ -173,7 +184,7 @@ CASES: list[tuple[str, dict[str, str], list[str]]] = [
         "unknown_include_override",
         {
             "t.yaml": "root:\n  include:\n    file: sub.yaml\n    parameters: {speed: 2}\n",
-            "sub.yaml": "parameters:\n  duration_s: 1.0\nroot:\n  wait: {duration_s: $duration_s}\n",
+            "sub.yaml": SUB,
         },
         ["t.yaml:4:18: error: subtree 'sub.yaml' has no parameter 'speed'; known: duration_s"],
     ),
@@ -181,7 +192,7 @@ CASES: list[tuple[str, dict[str, str], list[str]]] = [
         "include_override_of_the_wrong_type",
         {
             "t.yaml": "root:\n  include:\n    file: sub.yaml\n    parameters: {duration_s: long}\n",
-            "sub.yaml": "parameters:\n  duration_s: 1.0\nroot:\n  wait: {duration_s: $duration_s}\n",
+            "sub.yaml": SUB,
         },
         [
             "t.yaml:4:30: error: parameter 'duration_s' expects a number like its default 1.0, "
@@ -198,7 +209,10 @@ CASES: list[tuple[str, dict[str, str], list[str]]] = [
     ),
     (
         "guard_key_read_but_never_written",
-        {"t.yaml": "root:\n  eternal_guard:\n    key: /operator/deadman\n    children: [running]\n"},
+        {
+            "t.yaml": "root:\n  eternal_guard:\n    key: /operator/deadman\n"
+            "    children: [running]\n"
+        },
         [
             "t.yaml:3:10: error: blackboard key '/operator/deadman' is read by 'eternal_guard' "
             "but no node writes it and no tree lists it under 'inputs:'"

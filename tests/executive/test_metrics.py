@@ -25,6 +25,6 @@ def test_signals_are_stamped_with_the_bus_clock_and_drained_once() -> None:
     context.metrics.signal("force_n", 4.0)
     assert [(s.stamp_s, s.value) for s in metrics.samples("force_n")] == [(0.25, 3.0), (0.5, 4.0)]
     assert len(metrics.drain()) == 2
-    assert metrics.drain() == []
+    assert list(metrics.drain()) == []
     metrics.signal("other", 1)
     assert [s.name for s in metrics.drain()] == ["other"]

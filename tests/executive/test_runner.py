@@ -98,7 +98,9 @@ def test_setup_timeout_names_the_node_that_hung(write: Callable[[str, str], Path
         )
     )
     options = RunOptions(setup_timeout_s=0.2)
-    with pytest.raises(SetupError, match="setup of node 'camera_setup' did not finish within 0.2 s"):
+    with pytest.raises(
+        SetupError, match=r"setup of node 'camera_setup' did not finish within 0\.2 s"
+    ):
         Runner(tree, options=options).run()
 
 

@@ -133,14 +133,20 @@ CASES: dict[str, Callable[[], tuple[str, Behaviour]]] = {
         "oneshot",
         "policy: on_completion",
         lambda c: D.OneShot("oneshot", c, py_trees.common.OneShotPolicy.ON_COMPLETION),
-        R, F, S, S,
-    ),  # fmt: skip
+        R,
+        F,
+        S,
+        S,
+    ),
     "oneshot_on_successful_completion": lambda: _decorated(
         "oneshot",
         "policy: on_successful_completion",
         lambda c: D.OneShot("oneshot", c, py_trees.common.OneShotPolicy.ON_SUCCESSFUL_COMPLETION),
-        R, F, S, F,
-    ),  # fmt: skip
+        R,
+        F,
+        S,
+        F,
+    ),
     **{
         name: (
             lambda name=name, cls=cls: _decorated(

@@ -21,7 +21,7 @@ def test_move_to_joints_then_home_arrive_with_jerk_limited_motion() -> None:
     world = torso_world()
     h = Harness(world)
     arm = world.robot.arms["left"]
-    goal = np.asarray(arm.home) + np.array([0.3, -0.2, 0.2, 0.3, -0.2, 0.2, 0.3])
+    goal = np.asarray(arm.home) + np.array([-0.2, -0.2, 0.2, 0.2, 0.0, 0.1, 0.3])  # palm up, clear
     move = MoveToJoints("move", MoveToJointsParams(arm="left", positions_rad=tuple(goal)))
     home = Home("home", HomeParams(arm="left"))
     h.setup(move, home)
