@@ -73,12 +73,12 @@ B = TypeVar("B", bound=type[py_trees.behaviour.Behaviour])
 BLACKBOARD_EXTRA = "blackboard"
 
 
-def bb_read(default: str, description: str) -> Any:
+def bb_read(default: Any, description: str) -> Any:
     """A parameter holding a blackboard key that the node reads (e.g. ``"/box/pose"``)."""
     return Field(default, description=description, json_schema_extra={BLACKBOARD_EXTRA: "read"})
 
 
-def bb_write(default: str, description: str) -> Any:
+def bb_write(default: Any, description: str) -> Any:
     """A parameter holding a blackboard key that the node writes."""
     return Field(default, description=description, json_schema_extra={BLACKBOARD_EXTRA: "write"})
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -58,6 +59,13 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, default=100.0, metavar="HZ", help="tick rate [Hz]")
     p.add_argument("--max-time", type=float, metavar="SECONDS", help="halt and fail after [s]")
     p.add_argument("--exit-event", metavar="NAME", help="halt the run on this event")
+    p.add_argument(
+        "--signal",
+        action="append",
+        default=[],
+        metavar="KEY",
+        help="record this blackboard key whenever it changes (besides the tree's record:)",
+    )
     p.add_argument("--setup-timeout", type=float, default=30.0, metavar="SECONDS")
     p.add_argument("--record", type=Path, metavar="DIR", help="run directory (default runs/...)")
     p.add_argument("--summary-json", type=Path, metavar="FILE", help="also write the summary")
@@ -97,6 +105,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ConfigError as e:
         print(f"ambidex: error: {e}", file=sys.stderr)
         code = EXIT_CONFIG
+    except BrokenPipeError:  # output piped into a pager or head that closed early
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        code = EXIT_OK
     return code
 
 
@@ -182,6 +193,7 @@ def _run(args: argparse.Namespace) -> int:
         max_time_s=args.max_time,
         setup_timeout_s=args.setup_timeout,
         exit_event=args.exit_event or tree.exit_event,
+        record_keys=tuple(args.signal),
         seed=args.seed,
     )
     scene = args.scene or tree.scene

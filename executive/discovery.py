@@ -26,7 +26,7 @@ def load_node_types() -> list[registry.NodeSpec]:
         for info in pkgutil.walk_packages(behaviours.__path__, prefix="behaviours.", onerror=_fail):
             try:
                 importlib.import_module(info.name)
-            except ImportError as e:
+            except (ImportError, SyntaxError) as e:
                 raise ConfigError(f"cannot import node module '{info.name}': {e}") from e
         _loaded = True
     return registry.all_specs()

@@ -14,6 +14,7 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ValidationError
 
+from ambidex.errors import ExecutiveError
 from behaviours import registry
 from behaviours.registry import NodeKind, NodeSpec
 from executive.diagnostics import Mark, Problems
@@ -24,7 +25,16 @@ from executive.tree import LoadedTree, NodeDecl
 from executive.validate import check_tree
 from executive.yamlsource import YamlFile, is_null
 
-TOP_LEVEL_KEYS = ("name", "description", "parameters", "inputs", "scene", "exit_event", "root")
+TOP_LEVEL_KEYS = (
+    "name",
+    "description",
+    "parameters",
+    "inputs",
+    "record",
+    "scene",
+    "exit_event",
+    "root",
+)
 INCLUDE = "include"
 INCLUDE_KEYS = ("file", "name", "parameters")
 RESERVED = ("name", "children")
@@ -34,6 +44,7 @@ RESERVED = ("name", "children")
 class _State:
     problems: Problems
     inputs: list[str] = field(default_factory=list)
+    record: list[str] = field(default_factory=list)
     files: list[Path] = field(default_factory=list)
 
 
@@ -67,7 +78,7 @@ def load_tree(path: Path | str, overrides: list[str] | None = None) -> LoadedTre
     result = _load_file(path, sets, [], state, at=None)
     if result is None or result.root is None:
         state.problems.raise_if_any()
-        raise AssertionError("a file without a root always records a problem")
+        raise ExecutiveError(f"{path}: no tree loaded and no problem recorded (a loader bug)")
     tree = LoadedTree(
         path=path,
         name=result.name,
@@ -76,6 +87,7 @@ def load_tree(path: Path | str, overrides: list[str] | None = None) -> LoadedTre
         scene=result.scene,
         exit_event=result.exit_event,
         inputs=tuple(dict.fromkeys(state.inputs)),
+        record=tuple(dict.fromkeys(state.record)),
         files=tuple(state.files),
     )
     check_tree(tree, state.problems)
@@ -125,14 +137,16 @@ def _load_file(
         return value
 
     name = text("name") or path.stem
-    if "inputs" in sections:
-        inputs = scope.resolve(yf, sections["inputs"][1], problems)
-        if not isinstance(inputs, list) or not all(isinstance(k, str) for k in inputs):
+    for section, keys in (("inputs", state.inputs), ("record", state.record)):
+        if section not in sections:
+            continue
+        value = scope.resolve(yf, sections[section][1], problems)
+        if not isinstance(value, list) or not all(isinstance(k, str) and k for k in value):
             problems.add(
-                yf.mark(sections["inputs"][1]), "'inputs' must be a list of blackboard keys"
+                yf.mark(sections[section][1]), f"'{section}' must be a list of blackboard keys"
             )
         else:
-            state.inputs.extend(inputs)
+            keys.extend(value)
     if "root" not in sections:
         problems.add(Mark(path, 1, 1), "tree file has no 'root:' node")
         return _FileResult(name, None, values, text("scene"), text("exit_event"))

@@ -60,25 +60,18 @@ class Recording:
         return statuses, feedback
 
     def history_lines(self) -> list[str]:
-        """One line per recorded tick with the nodes whose status changed, events between."""
-        events_by_tick: dict[int, list[dict[str, Any]]] = {}
-        for e in self.events:
-            events_by_tick.setdefault(int(e["tick"]), []).append(e)
-        lines: list[str] = []
-        shown: set[int] = set()
+        """The run in time order: delivered events, then the status changes of each tick."""
+        entries: list[tuple[int, int, str]] = [
+            (int(e["tick"]), 0, _event_line(e)) for e in self.events
+        ]
         for line in self.ticks:
-            tick = int(line["tick"])
-            if tick not in shown:
-                for e in events_by_tick.get(tick, []):
-                    lines.append(_event_line(e))
-                shown.add(tick)
             changes = ", ".join(f"{self.rows[i].name}={s}" for i, s, _ in line["s"])
-            tag = "halt" if line.get("halt") else f"tick {tick}"
-            lines.append(f"{line['t']:10.3f} s  {tag:>10}  {changes}")
-        for tick, items in sorted(events_by_tick.items()):
-            if tick not in shown:
-                lines.extend(_event_line(e) for e in items)
-        return lines
+            halt = bool(line.get("halt"))
+            tag = "halt" if halt else f"tick {line['tick']}"
+            entries.append(
+                (int(line["tick"]), 2 if halt else 1, f"{line['t']:10.3f} s  {tag:>10}  {changes}")
+            )
+        return [text for _, _, text in sorted(entries, key=lambda e: (e[0], e[1]))]
 
 
 def _event_line(e: dict[str, Any]) -> str:

@@ -24,6 +24,7 @@ from enum import StrEnum
 from types import FrameType
 from typing import Any
 
+import numpy as np
 import py_trees
 from py_trees.common import Status
 
@@ -67,6 +68,8 @@ class RunOptions:
         max_time_s: halt (and fail) after this much run time [s]; None: no limit.
         setup_timeout_s: time every node's setup may take in total [s].
         exit_event: an event name that halts the run; None: only the tree decides.
+        record_keys: blackboard keys recorded as signals (``bb:<key>``) whenever they change,
+            besides the tree's ``record:`` list.
         seed: the run's seed (recorded; the world and sources are built with it).
     """
 
@@ -75,6 +78,7 @@ class RunOptions:
     max_time_s: float | None = None
     setup_timeout_s: float = 30.0
     exit_event: str | None = None
+    record_keys: tuple[str, ...] = ()
     seed: int = 0
 
     @property
@@ -153,6 +157,8 @@ class Runner:
         self._stop_reason: Outcome | None = None
         self._clock: TickClock = WallClock() if self.options.realtime else SimClock()
         self._last = [Status.INVALID] * len(self.nodes)
+        self._watched = tuple(dict.fromkeys([*tree.record, *self.options.record_keys]))
+        self._watched_last: list[Any] = [_MISSING] * len(self._watched)
         self.stats = TickStats(self.options.period_s)
         """Tick timing of the current (or last) run."""
         self.on_start: Callable[[Runner], None] | None = None
@@ -226,6 +232,9 @@ class Runner:
             drain, now = self.metrics.drain, time.perf_counter
             exit_event = opts.exit_event
             while True:
+                if self._stop_reason is not None:  # e.g. Ctrl-C during setup or the last wait
+                    outcome = self._stop_reason
+                    break
                 t = k * period
                 lateness = clock.wait_until(t)
                 t0 = now()
@@ -241,6 +250,8 @@ class Runner:
                     break
                 root.tick_once()
                 changes = self._changes()
+                if self._watched:
+                    self._sample_keys()
                 samples = drain()
                 if recorder is not None and (changes or delivery or samples):
                     recorder.tick(k, t, changes, delivery, samples)
@@ -332,6 +343,17 @@ class Runner:
                 changes.append((i, status.name, node.feedback_message))
         return changes
 
+    def _sample_keys(self) -> None:
+        """Signal every watched blackboard key whose value changed in this tick."""
+        storage = py_trees.blackboard.Blackboard.storage
+        last = self._watched_last
+        for i, key in enumerate(self._watched):
+            value = storage.get(key, _MISSING)
+            if value is _MISSING or _same(value, last[i]):
+                continue
+            last[i] = value
+            self.metrics.signal(f"bb:{key}", value)
+
     def _run_info(self) -> dict[str, Any]:
         opts = self.options
         return {
@@ -345,7 +367,22 @@ class Runner:
             "realtime": opts.realtime,
             "max_time_s": opts.max_time_s,
             "exit_event": opts.exit_event,
+            "recorded_keys": list(self._watched),
         }
+
+
+_MISSING = object()
+
+
+def _same(a: Any, b: Any) -> bool:
+    if a is b:
+        return True
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return isinstance(a, np.ndarray) and isinstance(b, np.ndarray) and np.array_equal(a, b)
+    try:
+        return bool(a == b)
+    except (TypeError, ValueError):
+        return False
 
 
 def _preorder(root: py_trees.behaviour.Behaviour) -> list[py_trees.behaviour.Behaviour]:

@@ -67,6 +67,7 @@ class LoadedTree:
         scene: the default scene for ``run`` (``scene:`` in the file), or None.
         exit_event: an event name that halts the run (``exit_event:``), or None.
         inputs: blackboard keys written from outside the tree (``inputs:`` in every file).
+        record: blackboard keys recorded as signals whenever they change (``record:``).
         files: every file read (the tree and its includes).
     """
 
@@ -77,6 +78,7 @@ class LoadedTree:
     scene: str | None
     exit_event: str | None
     inputs: tuple[str, ...]
+    record: tuple[str, ...]
     files: tuple[Path, ...]
 
     def nodes(self) -> list[NodeDecl]:
@@ -95,6 +97,7 @@ class LoadedTree:
             **({"scene": self.scene} if self.scene else {}),
             **({"exit_event": self.exit_event} if self.exit_event else {}),
             "inputs": list(self.inputs),
+            **({"record": list(self.record)} if self.record else {}),
             "root": _node_data(self.root),
         }
 

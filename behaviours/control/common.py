@@ -17,8 +17,11 @@ from pydantic import BaseModel, ConfigDict, Field
 from ambidex.errors import BehaviourError
 from ambidex.servo import ServoController
 from behaviours.context import LeafContext, context_from_kwargs
+from behaviours.registry import bb_read
 from drivers.interfaces import Arm, World
+from skills.control.alignment import minimal_rotation
 from skills.control.dls import DlsParams, SqueezeSetup, TaskSpaceDls
+from skills.control.hybrid import HybridForceImpedance, HybridParams
 from skills.control.potentials import JointLimitPotential, Potential, VirtualWall
 from skills.control.squeeze import GeneralizedDamperSqueeze
 from skills.control.tracking import PlannedTargets, SmoothedTargets
@@ -214,3 +217,84 @@ class ArmLeaf(py_trees.behaviour.Behaviour):
     def install(self, controller: ServoController) -> None:
         """Install on the arm, naming the leaf in a driver error."""
         self.arm.install(controller)
+
+
+def installed_hybrid(arm: Arm) -> HybridForceImpedance | None:
+    """The hybrid force/impedance controller on this arm, directly or behind a wrapper."""
+    ctl = installed(arm)
+    if isinstance(ctl, SmoothedTargets | PlannedTargets):
+        ctl = ctl.inner
+    return ctl if isinstance(ctl, HybridForceImpedance) else None
+
+
+class HybridLeafParams(BaseModel):
+    """Parameters shared by system B's leaves (hybrid force/impedance per arm, paper defaults)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    arms: tuple[str, ...] = Field(("left", "right"), min_length=1, description="torque arms")
+    contacts_key: str = bb_read(
+        "/box/contacts", "contact per arm: {arm: record with point_world, normal_world} [m]"
+    )
+    tip_offset_m: tuple[float, float, float] = Field(
+        (0.0, 0.0, 0.03),
+        description="point of interest in the tip frame (the soft tip's apex: 3 cm) [m]",
+    )
+    translational_stiffness_n_m: float = Field(600.0, gt=0, description="k_t [N/m]")
+    rotational_stiffness_nm_rad: float = Field(20.0, gt=0, description="k_r [N m/rad]")
+    force_n: float = Field(10.0, ge=0, le=100, description="f_d along the tip z axis [N]")
+    kp: float = Field(1.5, ge=0, description="force P gain [1]")
+    ki: float = Field(0.3, ge=0, description="force I gain [1/s]")
+    kd: float = Field(0.0, ge=0, description="force D gain [s]")
+    delta_imp_m: float = Field(0.01, gt=0, description="stiffness fade distance (rho_imp) [m]")
+    delta_frc_m: float = Field(0.05, gt=0, description="force fade distance (rho_frc) [m]")
+    gravity_compensation: bool = Field(
+        False, description="add g(q) (False where the drive compensates gravity, as here)"
+    )
+    timeout_s: float = Field(20.0, gt=0, description="fail when not done after this long [s]")
+
+    def hybrid_params(self) -> HybridParams:
+        return HybridParams(
+            translational_stiffness_n_m=self.translational_stiffness_n_m,
+            rotational_stiffness_nm_rad=self.rotational_stiffness_nm_rad,
+            force_n=self.force_n,
+            kp=self.kp,
+            ki=self.ki,
+            kd=self.kd,
+            delta_imp_m=self.delta_imp_m,
+            delta_frc_m=self.delta_frc_m,
+            gravity_compensation=self.gravity_compensation,
+            tip_offset_m=self.tip_offset_m,
+        )
+
+
+def hybrid_for(world: World, arm: Arm, params: HybridLeafParams, who: str) -> HybridForceImpedance:
+    """The installed hybrid controller of the arm, or a new one on its tip frame."""
+    current = installed_hybrid(arm)
+    if current is not None:
+        return current
+    if "tip" not in arm.frames:
+        raise BehaviourError(f"{who}: arm '{arm.name}' has no 'tip' frame: {dict(arm.frames)}")
+    ctl = HybridForceImpedance(
+        world.robot.model.reduced(arm.joint_names),
+        arm.joint_names,
+        arm.frames["tip"],
+        params.hybrid_params(),
+    )
+    ctl.set_force(params.force_n, enabled=False)
+    return ctl
+
+
+def contact_pose(contact: Any, T_tip_now: np.ndarray, who: str) -> np.ndarray:
+    """Tip target at a contact: origin on the point, z along the inward normal, the smallest
+    turn from the tip's current orientation."""
+    try:
+        point = np.asarray(contact.point_world, dtype=float)
+        normal = np.asarray(contact.normal_world, dtype=float)
+    except AttributeError as e:
+        raise BehaviourError(f"{who}: contact {contact!r} has no point_world / normal_world") from e
+    T = np.eye(4)
+    T[:3, :3] = (
+        minimal_rotation(T_tip_now[:3, 2], normal / np.linalg.norm(normal)) @ T_tip_now[:3, :3]
+    )
+    T[:3, 3] = point
+    return T

@@ -2,18 +2,13 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
-import py_trees
 from py_trees.common import Status
 from pydantic import ConfigDict, Field
 
-from ambidex.errors import BehaviourError
-from behaviours.context import MetricsSink, context_from_kwargs
+from behaviours.perception.depth_leaf import DepthImageLeaf, read_only_copy
 from behaviours.perception.workspace import Vec3, WorkspaceParams
 from behaviours.registry import bb_write, register_leaf
-from drivers.interfaces import Camera
 from skills.perception.cloud_box import CloudBoxEstimate, CloudBoxEstimator, CloudBoxParams
 
 
@@ -46,11 +41,13 @@ class EstimateBoxCloudParams(WorkspaceParams):
 
 
 @register_leaf("estimate_box_cloud", EstimateBoxCloudParams, category="perception")
-class EstimateBoxCloud(py_trees.behaviour.Behaviour):
+class EstimateBoxCloud(DepthImageLeaf):
     """Box centroid, extents, orientation and one contact per arm from a depth image."""
 
     def __init__(self, name: str, params: EstimateBoxCloudParams) -> None:
-        super().__init__(name)
+        super().__init__(
+            name, params.camera, (params.pose_key, params.extents_key, params.contacts_key)
+        )
         self.params = params
         self._estimator = CloudBoxEstimator(
             CloudBoxParams(
@@ -60,40 +57,18 @@ class EstimateBoxCloud(py_trees.behaviour.Behaviour):
                 cluster_eps_m=params.cluster_eps_m,
             )
         )
-        self._camera: Camera | None = None
-        self._metrics: MetricsSink | None = None
-        self._bb = self.attach_blackboard_client(name=name)
-        for key in (params.pose_key, params.extents_key, params.contacts_key):
-            self._bb.register_key(key, access=py_trees.common.Access.WRITE)
-
-    def setup(self, **kwargs: Any) -> None:
-        """Take the camera and the metrics sink."""
-        ctx = context_from_kwargs(kwargs, self.name)
-        self._camera = ctx.camera(self.params.camera, self.name)
-        self._metrics = ctx.metrics
-
-    def initialise(self) -> None:
-        """Nothing to start: one capture happens on the first tick."""
 
     def update(self) -> Status:
         """Capture one depth image, estimate the box, write it or fail with the reason."""
-        if self._camera is None:
-            raise BehaviourError(f"{self.name}: ticked before setup()")
         p = self.params
-        frame = self._camera.capture(depth=True)
-        if frame.depth_m is None:
-            raise BehaviourError(f"{self.name}: camera '{p.camera}' gives no depth image")
+        depth_m, frame = self.capture_depth()
         approach = {p.left_arm: np.array(p.left_approach), p.right_arm: np.array(p.right_approach)}
-        est = self._estimator.estimate(
-            frame.depth_m, frame.intrinsics.K, frame.T_world_camera, approach
-        )
+        est = self._estimator.estimate(depth_m, frame.intrinsics.K, frame.T_world_camera, approach)
         if not isinstance(est, CloudBoxEstimate):
             self.feedback_message = f"camera '{p.camera}': {est.message}"
             return Status.FAILURE
-        T = est.T_world_box.copy()
-        ext = est.extents_m.copy()
-        for a in (T, ext):
-            a.setflags(write=False)
+        T = read_only_copy(est.T_world_box)
+        ext = read_only_copy(est.extents_m)
         self._bb.set(p.pose_key, T)
         self._bb.set(p.extents_key, ext)
         self._bb.set(p.contacts_key, dict(est.contacts))
@@ -104,6 +79,3 @@ class EstimateBoxCloud(py_trees.behaviour.Behaviour):
             f"box {np.round(ext, 3).tolist()} m at {np.round(T[:3, 3], 3).tolist()} m"
         )
         return Status.SUCCESS
-
-    def terminate(self, new_status: Status) -> None:
-        """Nothing to stop (no arm moves here)."""

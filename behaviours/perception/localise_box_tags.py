@@ -7,10 +7,11 @@ from typing import Any
 import numpy as np
 import py_trees
 from py_trees.common import Status
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from ambidex.errors import BehaviourError
 from behaviours.context import EventView, MetricsSink, context_from_kwargs
+from behaviours.perception.depth_leaf import read_only_copy
 from behaviours.registry import bb_write, register_leaf
 from drivers.interfaces import Camera
 from skills.perception.tag_detector import TagDetector
@@ -57,6 +58,13 @@ class LocaliseBoxTagsParams(BaseModel):
     grasp_poses_key: str = bb_write(
         "/box/grasp_poses", "palm target per arm in the world, {arm: 4x4} [m]"
     )
+
+    @field_validator("box_extents_m")
+    @classmethod
+    def _extents_are_positive(cls, v: tuple[float, float, float]) -> tuple[float, float, float]:
+        if not all(0.0 < e <= 2.0 for e in v):
+            raise ValueError(f"box edge lengths must be in (0, 2] m, got {v}")
+        return v
 
 
 @register_leaf("localise_box_tags", LocaliseBoxTagsParams, category="perception")
@@ -146,14 +154,12 @@ class LocaliseBoxTags(py_trees.behaviour.Behaviour):
 
     def _write(self, est: FusedBoxEstimate) -> None:
         p = self.params
-        T_box = est.T_world_box.copy()
-        T_box.setflags(write=False)
+        T_box = read_only_copy(est.T_world_box)
         faces = sorted(est.T_world_palm, key=lambda f: est.T_world_palm[f][1, 3], reverse=True)
-        palms = {}
-        for arm, face in zip((p.left_arm, p.right_arm), faces, strict=True):
-            T = est.T_world_palm[face].copy()
-            T.setflags(write=False)
-            palms[arm] = T
+        palms = {
+            arm: read_only_copy(est.T_world_palm[face])
+            for arm, face in zip((p.left_arm, p.right_arm), faces, strict=True)
+        }
         self._bb.set(p.pose_key, T_box)
         self._bb.set(p.grasp_poses_key, palms)
         self._estimates += 1

@@ -2,18 +2,15 @@
 
 from __future__ import annotations
 
-from typing import Any
+from dataclasses import asdict
 
 import numpy as np
-import py_trees
 from py_trees.common import Status
 from pydantic import ConfigDict, Field
 
-from ambidex.errors import BehaviourError
-from behaviours.context import MetricsSink, context_from_kwargs
+from behaviours.perception.depth_leaf import DepthImageLeaf, read_only_copy
 from behaviours.perception.workspace import Vec3, WorkspaceParams
 from behaviours.registry import bb_write, register_leaf
-from drivers.interfaces import Camera
 from skills.perception.grasp_points import GraspPointParams, GraspPointRanker
 
 
@@ -43,11 +40,13 @@ class RankGraspPointsParams(WorkspaceParams):
 
 
 @register_leaf("rank_grasp_points", RankGraspPointsParams, category="perception")
-class RankGraspPoints(py_trees.behaviour.Behaviour):
+class RankGraspPoints(DepthImageLeaf):
     """Segment the table, rank antipodal contact pairs per object, write the best grasp."""
 
     def __init__(self, name: str, params: RankGraspPointsParams) -> None:
-        super().__init__(name)
+        super().__init__(
+            name, params.camera, (params.grasp_key, params.pregrasp_key, params.object_key)
+        )
         self.params = params
         self._ranker = GraspPointRanker(
             GraspPointParams(
@@ -58,56 +57,27 @@ class RankGraspPoints(py_trees.behaviour.Behaviour):
                 pregrasp_m=params.pregrasp_m,
             )
         )
-        self._camera: Camera | None = None
-        self._metrics: MetricsSink | None = None
-        self._bb = self.attach_blackboard_client(name=name)
-        for key in (params.grasp_key, params.pregrasp_key, params.object_key):
-            self._bb.register_key(key, access=py_trees.common.Access.WRITE)
-
-    def setup(self, **kwargs: Any) -> None:
-        """Take the camera and the metrics sink."""
-        ctx = context_from_kwargs(kwargs, self.name)
-        self._camera = ctx.camera(self.params.camera, self.name)
-        self._metrics = ctx.metrics
-
-    def initialise(self) -> None:
-        """Nothing to start: one capture happens on the first tick."""
 
     def update(self) -> Status:
         """Capture one depth image, rank the grasps, write the best or fail with the reason."""
-        if self._camera is None:
-            raise BehaviourError(f"{self.name}: ticked before setup()")
         p = self.params
-        frame = self._camera.capture(depth=True)
-        if frame.depth_m is None:
-            raise BehaviourError(f"{self.name}: camera '{p.camera}' gives no depth image")
-        res = self._ranker.rank(frame.depth_m, frame.intrinsics.K, frame.T_world_camera)
+        depth_m, frame = self.capture_depth()
+        res = self._ranker.rank(depth_m, frame.intrinsics.K, frame.T_world_camera)
         if not res.objects:
             self.feedback_message = f"camera '{p.camera}': {res.message}"
             return Status.FAILURE
         best = res.objects[0]
-        T, T_pre = best.T_world_grasp.copy(), best.T_world_pregrasp.copy()
-        for a in (T, T_pre):
-            a.setflags(write=False)
+        T = read_only_copy(best.T_world_grasp)
+        T_pre = read_only_copy(best.T_world_pregrasp)
         self._bb.set(p.grasp_key, T)
         self._bb.set(p.pregrasp_key, T_pre)
         self._bb.set(p.object_key, best)
         if self._metrics is not None:
-            terms = best.pair.terms
             self._metrics.report(f"{self.name}.objects", len(res.objects))
             self._metrics.report(f"{self.name}.score", best.pair.score)
-            self._metrics.report(
-                f"{self.name}.terms",
-                {
-                    k: getattr(terms, k)
-                    for k in ("plane", "curvature", "antipodal", "perpendicular")
-                },
-            )
+            self._metrics.report(f"{self.name}.terms", asdict(best.pair.terms))
         self.feedback_message = (
             f"{len(res.objects)} objects; best at {np.round(best.centroid_m, 3).tolist()} m, "
             f"score {best.pair.score:.3f}"
         )
         return Status.SUCCESS
-
-    def terminate(self, new_status: Status) -> None:
-        """Nothing to stop (no arm moves here)."""

@@ -164,6 +164,8 @@ class OnlineJerkLimited:
         target = np.asarray(target, dtype=float)
         if target.shape != (self.limits.dofs,) or not np.all(np.isfinite(target)):
             raise SkillError(f"online trajectory: bad target {target}")
+        if np.array_equal(target, self._inp.target_position):
+            return  # unchanged: an arrived trajectory stays finished
         self._inp.target_position = target.tolist()
         self._finished = False
 

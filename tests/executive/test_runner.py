@@ -123,3 +123,15 @@ def test_wall_clock_paces_ticks_and_measures_jitter(write: Callable[[str, str], 
     assert result.tick_stats["ticks"] == 11
     assert result.wall_time_s >= 0.1  # pacing: tick k never starts before k * period
     assert result.tick_stats["jitter_ms"]["max"] >= 0.0
+
+
+@pytest.mark.parametrize("name", ["hello", "operator_demo", "retry_timeout"])
+def test_every_example_tree_runs_to_success(name: str, repo: Path, tmp_path: Path) -> None:
+    tree = load_tree(repo / f"trees/examples/{name}.yaml")
+    timeline = repo / f"trees/examples/timelines/{name}.yaml"
+    problems = Problems()
+    sources = load_timeline(timeline, 0, problems) if timeline.is_file() else []
+    assert not problems
+    options = RunOptions(max_time_s=30.0, exit_event=tree.exit_event)
+    result = Runner(tree, None, sources, options, Recorder(tmp_path / name)).run()
+    assert result.outcome is Outcome.SUCCESS, result.summary()

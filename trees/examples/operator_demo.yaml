@@ -7,6 +7,7 @@ parameters:
   squeeze_s: {default: 0.5, description: "time the squeeze step takes [s]"}
   release_timeout_s: {default: 3.0, description: "how long to wait for the release gesture [s]"}
 exit_event: exit
+record: [/task/phase]
 root:
   sequence:
     name: task

@@ -1,23 +1,29 @@
-"""System B skills on the dual_panda scene: human-like reach, hybrid squeeze with the momentum
+"""System B on the dual_panda scene: human-like reach, hybrid squeeze with the momentum
 observer as the force sensor, lift of the 0.78 kg box, and rho_frc letting go 10 cm away.
 
-One scenario (module fixture) runs the skills on the real MuJoCo world, installed on each arm's
-1 kHz torque loop exactly as the leaves install them; the tests check what it recorded.
+One scenario (module fixture) ticks the leaves (reach_contacts, hybrid_squeeze,
+hybrid_move_object) on the real MuJoCo world, the controllers running on each arm's 1 kHz
+torque loop; the perception role is played by writing the box's face contacts to
+``/box/contacts``. The tests check what it recorded.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import mujoco
 import numpy as np
+import py_trees
 import pytest
+from py_trees.common import Status
 
+from behaviours.control.common import installed_hybrid
+from behaviours.control.hybrid_move_object import HybridMoveObject, HybridMoveObjectParams
+from behaviours.control.hybrid_squeeze import HybridSqueeze, HybridSqueezeParams
+from behaviours.control.reach_contacts import ReachContacts, ReachContactsParams
 from drivers.scenes import build_world
-from skills.control.alignment import minimal_rotation
-from skills.control.hybrid import HybridForceImpedance, HybridParams
-from skills.control.tracking import PlannedTargets
-from skills.planning.human_like import HumanLikePlanner
+from tests.behaviours.control.harness import Harness, set_key
 
-TIP_RADIUS_M = 0.03  # drivers.descriptions.panda.TIP_RADIUS_M: the apex is the point of interest
 SIDES = (("left", 1.0), ("right", -1.0))
 
 
@@ -37,57 +43,47 @@ def mujoco_tip_force_n(world, side: str) -> float:
     return total
 
 
+@dataclass(frozen=True)
+class Contact:
+    """What the point-cloud leaf writes per arm on ``/box/contacts`` (perception's role)."""
+
+    point_world: np.ndarray
+    normal_world: np.ndarray
+
+
 @pytest.fixture(scope="module")
 def scenario():
+    py_trees.blackboard.Blackboard.clear()
     world = build_world("dual_panda", 1, {"randomize": False})
+    h = Harness(world)
     robot = world.robot
     T_box = world.object_pose("box")
     half_y = 0.42 / 2  # nominal box extent between the tips
-    planner = HumanLikePlanner()
-    ctls: dict[str, HybridForceImpedance] = {}
-    contacts: dict[str, np.ndarray] = {}
-    for side, sgn in SIDES:
-        arm = robot.arms[side]
-        ctl = HybridForceImpedance(
-            robot.model.reduced(arm.joint_names),
-            arm.joint_names,
-            arm.frames["tip"],
-            HybridParams(gravity_compensation=False, tip_offset_m=(0.0, 0.0, TIP_RADIUS_M)),
-        )
-        ctl.set_force(10.0, enabled=False)
-        T0 = ctl.point_pose(arm.state().q)
-        z = np.array([0.0, -sgn, 0.0])  # into the box face
-        Tc = np.eye(4)
-        Tc[:3, :3] = minimal_rotation(T0[:3, 2], z) @ T0[:3, :3]
-        Tc[:3, 3] = T_box[:3, 3] + np.array([0.0, sgn * half_y, 0.0])
-        T_pre = Tc.copy()
-        T_pre[:3, 3] -= 0.08 * z
-        plan = planner.plan(T0, T_pre, 2.5)
-        arm.install(PlannedTargets(ctl, lambda Ts, c=ctl: c.set_target(Ts[0]), [plan.pose_at], 2.5))
-        ctls[side], contacts[side] = ctl, Tc
+    set_key(
+        "/box/contacts",
+        {
+            side: Contact(
+                T_box[:3, 3] + np.array([0.0, sgn * half_y, 0.0]), np.array([0, -sgn, 0.0])
+            )
+            for side, sgn in SIDES
+        },
+    )
     out: dict = {}
-    world.advance(3.0)
-    out["reach_error_m"] = {s: ctls[s].status.position_error_m for s in ctls}
-    for side, _ in SIDES:
-        ctls[side].set_force(10.0, enabled=True)
-        ctls[side].set_target(contacts[side])
-        robot.arms[side].install(ctls[side])
-    world.advance(2.5)
+    reach = ReachContacts("reach", ReachContactsParams(standoff_m=0.08, duration_s=2.5))
+    squeeze = HybridSqueeze("squeeze", HybridSqueezeParams(force_n=10.0, settle_s=0.5))
+    lift = HybridMoveObject("lift", HybridMoveObjectParams(displacement_m=(0.0, 0.0, 0.10)))
+    h.setup(reach, squeeze, lift)
+    out["reach"] = h.run([reach], 5.0, until=lambda st: st[0] is not Status.RUNNING)
+    out["squeeze"] = h.run([squeeze], 5.0, until=lambda st: st[0] is not Status.RUNNING)
+    ctls = {s: installed_hybrid(robot.arms[s]) for s, _ in SIDES}
+    h.run([], 1.0)  # static push: both tips pressing, the box resting on the table
     out["observer_n"] = {s: ctls[s].status.contact_force_n for s in ctls}
     out["mujoco_n"] = {s: mujoco_tip_force_n(world, s) for s in ctls}
     out["rho"] = {s: (ctls[s].status.rho_imp, ctls[s].status.rho_frc) for s in ctls}
     z0 = world.object_pose("box")[2, 3]
-    lifted = {s: ctls[s].target for s in ctls}
-    for k in range(200):
-        for s in ctls:
-            T = lifted[s].copy()
-            T[2, 3] += 0.1 * min(1.0, (k + 1) / 150)
-            ctls[s].set_target(T)
-        world.advance(0.01)
-    box_z = []
-    for _ in range(100):
-        world.advance(0.01)
-        box_z.append(world.object_pose("box")[2, 3] - z0)
+    out["lift"] = h.run([lift], 4.0, until=lambda st: st[0] is not Status.RUNNING)
+    box_z: list[float] = []
+    h.run([], 1.0, each=lambda _: box_z.append(world.object_pose("box")[2, 3] - z0))
     out["box_rise_m"] = np.array(box_z)
     out["lift_force_n"] = {s: ctls[s].status.contact_force_n for s in ctls}
     T_away = ctls["left"].target
@@ -100,13 +96,15 @@ def scenario():
     out["warnings"] = world.warnings()
     yield out
     world.close()
+    py_trees.blackboard.Blackboard.clear()
 
 
 def test_human_like_reach_arrives_at_the_pre_contact_poses(scenario) -> None:
-    assert max(scenario["reach_error_m"].values()) < 0.005
+    assert scenario["reach"] == [Status.SUCCESS]
 
 
 def test_hybrid_control_squeezes_at_f_d_10_n_with_the_stiffness_faded_out(scenario) -> None:
+    assert scenario["squeeze"] == [Status.SUCCESS]
     for side, f in scenario["observer_n"].items():
         assert abs(f - 10.0) < 1.0, side
         rho_imp, rho_frc = scenario["rho"][side]
@@ -119,6 +117,7 @@ def test_observer_force_is_within_1_n_of_mujocos_contact_force_in_a_static_push(
 
 
 def test_hybrid_control_holds_the_0_78_kg_box_lifted_by_10_cm(scenario) -> None:
+    assert scenario["lift"] == [Status.SUCCESS]
     rise = scenario["box_rise_m"]
     assert rise.min() > 0.08  # lifted and not slipping out during the last second
     assert np.ptp(rise) < 0.01

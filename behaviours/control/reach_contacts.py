@@ -1,0 +1,107 @@
+"""``reach_contacts`` leaf: human-like reach of each torque arm to its pre-contact pose (system B).
+
+For every arm the contact (point, inward normal) comes from the blackboard (default
+``/box/contacts``, written by the point-cloud leaf); the pre-contact pose is ``standoff_m`` back
+along the normal with the tip's z along it. The path is the fPCA human-like reach (eq. 11),
+tracked by the hybrid force/impedance controller with the force loop off.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import py_trees
+from py_trees.common import Status
+from pydantic import Field
+
+from ambidex.errors import BehaviourError
+from behaviours.context import LeafContext, context_from_kwargs
+from behaviours.control.common import HybridLeafParams, contact_pose, hybrid_for
+from behaviours.registry import register_leaf
+from drivers.interfaces import Arm
+from skills.control.hybrid import HybridForceImpedance
+from skills.control.tracking import PlannedTargets
+from skills.planning.human_like import HumanLikePlanner
+
+
+def _first_target(ctl: HybridForceImpedance) -> Callable[[Sequence[np.ndarray]], None]:
+    def set_first(Ts: Sequence[np.ndarray]) -> None:
+        ctl.set_target(Ts[0])
+
+    return set_first
+
+
+class ReachContactsParams(HybridLeafParams):
+    """Parameters of ``reach_contacts``."""
+
+    standoff_m: float = Field(0.08, ge=0, le=0.5, description="pre-contact distance [m]")
+    duration_s: float = Field(2.5, gt=0, le=20, description="duration of the reach [s]")
+    tolerance_m: float = Field(0.005, gt=0, description="arrival radius of each tip [m]")
+
+
+@register_leaf("reach_contacts", ReachContactsParams, category="control")
+class ReachContacts(py_trees.behaviour.Behaviour):
+    """Reach every arm's pre-contact pose along a human-like (fPCA) path."""
+
+    def __init__(self, name: str, params: ReachContactsParams) -> None:
+        super().__init__(name)
+        self.params = params
+        self._ctx: LeafContext | None = None
+        self._arms: list[Arm] = []
+        self._bb = self.attach_blackboard_client(name=name)
+        self._bb.register_key(params.contacts_key, access=py_trees.common.Access.READ)
+
+    def setup(self, **kwargs: object) -> None:
+        """Take the arms from the context."""
+        self._ctx = context_from_kwargs(dict(kwargs), self.name)
+        self._arms = [self._ctx.arm(a, self.name) for a in self.params.arms]
+
+    def initialise(self) -> None:
+        """Plan every arm's reach and install the tracking controllers."""
+        assert self._ctx is not None
+        p = self.params
+        if not self._bb.exists(p.contacts_key):
+            raise BehaviourError(f"{self.name}: no contacts on '{p.contacts_key}'")
+        contacts = self._bb.get(p.contacts_key)
+        world = self._ctx.require_world(self.name)
+        planner = HumanLikePlanner()
+        self._ctls: list[tuple[HybridForceImpedance, PlannedTargets, np.ndarray]] = []
+        for arm in self._arms:
+            if arm.name not in contacts:
+                raise BehaviourError(f"{self.name}: no contact for arm '{arm.name}'")
+            ctl = hybrid_for(world, arm, p, self.name)
+            ctl.set_force(p.force_n, enabled=False)
+            T0 = ctl.point_pose(arm.state().q)
+            T_pre = contact_pose(contacts[arm.name], T0, self.name)
+            T_pre[:3, 3] -= p.standoff_m * T_pre[:3, 2]
+            plan = planner.plan(T0, T_pre, p.duration_s)
+            tracker = PlannedTargets(ctl, _first_target(ctl), [plan.pose_at], p.duration_s)
+            arm.install(tracker)
+            self._ctls.append((ctl, tracker, T_pre))
+        self._start_s = self._ctx.events.now_s()
+
+    def update(self) -> Status:
+        """Succeed when the plans have ended and every tip is within tolerance."""
+        assert self._ctx is not None
+        errors = [
+            float(np.linalg.norm(ctl.point_pose(arm.state().q)[:3, 3] - T_pre[:3, 3]))
+            for arm, (ctl, _, T_pre) in zip(self._arms, self._ctls, strict=True)
+        ]
+        done = all(tr.finished for _, tr, _ in self._ctls)
+        if done and max(errors) <= self.params.tolerance_m:
+            self.feedback_message = f"at pre-contact ({max(errors) * 1000:.1f} mm)"
+            return Status.SUCCESS
+        if self._ctx.events.now_s() - self._start_s > self.params.timeout_s:
+            self.feedback_message = f"timeout: tips {max(errors) * 1000:.1f} mm away"
+            return Status.FAILURE
+        self.feedback_message = f"reaching ({max(errors) * 1000:.0f} mm to go)"
+        return Status.RUNNING
+
+    def terminate(self, new_status: Status) -> None:
+        """Leave each arm on its impedance controller at its current target (no plan)."""
+        for arm, (ctl, _, _) in zip(self._arms, getattr(self, "_ctls", []), strict=False):
+            ctl.set_target(
+                ctl.point_pose(arm.state().q) if new_status is not Status.SUCCESS else ctl.target
+            )
+            arm.install(ctl)
