@@ -3,8 +3,8 @@
 ``{"bench": "control_step", "controller": NAME, "min_us": ..., "median_us": ..., "max_us": ...}``
 Controllers: the 15-DoF dual-arm DLS with potentials (joint limits, two walls, two keep-in-view)
 and squeeze on system A's torso model; the two 7-DoF hybrid force/impedance controllers with
-their momentum observers on system B's Panda models (one step = both arms); the 15-DoF ruckig
-joint trajectory. Target: at most 100 us per step on one core.
+their momentum observers on system B's Panda models (one step = both arms; also one arm alone);
+the 15-DoF ruckig joint trajectory. Target: at most 100 us per step on one core.
 """
 
 from __future__ import annotations
@@ -82,10 +82,10 @@ def bench_dls() -> dict[str, float]:
     return _time(step)
 
 
-def bench_hybrid() -> dict[str, float]:
+def bench_hybrid(arms: tuple[str, ...] = ("left", "right")) -> dict[str, float]:
     d = dual_panda()
     ctls = []
-    for arm in ("left", "right"):
+    for arm in arms:
         names = d.arms[arm]
         model = d.arm_model(arm)
         q0 = np.array([d.q_home[n] for n in names])
@@ -122,6 +122,7 @@ def main() -> None:
     for name, fn in (
         ("dls15_potentials_squeeze", bench_dls),
         ("hybrid_2x7_observer", bench_hybrid),
+        ("hybrid_1x7_observer", lambda: bench_hybrid(("left",))),
         ("ruckig_joint_15", bench_ruckig),
     ):
         print(json.dumps({"bench": "control_step", "controller": name, **fn()}), flush=True)

@@ -298,3 +298,50 @@ def contact_pose(contact: Any, T_tip_now: np.ndarray, who: str) -> np.ndarray:
     )
     T[:3, 3] = point
     return T
+
+
+class ArmsLeaf(py_trees.behaviour.Behaviour):
+    """Base of the leaves that drive several arms at once (system B): ``params.arms``."""
+
+    def __init__(self, name: str, params: Any, contacts_key: str = "") -> None:
+        super().__init__(name)
+        self.params = params
+        self._ctx: LeafContext | None = None
+        self._arms: list[Arm] = []
+        self._contacts_key = contacts_key
+        self._bb = self.attach_blackboard_client(name=name)
+        if contacts_key:
+            self._bb.register_key(contacts_key, access=py_trees.common.Access.READ)
+        self._start_s = 0.0
+
+    def setup(self, **kwargs: Any) -> None:
+        """Take the arms from the context."""
+        self._ctx = context_from_kwargs(kwargs, self.name)
+        self._arms = [self._ctx.arm(a, self.name) for a in self.params.arms]
+
+    @property
+    def ctx(self) -> LeafContext:
+        if self._ctx is None:
+            raise BehaviourError(f"{self.name}: ticked before setup()")
+        return self._ctx
+
+    def contacts(self) -> dict[str, Any]:
+        """The contact record of every arm from the blackboard.
+
+        Raises:
+            BehaviourError: no contacts on the key, or none for one of the arms.
+        """
+        key = self._contacts_key
+        if not key or not self._bb.exists(key):
+            raise BehaviourError(f"{self.name}: no contacts on '{key}'")
+        contacts = self._bb.get(key)
+        missing = [a.name for a in self._arms if a.name not in contacts]
+        if missing:
+            raise BehaviourError(f"{self.name}: no contact for arms {missing} on '{key}'")
+        return dict(contacts)
+
+    def start_clock(self) -> None:
+        self._start_s = self.ctx.events.now_s()
+
+    def elapsed_s(self) -> float:
+        return self.ctx.events.now_s() - self._start_s

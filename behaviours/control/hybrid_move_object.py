@@ -8,14 +8,11 @@ force loops keep squeezing; used for lift and put-down.
 from __future__ import annotations
 
 import numpy as np
-import py_trees
 from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
 
-from behaviours.context import LeafContext, context_from_kwargs
-from behaviours.control.common import installed_hybrid
+from behaviours.control.common import ArmsLeaf, installed_hybrid
 from behaviours.registry import register_leaf
-from drivers.interfaces import Arm
 from skills.control.hybrid import HybridForceImpedance
 
 
@@ -32,46 +29,38 @@ class HybridMoveObjectParams(BaseModel):
 
 
 @register_leaf("hybrid_move_object", HybridMoveObjectParams, category="control")
-class HybridMoveObject(py_trees.behaviour.Behaviour):
+class HybridMoveObject(ArmsLeaf):
     """Translate the squeezed box with every tip's target on a minimum-jerk profile."""
 
-    def __init__(self, name: str, params: HybridMoveObjectParams) -> None:
-        super().__init__(name)
-        self.params = params
-        self._ctx: LeafContext | None = None
-        self._arms: list[Arm] = []
-        self._starts: list[tuple[HybridForceImpedance, np.ndarray]] = []
+    params: HybridMoveObjectParams
 
-    def setup(self, **kwargs: object) -> None:
-        """Take the arms from the context."""
-        self._ctx = context_from_kwargs(dict(kwargs), self.name)
-        self._arms = [self._ctx.arm(a, self.name) for a in self.params.arms]
+    def __init__(self, name: str, params: HybridMoveObjectParams) -> None:
+        super().__init__(name, params)
+        self._starts: list[tuple[HybridForceImpedance, np.ndarray]] = []
 
     def initialise(self) -> None:
         """Remember each arm's target at the start."""
-        assert self._ctx is not None
         self._starts = []
         for arm in self._arms:
             ctl = installed_hybrid(arm)
             if ctl is not None and ctl.target is not None:
                 self._starts.append((ctl, ctl.target))
-        self._start_s = self._ctx.events.now_s()
+        self.start_clock()
 
     def update(self) -> Status:
         """Move the targets along the profile; succeed after it ends and settles."""
-        assert self._ctx is not None
         p = self.params
         if len(self._starts) != len(self._arms):
             self.feedback_message = "not every arm runs a hybrid controller with a target"
             return Status.FAILURE
-        s = min(1.0, (self._ctx.events.now_s() - self._start_s) / p.duration_s)
+        s = min(1.0, self.elapsed_s() / p.duration_s)
         shift = np.array(p.displacement_m) * (10 * s**3 - 15 * s**4 + 6 * s**5)
         for ctl, T0 in self._starts:
             T = T0.copy()
             T[:3, 3] += shift
             ctl.set_target(T)
             ctl.set_contact(T[:3, 3])
-        if self._ctx.events.now_s() - self._start_s >= p.duration_s + p.settle_s:
+        if self.elapsed_s() >= p.duration_s + p.settle_s:
             forces = [round(c.status.contact_force_n, 2) for c, _ in self._starts]
             self.feedback_message = f"moved by {list(p.displacement_m)} m, forces {forces} N"
             return Status.SUCCESS

@@ -10,15 +10,11 @@ the squeeze keeps running, otherwise each arm holds its pose with the force loop
 from __future__ import annotations
 
 import numpy as np
-import py_trees
 from py_trees.common import Status
 from pydantic import Field
 
-from ambidex.errors import BehaviourError
-from behaviours.context import LeafContext, context_from_kwargs
-from behaviours.control.common import HybridLeafParams, contact_pose, hybrid_for
+from behaviours.control.common import ArmsLeaf, HybridLeafParams, contact_pose, hybrid_for
 from behaviours.registry import register_leaf
-from drivers.interfaces import Arm
 from skills.control.hybrid import HybridForceImpedance
 
 
@@ -30,35 +26,22 @@ class HybridSqueezeParams(HybridLeafParams):
 
 
 @register_leaf("hybrid_squeeze", HybridSqueezeParams, category="control")
-class HybridSqueeze(py_trees.behaviour.Behaviour):
+class HybridSqueeze(ArmsLeaf):
     """Squeeze the box between the tips at ``force_n`` with hybrid force/impedance control."""
 
-    def __init__(self, name: str, params: HybridSqueezeParams) -> None:
-        super().__init__(name)
-        self.params = params
-        self._ctx: LeafContext | None = None
-        self._arms: list[Arm] = []
-        self._ctls: list[HybridForceImpedance] = []
-        self._bb = self.attach_blackboard_client(name=name)
-        self._bb.register_key(params.contacts_key, access=py_trees.common.Access.READ)
+    params: HybridSqueezeParams
 
-    def setup(self, **kwargs: object) -> None:
-        """Take the arms from the context."""
-        self._ctx = context_from_kwargs(dict(kwargs), self.name)
-        self._arms = [self._ctx.arm(a, self.name) for a in self.params.arms]
+    def __init__(self, name: str, params: HybridSqueezeParams) -> None:
+        super().__init__(name, params, params.contacts_key)
+        self._ctls: list[HybridForceImpedance] = []
 
     def initialise(self) -> None:
         """Target every contact with the force loop on."""
-        assert self._ctx is not None
         p = self.params
-        if not self._bb.exists(p.contacts_key):
-            raise BehaviourError(f"{self.name}: no contacts on '{p.contacts_key}'")
-        contacts = self._bb.get(p.contacts_key)
-        world = self._ctx.require_world(self.name)
+        contacts = self.contacts()
+        world = self.ctx.require_world(self.name)
         self._ctls = []
         for arm in self._arms:
-            if arm.name not in contacts:
-                raise BehaviourError(f"{self.name}: no contact for arm '{arm.name}'")
             ctl = hybrid_for(world, arm, p, self.name)
             T = contact_pose(contacts[arm.name], ctl.point_pose(arm.state().q), self.name)
             ctl.set_target(T)
@@ -66,17 +49,16 @@ class HybridSqueeze(py_trees.behaviour.Behaviour):
             ctl.set_force(p.force_n, enabled=True)
             arm.install(ctl)
             self._ctls.append(ctl)
-        self._start_s = self._ctx.events.now_s()
+        self.start_clock()
         self._in_band_since: float | None = None
 
     def update(self) -> Status:
         """Succeed once every force stayed in the band for ``settle_s``."""
-        assert self._ctx is not None
         p = self.params
-        now = self._ctx.events.now_s()
+        now = self.ctx.events.now_s()
         forces = [c.status.contact_force_n for c in self._ctls]
         for arm, f in zip(self._arms, forces, strict=True):
-            self._ctx.metrics.signal(f"{self.name}.{arm.name}.force_n", f)
+            self.ctx.metrics.signal(f"{self.name}.{arm.name}.force_n", f)
         fresh = all(c.status.stamp_s > self._start_s for c in self._ctls)
         if fresh and all(abs(f - p.force_n) <= p.tolerance_n for f in forces):
             self._in_band_since = now if self._in_band_since is None else self._in_band_since

@@ -11,15 +11,11 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 
 import numpy as np
-import py_trees
 from py_trees.common import Status
 from pydantic import Field
 
-from ambidex.errors import BehaviourError
-from behaviours.context import LeafContext, context_from_kwargs
-from behaviours.control.common import HybridLeafParams, contact_pose, hybrid_for
+from behaviours.control.common import ArmsLeaf, HybridLeafParams, contact_pose, hybrid_for
 from behaviours.registry import register_leaf
-from drivers.interfaces import Arm
 from skills.control.hybrid import HybridForceImpedance
 from skills.control.tracking import PlannedTargets
 from skills.planning.human_like import HumanLikePlanner
@@ -41,35 +37,22 @@ class ReachContactsParams(HybridLeafParams):
 
 
 @register_leaf("reach_contacts", ReachContactsParams, category="control")
-class ReachContacts(py_trees.behaviour.Behaviour):
+class ReachContacts(ArmsLeaf):
     """Reach every arm's pre-contact pose along a human-like (fPCA) path."""
 
-    def __init__(self, name: str, params: ReachContactsParams) -> None:
-        super().__init__(name)
-        self.params = params
-        self._ctx: LeafContext | None = None
-        self._arms: list[Arm] = []
-        self._bb = self.attach_blackboard_client(name=name)
-        self._bb.register_key(params.contacts_key, access=py_trees.common.Access.READ)
+    params: ReachContactsParams
 
-    def setup(self, **kwargs: object) -> None:
-        """Take the arms from the context."""
-        self._ctx = context_from_kwargs(dict(kwargs), self.name)
-        self._arms = [self._ctx.arm(a, self.name) for a in self.params.arms]
+    def __init__(self, name: str, params: ReachContactsParams) -> None:
+        super().__init__(name, params, params.contacts_key)
 
     def initialise(self) -> None:
         """Plan every arm's reach and install the tracking controllers."""
-        assert self._ctx is not None
         p = self.params
-        if not self._bb.exists(p.contacts_key):
-            raise BehaviourError(f"{self.name}: no contacts on '{p.contacts_key}'")
-        contacts = self._bb.get(p.contacts_key)
-        world = self._ctx.require_world(self.name)
+        contacts = self.contacts()
+        world = self.ctx.require_world(self.name)
         planner = HumanLikePlanner()
         self._ctls: list[tuple[HybridForceImpedance, PlannedTargets, np.ndarray]] = []
         for arm in self._arms:
-            if arm.name not in contacts:
-                raise BehaviourError(f"{self.name}: no contact for arm '{arm.name}'")
             ctl = hybrid_for(world, arm, p, self.name)
             ctl.set_force(p.force_n, enabled=False)
             T0 = ctl.point_pose(arm.state().q)
@@ -79,11 +62,10 @@ class ReachContacts(py_trees.behaviour.Behaviour):
             tracker = PlannedTargets(ctl, _first_target(ctl), [plan.pose_at], p.duration_s)
             arm.install(tracker)
             self._ctls.append((ctl, tracker, T_pre))
-        self._start_s = self._ctx.events.now_s()
+        self.start_clock()
 
     def update(self) -> Status:
         """Succeed when the plans have ended and every tip is within tolerance."""
-        assert self._ctx is not None
         errors = [
             float(np.linalg.norm(ctl.point_pose(arm.state().q)[:3, 3] - T_pre[:3, 3]))
             for arm, (ctl, _, T_pre) in zip(self._arms, self._ctls, strict=True)
@@ -92,7 +74,7 @@ class ReachContacts(py_trees.behaviour.Behaviour):
         if done and max(errors) <= self.params.tolerance_m:
             self.feedback_message = f"at pre-contact ({max(errors) * 1000:.1f} mm)"
             return Status.SUCCESS
-        if self._ctx.events.now_s() - self._start_s > self.params.timeout_s:
+        if self.elapsed_s() > self.params.timeout_s:
             self.feedback_message = f"timeout: tips {max(errors) * 1000:.1f} mm away"
             return Status.FAILURE
         self.feedback_message = f"reaching ({max(errors) * 1000:.0f} mm to go)"

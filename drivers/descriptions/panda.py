@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -78,7 +79,21 @@ def panda_arm(prefix: str = "") -> ET.Element:
     return prefix_names(robot, prefix)
 
 
-def tip_inertia() -> tuple[float, np.ndarray, np.ndarray]:
+class TipInertia(NamedTuple):
+    """Mass properties of the soft tip.
+
+    Attributes:
+        mass_kg: tip mass [kg].
+        com_m: centre of mass in the tip link frame [m], shape (3,).
+        inertia_kg_m2: inertia about the centre of mass, tip link axes [kg m^2], shape (3, 3).
+    """
+
+    mass_kg: float
+    com_m: np.ndarray
+    inertia_kg_m2: np.ndarray
+
+
+def tip_inertia() -> TipInertia:
     """Mass [kg], centre of mass in the tip link [m] and inertia about it [kg m^2] of the tip.
 
     Uniform density over a solid cylinder (z in [0, L], radius r) and a solid hemisphere (flat
@@ -97,7 +112,7 @@ def tip_inertia() -> tuple[float, np.ndarray, np.ndarray]:
     inertia = (
         I_cyl + m_cyl * (z_cyl - z_com) ** 2 * shift + I_hem + m_hem * (z_hem - z_com) ** 2 * shift
     )
-    return m, np.array([0.0, 0.0, z_com]), inertia
+    return TipInertia(m, np.array([0.0, 0.0, z_com]), inertia)
 
 
 def soft_tip(prefix: str) -> ET.Element:

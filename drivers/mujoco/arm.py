@@ -140,8 +140,7 @@ class MujocoArm:
             DriverError: wrong size, not finite, or outside the position limits.
         """
         cmd = ConstantCommand(CommandMode.POSITION, q, len(self._joints))
-        values = cmd.step(None)  # type: ignore[arg-type]
-        bad = (values < self._limits.q_min) | (values > self._limits.q_max)
+        bad = (cmd.values < self._limits.q_min) | (cmd.values > self._limits.q_max)
         if np.any(bad):
             names = [self._joints[k] for k in np.flatnonzero(bad)]
             raise DriverError(f"{self._name}: position command outside the limits of {names}")

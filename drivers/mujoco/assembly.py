@@ -11,6 +11,7 @@ that do not check it), but collide with everything else.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -43,13 +44,25 @@ def driven_joints(robot: RobotFile) -> tuple[str, ...]:
     return tuple(seen)
 
 
-def joint_gains(robot: RobotFile) -> tuple[np.ndarray, np.ndarray]:
+class JointGains(NamedTuple):
+    """Servo gains per driven joint, in ``driven_joints`` order.
+
+    Attributes:
+        stiffness: [N m/rad], shape (n,).
+        damping: [N m s/rad], shape (n,).
+    """
+
+    stiffness: np.ndarray
+    damping: np.ndarray
+
+
+def joint_gains(robot: RobotFile) -> JointGains:
     """Servo stiffness [N m/rad] and damping [N m s/rad] per driven joint."""
     n = len(driven_joints(robot))
     scale = (
         np.ones(n) if robot.drive.stiffness_scale is None else np.array(robot.drive.stiffness_scale)
     )
-    return robot.drive.stiffness * scale, robot.drive.damping * scale
+    return JointGains(robot.drive.stiffness * scale, robot.drive.damping * scale)
 
 
 def _quat(R: np.ndarray) -> list[float]:

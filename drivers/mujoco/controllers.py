@@ -50,6 +50,11 @@ class ConstantCommand:
         self.mode = mode
         self._values = _frozen(values, n, f"{mode.value} command")
 
+    @property
+    def values(self) -> np.ndarray:
+        """The command, shape (n,) (read-only)."""
+        return self._values
+
     def step(self, inp: ServoInput) -> np.ndarray:
         """Return the constant command."""
         del inp

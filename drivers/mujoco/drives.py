@@ -26,7 +26,9 @@ MODE_CODES: dict[CommandMode, int] = {
     CommandMode.VELOCITY: 1,
     CommandMode.TORQUE: 2,
 }
-_POS, _VEL, _TRQ = 0, 1, 2
+_POS = MODE_CODES[CommandMode.POSITION]
+_VEL = MODE_CODES[CommandMode.VELOCITY]
+_TRQ = MODE_CODES[CommandMode.TORQUE]
 
 
 class PositionDrive:

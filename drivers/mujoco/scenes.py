@@ -43,7 +43,7 @@ from drivers.descriptions import Description
 from drivers.mujoco.assembly import add_camera, add_environment, driven_joints, robot_spec
 from drivers.mujoco.faults import FaultOptions, add_fault_elements
 from drivers.mujoco.robot import joint_limits
-from drivers.mujoco.tag_box import add_tagged_box
+from drivers.mujoco.tag_box import add_free_box, add_tagged_box
 from drivers.mujoco.world import MujocoWorld
 from drivers.robot_file import RobotFile, load_robot_file
 from drivers.scenes import register_scene
@@ -126,28 +126,6 @@ def _add_table(
         size=[size_xy[0] / 2, size_xy[1] / 2, top_z / 2],
         pos=[center_xy[0], center_xy[1], top_z / 2],
         rgba=[0.45, 0.33, 0.22, 1.0],
-    )
-
-
-def _add_box(
-    spec: mujoco.MjSpec,
-    name: str,
-    extents: np.ndarray,
-    mass_kg: float,
-    friction: float,
-    pos: list[float],
-    yaw: float,
-    rgba: tuple[float, float, float, float],
-) -> None:
-    body = spec.worldbody.add_body(name=name, pos=pos, quat=_yaw_quat(yaw))
-    body.add_freejoint(name=f"{name}_free")
-    body.add_geom(
-        name=name,
-        type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=(extents / 2).tolist(),
-        mass=mass_kg,
-        friction=[friction, 0.005, 0.0001],
-        rgba=list(rgba),
     )
 
 
@@ -294,15 +272,15 @@ def dual_panda_scene(seed: int, options: Mapping[str, Any]) -> MujocoWorld:
         top = 0.20
         _add_table(spec, (0.55, 0.0), (0.6, 0.7), top)
         ext = np.array([draw.around(0.405, 0.01), draw.around(0.42, 0.01), draw.around(0.31, 0.01)])
-        _add_box(
+        add_free_box(
             spec,
             "box",
             ext,
-            draw.around(0.78, 0.05),
-            draw.between(0.6, 1.0),
-            [draw.around(0.50, 0.03), draw.around(0.0, 0.03), top + ext[2] / 2],
-            np.deg2rad(draw.around(0.0, 8.0)),
-            (0.7, 0.55, 0.35, 1.0),
+            mass_kg=draw.around(0.78, 0.05),
+            friction=(draw.between(0.6, 1.0), 0.005, 0.0001),
+            pos=(draw.around(0.50, 0.03), draw.around(0.0, 0.03), top + ext[2] / 2),
+            quat=_yaw_quat(np.deg2rad(draw.around(0.0, 8.0))),
+            rgba=(0.7, 0.55, 0.35, 1.0),
         )
         return {"box": _face_poses(ext)}
 
@@ -351,15 +329,15 @@ def arm_hand_scene(seed: int, options: Mapping[str, Any]) -> MujocoWorld:
         ):
             ext = np.array([draw.around(v, 0.005) for v in nominal])
             x, y = place(float(np.hypot(ext[0], ext[1]) / 2))
-            _add_box(
+            add_free_box(
                 spec,
                 bname,
                 ext,
-                draw.between(0.10, 0.25),
-                draw.between(0.7, 1.1),
-                [x, y, top + ext[2] / 2],
-                draw.between(-np.pi, np.pi),
-                rgba,
+                mass_kg=draw.between(0.10, 0.25),
+                friction=(draw.between(0.7, 1.1), 0.005, 0.0001),
+                pos=(x, y, top + ext[2] / 2),
+                quat=_yaw_quat(draw.between(-np.pi, np.pi)),
+                rgba=rgba,
             )
             faces[bname] = _face_poses(ext)
         return faces

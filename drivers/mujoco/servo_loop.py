@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import mujoco
 import numpy as np
@@ -59,6 +59,18 @@ class Measurement:
     tau_measured: np.ndarray
     tau_commanded: np.ndarray
     wrenches: Mapping[str, np.ndarray] = field(default_factory=dict)
+
+
+class JointState(NamedTuple):
+    """Noise- and latency-free state of the driven joints, in loop order.
+
+    Attributes:
+        q: joint positions [rad], shape (n,).
+        dq: joint velocities [rad/s], shape (n,).
+    """
+
+    q: np.ndarray
+    dq: np.ndarray
 
 
 @dataclass
@@ -140,9 +152,9 @@ class ServoLoop:
                 f"joint {e.args[0]!r} is not driven; joints are {self.joint_names}"
             ) from e
 
-    def true_state(self) -> tuple[np.ndarray, np.ndarray]:
+    def true_state(self) -> JointState:
         """Noise- and latency-free joint positions and velocities now."""
-        return self._data.qpos[self._qadr].copy(), self._data.qvel[self._dofadr].copy()
+        return JointState(self._data.qpos[self._qadr].copy(), self._data.qvel[self._dofadr].copy())
 
     def _sample(self) -> Measurement:
         noise = self.faults.options.noise

@@ -1,4 +1,4 @@
-"""A free box body whose faces carry AprilTag decals placed as a ``BoxTagLayout`` says.
+"""Free box bodies of the scenes: plain, or with AprilTag decals placed as a ``BoxTagLayout`` says.
 
 Each tagged face gets one visual-only decal: a flat quad mesh with the face texture of
 ``skills.perception.tag_layout.face_texture``, laid ``DECAL_OFFSET_M`` outside the face, so a
@@ -8,10 +8,7 @@ The collision and inertia come from the box geom alone.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
-
-os.environ.setdefault("MUJOCO_GL", "osmesa")
 
 import mujoco
 import numpy as np
@@ -31,6 +28,41 @@ def _mat_to_quat(R: np.ndarray) -> np.ndarray:
     return quat
 
 
+def add_free_box(
+    spec: mujoco.MjSpec,
+    name: str,
+    extents_m: Sequence[float],
+    mass_kg: float,
+    friction: Sequence[float] = (1.0, 0.005, 0.0001),
+    pos: Sequence[float] = (0.0, 0.0, 0.0),
+    quat: Sequence[float] = (1.0, 0.0, 0.0, 0.0),
+    rgba: Sequence[float] = (0.85, 0.75, 0.55, 1.0),
+) -> mujoco.MjsBody:
+    """Add a free body ``name`` holding one box geom ``name``; return the body.
+
+    Args:
+        spec: the model spec to add to.
+        name: body, free joint (``<name>_free``) and box geom name.
+        extents_m: full edge lengths along the body axes [m], shape (3,).
+        mass_kg: box mass [kg] (uniform density).
+        friction: MuJoCo geom friction (sliding, torsional, rolling).
+        pos: initial body position in the world [m].
+        quat: initial body orientation (w, x, y, z).
+        rgba: colour of the box.
+    """
+    body = spec.worldbody.add_body(name=name, pos=list(pos), quat=list(quat))
+    body.add_freejoint(name=f"{name}_free")
+    body.add_geom(
+        name=name,
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=(np.asarray(extents_m, dtype=float) / 2).tolist(),
+        mass=mass_kg,
+        friction=list(friction),
+        rgba=list(rgba),
+    )
+    return body
+
+
 def add_tagged_box(
     spec: mujoco.MjSpec,
     name: str,
@@ -43,29 +75,12 @@ def add_tagged_box(
 ) -> None:
     """Add a free box body ``name`` with a box geom ``name`` and one tag decal per tagged face.
 
-    The body frame is the layout's box frame (centre of the box, axes along its edges).
-
-    Args:
-        spec: the model spec to add to.
-        name: body, free joint (``<name>_free``) and box geom name.
-        layout: box extents and tag placements.
-        mass_kg: box mass [kg] (uniform density).
-        friction: MuJoCo geom friction (sliding, torsional, rolling).
-        pos: initial body position in the world [m].
-        quat: initial body orientation (w, x, y, z).
-        rgba: colour of the box where no decal covers it.
+    The body frame is the layout's box frame (centre of the box, axes along its edges). The
+    arguments after ``layout`` are those of :func:`add_free_box`; ``rgba`` colours the box
+    where no decal covers it.
     """
     ext = np.asarray(layout.extents_m, dtype=float)
-    body = spec.worldbody.add_body(name=name, pos=list(pos), quat=list(quat))
-    body.add_freejoint(name=f"{name}_free")
-    body.add_geom(
-        name=name,
-        type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=(ext / 2).tolist(),
-        mass=mass_kg,
-        friction=list(friction),
-        rgba=list(rgba),
-    )
+    body = add_free_box(spec, name, ext, mass_kg, friction, pos, quat, rgba)
     for face in layout.faces():
         tag = f"{name}_tags{face.replace('+', 'p').replace('-', 'n')}"
         img = face_texture(layout, face, TEXTURE_PX_PER_M)

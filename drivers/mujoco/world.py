@@ -113,7 +113,6 @@ class MujocoWorld:
         dof = np.array([m.jnt_dofadr[m.joint(j).id] for j in joints], dtype=int)
         lim = group_limits(limits, joints)
         dt = rf.servo_dt_s
-        self.rng = np.random.default_rng(seed)
         injector = FaultInjector(m, d, faults, np.random.default_rng([seed, 1]), dt)
         drive: PositionDrive | ImpedanceDrive
         if rf.drive.kind == "impedance":

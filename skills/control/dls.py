@@ -12,8 +12,11 @@ representation Jacobian (:mod:`skills.control.orientation`). Two optional extens
 
 - squeeze (eq. 6): a :class:`~skills.control.squeeze.GeneralizedDamperSqueeze` moves both
   gripper position targets along the line between the two F/T sensors;
-- held object (eq. 7): with :meth:`TaskSpaceDls.hold_object` the targets are an object pose and
-  the grippers' errors are ``G^T e_object`` through the grasp matrix.
+- held object (eq. 7): after :meth:`TaskSpaceDls.hold_object` the targets follow an object pose
+  through the grasp fixed at that moment (``T_world_frame_d = T_world_object_d T_object_frame``),
+  so each gripper's error is, to first order, the object's error mapped through the grasp
+  matrix, ``G^T e_object`` (tested against :func:`skills.control.grasp.grasp_matrix`); the exact
+  composition keeps the grasp rigid also for large object motions.
 
 :class:`TaskSpaceDls` is a ``ServoController`` in POSITION mode: it integrates ``q_dot`` into a
 joint set point. On a position interface with dead time (system A, 100-150 ms) the kinematics

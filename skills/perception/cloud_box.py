@@ -23,6 +23,7 @@ from __future__ import annotations
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -85,6 +86,19 @@ class CloudBoxParams:
                 f"voxel_m, cluster_eps_m, plane_distance_m must be positive [m], got "
                 f"{self.voxel_m}, {self.cluster_eps_m}, {self.plane_distance_m}"
             )
+
+
+class OrientedBox(NamedTuple):
+    """An oriented box in the world.
+
+    Attributes:
+        T_world_box: box pose (4x4, right-handed) [m]: origin at the box centre, axes along its
+            edges.
+        extents_m: full edge lengths along the box axes [m], shape (3,).
+    """
+
+    T_world_box: np.ndarray
+    extents_m: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -152,8 +166,8 @@ class _Stopwatch:
         self._t = now
 
 
-def minimal_box(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Minimal oriented bounding box (open3d): pose (4x4, right-handed) and extents (3,) [m].
+def minimal_box(points: np.ndarray) -> OrientedBox:
+    """Minimal oriented bounding box (open3d) of points (n, 3) [m].
 
     Falls back to open3d's PCA box when the minimal box comes back empty.
     """
@@ -167,13 +181,13 @@ def minimal_box(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     T = np.eye(4)
     T[:3, :3] = R
     T[:3, 3] = np.asarray(obb.center)
-    return T, np.array(obb.extent, dtype=float)
+    return OrientedBox(T, np.array(obb.extent, dtype=float))
 
 
-def upright_box(points: np.ndarray, plane: PlaneFit) -> tuple[np.ndarray, np.ndarray]:
+def upright_box(points: np.ndarray, plane: PlaneFit) -> OrientedBox:
     """Smallest box standing on ``plane``: z along its normal, footprint by a min-area rectangle.
 
-    Returns the pose (4x4) and extents (3,) [m]; the bottom face lies on the plane.
+    The bottom face of the box lies on the plane.
     """
     n = plane.normal
     u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
@@ -188,7 +202,7 @@ def upright_box(points: np.ndarray, plane: PlaneFit) -> tuple[np.ndarray, np.nda
     T[:3, :3] = np.column_stack([x, np.cross(n, x), n])
     foot = cu * u + cv * v - plane.offset_m * n
     T[:3, 3] = foot + n * height / 2
-    return T, np.array([w, h, height], dtype=float)
+    return OrientedBox(T, np.array([w, h, height], dtype=float))
 
 
 def _has_axis_near(T_world_box: np.ndarray, direction: np.ndarray, angle_rad: float) -> bool:
@@ -202,9 +216,7 @@ def _points_near_box(
     return points[np.all(np.abs(local) <= extents_m / 2 + margin_m, axis=1)]
 
 
-def fit_extents(
-    points: np.ndarray, T_world_box: np.ndarray, quantile: float
-) -> tuple[np.ndarray, np.ndarray]:
+def fit_extents(points: np.ndarray, T_world_box: np.ndarray, quantile: float) -> OrientedBox:
     """Re-centre a box on its axes and size it from point quantiles (robust to depth noise)."""
     R = T_world_box[:3, :3]
     local = points @ R
@@ -212,12 +224,12 @@ def fit_extents(
     hi = np.quantile(local, 1.0 - quantile, axis=0)
     T = T_world_box.copy()
     T[:3, 3] = R @ ((lo + hi) / 2)
-    return T, hi - lo
+    return OrientedBox(T, hi - lo)
 
 
 def rest_on_plane(
     T_world_box: np.ndarray, extents_m: np.ndarray, plane: PlaneFit, max_angle_rad: float
-) -> tuple[np.ndarray, np.ndarray]:
+) -> OrientedBox:
     """Extend a box whose axis is within ``max_angle_rad`` of the plane normal down to the plane.
 
     The box axis nearest the normal becomes its +z (the others are permuted to stay
@@ -227,7 +239,7 @@ def rest_on_plane(
     cosines = R.T @ plane.normal
     k = int(np.argmax(np.abs(cosines)))
     if np.arccos(min(1.0, abs(cosines[k]))) > max_angle_rad:
-        return T_world_box, extents_m
+        return OrientedBox(T_world_box, extents_m)
     order = [(k + 1) % 3, (k + 2) % 3, k]
     R = R[:, order]
     ext = extents_m[order].copy()
@@ -240,7 +252,7 @@ def rest_on_plane(
     T = np.eye(4)
     T[:3, :3] = R
     T[:3, 3] = c - R[:, 2] * drop / 2
-    return T, ext
+    return OrientedBox(T, ext)
 
 
 def face_contacts(

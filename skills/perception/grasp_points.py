@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 import open3d as o3d
@@ -184,11 +185,61 @@ class GraspPoints:
     message: str = ""
 
 
-def principal_axis(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+class PrincipalAxis(NamedTuple):
+    """Centroid and main axis of a point set.
+
+    Attributes:
+        centroid_m: mean of the points [m], shape (3,).
+        axis: unit direction of largest variance, shape (3,).
+    """
+
+    centroid_m: np.ndarray
+    axis: np.ndarray
+
+
+class SurfaceNormals(NamedTuple):
+    """Per-point surface estimates.
+
+    Attributes:
+        normals: unit normals oriented towards the viewpoint, shape (n, 3).
+        curvature: surface variation λ0 / (λ0 + λ1 + λ2) in [0, 1/3], shape (n,).
+    """
+
+    normals: np.ndarray
+    curvature: np.ndarray
+
+
+class PairScores(NamedTuple):
+    """Scores of the candidate pairs that the hand can span (m pairs).
+
+    Attributes:
+        total: weighted score, lower is better, shape (m,).
+        terms: (plane, curvature, antipodal, perpendicular) terms, shape (m, 4).
+        pairs: indices (i, j), i < j, into the candidate points, shape (m, 2).
+    """
+
+    total: np.ndarray
+    terms: np.ndarray
+    pairs: np.ndarray
+
+
+class Segmentation(NamedTuple):
+    """The objects above the table.
+
+    Attributes:
+        objects: points of each object cluster (world frame) [m], each (n, 3), largest first.
+        table: the table plane, or None if none was found.
+    """
+
+    objects: list[np.ndarray]
+    table: PlaneFit | None
+
+
+def principal_axis(points: np.ndarray) -> PrincipalAxis:
     """Centroid (3,) and main axis (unit (3,), largest variance) of points (n, 3)."""
     c = points.mean(axis=0)
     _, vecs = np.linalg.eigh(np.cov((points - c).T))
-    return c, vecs[:, -1]
+    return PrincipalAxis(c, vecs[:, -1])
 
 
 def refine_axis(axis: np.ndarray, normals: np.ndarray, iterations: int = 3) -> np.ndarray:
@@ -211,7 +262,7 @@ def refine_axis(axis: np.ndarray, normals: np.ndarray, iterations: int = 3) -> n
 
 def normals_and_curvature(
     points: np.ndarray, radius_m: float, viewpoint: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+) -> SurfaceNormals:
     """Unit normals (n, 3) oriented towards ``viewpoint`` and surface variation (n,) in [0, 1/3]."""
     pc = to_o3d(points)
     search = o3d.geometry.KDTreeSearchParamHybrid(radius=radius_m, max_nn=30)
@@ -222,7 +273,7 @@ def normals_and_curvature(
     flip = np.sum(normals * (viewpoint - points), axis=1) < 0
     normals[flip] = -normals[flip]
     curvature = vals[:, 0] / np.maximum(vals.sum(axis=1), 1e-12)
-    return normals, curvature
+    return SurfaceNormals(normals, curvature)
 
 
 def occluding_contour(
@@ -271,8 +322,8 @@ def score_pairs(
     centroid: np.ndarray,
     axis: np.ndarray,
     params: GraspPointParams,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Scores of all candidate pairs (i < j): total (m,), terms (m, 4), index pairs (m, 2)."""
+) -> PairScores:
+    """Scores of all candidate pairs (i < j) whose width the hand spans."""
     n = len(points)
     i, j = np.triu_indices(n, k=1)
     line = points[j] - points[i]
@@ -288,7 +339,7 @@ def score_pairs(
     t_anti = (ang_i + ang_j) / 2 / (np.pi / 2)
     t_perp = np.abs(u @ axis)
     terms = np.column_stack([t_plane, t_curv, t_anti, t_perp])
-    return terms @ np.asarray(params.weights), terms, np.column_stack([i, j])
+    return PairScores(terms @ np.asarray(params.weights), terms, np.column_stack([i, j]))
 
 
 def grasp_frame(thumb: np.ndarray, fingers: np.ndarray, approach_hint: np.ndarray) -> np.ndarray:
@@ -310,10 +361,13 @@ class GraspPointRanker:
     def __init__(self, params: GraspPointParams | None = None) -> None:
         self.params = params or GraspPointParams()
 
-    def segment(
-        self, points_world: np.ndarray, stages_ms: dict[str, float]
-    ) -> tuple[list[np.ndarray], PlaneFit | None]:
-        """Object clusters (each (n, 3)) above the table plane, largest first."""
+    def segment(self, points_world: np.ndarray, stages_ms: dict[str, float]) -> Segmentation:
+        """Object clusters (each (n, 3)) above the table plane, largest first.
+
+        Args:
+            points_world: the cloud in the world frame [m], shape (n, 3).
+            stages_ms: receives the wall time of each stage [ms].
+        """
         p = self.params
         up = np.asarray(p.up_world, dtype=float)
         t = time.perf_counter()
@@ -323,7 +377,7 @@ class GraspPointRanker:
         pts = voxel_downsample(pts, p.voxel_m)
         t = _lap(stages_ms, "voxel", t)
         if len(pts) < p.min_object_points:
-            return [], None
+            return Segmentation([], None)
         table = fit_support_plane(
             pts, up, p.plane_distance_m, p.plane_iterations, max_tilt_rad=np.deg2rad(20.0)
         )
@@ -334,7 +388,7 @@ class GraspPointRanker:
         t = _lap(stages_ms, "outliers", t)
         clusters = cluster_points(pts, p.cluster_eps_m, p.cluster_min_points)
         _lap(stages_ms, "dbscan", t)
-        return [pts[c] for c in clusters if len(c) >= p.min_object_points], table
+        return Segmentation([pts[c] for c in clusters if len(c) >= p.min_object_points], table)
 
     def grasp_object(
         self, points: np.ndarray, viewpoint: np.ndarray, approach_hint: np.ndarray | None

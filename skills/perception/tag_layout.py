@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import cv2
 import numpy as np
@@ -52,11 +52,18 @@ def face_rotation(face: Face) -> np.ndarray:
     return np.column_stack([x, y, z])
 
 
-def face_size_m(extents_m: np.ndarray, face: Face) -> tuple[float, float]:
+class FaceSize(NamedTuple):
+    """Size of one box face [m]: ``width_m`` along the face x axis, ``height_m`` along its y."""
+
+    width_m: float
+    height_m: float
+
+
+def face_size_m(extents_m: np.ndarray, face: Face) -> FaceSize:
     """Width (along face x) and height (along face y) of a face [m]."""
     R = face_rotation(face)
     ext = np.asarray(extents_m, dtype=float)
-    return float(np.abs(R[:, 0]) @ ext), float(np.abs(R[:, 1]) @ ext)
+    return FaceSize(float(np.abs(R[:, 0]) @ ext), float(np.abs(R[:, 1]) @ ext))
 
 
 def T_box_face(extents_m: np.ndarray, face: Face) -> np.ndarray:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -122,6 +123,30 @@ class TagsNotFound:
     face_votes: tuple[FaceVote, ...] = field(default=())
 
 
+class FaceVoteResult(NamedTuple):
+    """The vote on one face and the pose solution each agreeing tag contributes.
+
+    Attributes:
+        vote: the vote.
+        T_camera_tag: chosen solution per agreeing tag id, optical frame [m].
+    """
+
+    vote: FaceVote
+    T_camera_tag: dict[int, np.ndarray]
+
+
+class RefinedBoxPose(NamedTuple):
+    """The box pose refined on the corners of every agreeing tag.
+
+    Attributes:
+        T_camera_box: box pose in the optical frame [m].
+        reprojection_px: RMS corner reprojection error [px].
+    """
+
+    T_camera_box: np.ndarray
+    reprojection_px: float
+
+
 def palm_pose(T_box_face_: np.ndarray, standoff_m: float) -> np.ndarray:
     """Palm target on a face: z into the box, y along box +z (or face y on top/bottom faces)."""
     z = -T_box_face_[:3, 2]
@@ -160,9 +185,7 @@ class BoxTagLocaliser:
             if d.tag_id in known
         }
 
-    def vote_face(
-        self, face: Face, candidates: dict[int, TagPoseCandidates]
-    ) -> tuple[FaceVote, dict[int, np.ndarray]]:
+    def vote_face(self, face: Face, candidates: dict[int, TagPoseCandidates]) -> FaceVoteResult:
         """Majority vote on a face's orientation; returns the vote and each agreeing tag's pose.
 
         Every solution's face normal (tag z in the camera frame) is a candidate; the one that
@@ -196,7 +219,7 @@ class BoxTagLocaliser:
             tags_agreeing=tuple(sorted(chosen)),
             target_flipped=flipped,
         )
-        return vote, {i: candidates[i].T_camera_tag[k] for i, k in chosen.items()}
+        return FaceVoteResult(vote, {i: candidates[i].T_camera_tag[k] for i, k in chosen.items()})
 
     def refine(
         self,
@@ -204,7 +227,7 @@ class BoxTagLocaliser:
         detections: dict[int, TagDetection],
         K: np.ndarray,
         dist: np.ndarray,
-    ) -> tuple[np.ndarray, float]:
+    ) -> RefinedBoxPose:
         """Box pose in the camera frame refined on every agreeing tag's corners, and its RMS [px].
 
         Starts from the target tag's chosen solution when it agrees, else from the tag with
@@ -232,7 +255,7 @@ class BoxTagLocaliser:
         )
         T_camera_box = rvec_tvec_to_T(rvec, tvec)
         residual = project_points(obj_pts, T_camera_box, K, dist) - img_pts
-        return T_camera_box, float(np.sqrt(np.mean(np.sum(residual**2, axis=1))))
+        return RefinedBoxPose(T_camera_box, float(np.sqrt(np.mean(np.sum(residual**2, axis=1)))))
 
     def localise(
         self,

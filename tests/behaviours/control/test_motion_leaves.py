@@ -6,10 +6,12 @@ import numpy as np
 import pytest
 from py_trees.common import Status
 
+from behaviours.control.align_grippers import AlignGrippers, AlignGrippersParams
 from behaviours.control.move_to_joints import Home, HomeParams, MoveToJoints, MoveToJointsParams
 from behaviours.control.move_to_pose import MoveToPose, MoveToPoseParams
 from behaviours.guards.limit_guard import LimitGuard, LimitGuardParams
 from drivers.scenes import build_world
+from skills.control.alignment import palm_misalignment_rad
 from tests.behaviours.control.harness import Harness, torso_world
 
 
@@ -121,4 +123,25 @@ def test_move_to_pose_makes_a_human_like_reach_on_the_torque_robot() -> None:
     )
     speed = np.linalg.norm(np.diff(np.array(path), axis=0), axis=1) / 0.01
     assert 0.25 < np.argmax(speed) / 150 < 0.7  # a bell-shaped speed profile peaking mid-reach
+    world.close()
+
+
+def test_align_grippers_turns_a_tilted_palm_back_onto_the_line() -> None:
+    world = torso_world()
+    h = Harness(world)
+    arm = world.robot.arms["both"]
+    tilt = MoveToPose(
+        "tilt",
+        MoveToPoseParams(
+            frame_role="gripper_left", relative=True, target_rotvec_rad=(0.25, 0.0, 0.2)
+        ),
+    )
+    align = AlignGrippers("align", AlignGrippersParams(tolerance_rad=0.01))
+    h.setup(tilt, align)
+    assert h.run([tilt], 6.0, until=_done) == [Status.SUCCESS]
+    poses = [arm.frame_pose(f) for f in ("left_gripper", "right_gripper")]
+    assert palm_misalignment_rad(*poses) > 0.2
+    assert h.run([align], 6.0, until=_done) == [Status.SUCCESS], align.feedback_message
+    poses = [arm.frame_pose(f) for f in ("left_gripper", "right_gripper")]
+    assert palm_misalignment_rad(*poses) < 0.01
     world.close()

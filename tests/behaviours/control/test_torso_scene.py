@@ -93,13 +93,14 @@ def scenario():
         "move",
         MoveHeldObjectParams(max_speed_m_s=0.25, max_acceleration_m_s2=1.0, max_jerk_m_s3=10.0),
     )
-    slip = SlipGuard("slip", SlipGuardParams(min_force_n=5.0))
+    slip = SlipGuard("slip", SlipGuardParams(min_force_n=5.0, box_pose_key="/box/pose"))
     crush = CrushGuard("crush", CrushGuardParams(max_force_n=25.0))
     h.setup(move, slip, crush)
     drift, box_z, ref_z, sinus_forces = [], [], [], []
 
     def carry(t: float) -> None:
         operator(t)
+        perceive(t)  # the slip guard also watches the box relative to the left gripper
         T_box = world.object_pose("box")
         drift.append(
             np.linalg.norm(relative_position(arm.frame_pose("left_gripper"), T_box) - T_rel0)

@@ -1,24 +1,27 @@
 """Small MuJoCo scenes for perception tests: a table, objects, a fixed RGB-D camera.
 
-``SimCamera`` renders with MuJoCo's CPU renderer (shadows off, no multisampling) and returns
-``RGBDFrame``s in the optical frame (x right, y down, z forward) with optional image noise,
-depth noise and depth dropout. The depth of MuJoCo's ``Renderer`` is already linear z-depth
-[m] along the optical axis (it undoes the OpenGL projection); pixels at the far clip become 0.
+``SimCamera`` is the driver's ``MujocoCamera`` (CPU rendering, shadows off, optical frame x right,
+y down, z forward, linear depth [m] with 0 where invalid, Gaussian depth noise from the fault
+options) on a test scene, plus what a test needs beyond the driver: colour noise and random
+depth dropout.
 """
 
 from __future__ import annotations
 
-import os
-
-os.environ.setdefault("MUJOCO_GL", "osmesa")
+import dataclasses
 
 import mujoco
 import numpy as np
 
-from drivers.interfaces import CameraIntrinsics, RGBDFrame
-
-R_MJCAM_OPTICAL = np.diag([1.0, -1.0, -1.0])
-"""MuJoCo cameras look along -z with y up; the optical frame looks along +z with y down."""
+from drivers.interfaces import RGBDFrame
+from drivers.mujoco.assembly import look_at
+from drivers.mujoco.camera import (
+    MJCAM_FROM_OPTICAL,
+    MujocoCamera,
+    RendererPool,
+    intrinsics_from_fovy,
+)
+from drivers.mujoco.faults import FaultInjector, FaultOptions, NoiseOptions
 
 
 def base_spec(table_top_z_m: float | None = 0.75, table_size_m: float = 1.6) -> mujoco.MjSpec:
@@ -27,6 +30,7 @@ def base_spec(table_top_z_m: float | None = 0.75, table_size_m: float = 1.6) -> 
     spec.visual.headlight.ambient = [0.45, 0.45, 0.45]
     spec.visual.headlight.diffuse = [0.4, 0.4, 0.4]
     spec.visual.map.znear = 0.01
+    spec.visual.quality.offsamples = 0
     spec.worldbody.add_light(
         pos=[0.5, 0.5, 3.0], dir=[-0.2, -0.2, -1.0], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
     )
@@ -45,27 +49,28 @@ def base_spec(table_top_z_m: float | None = 0.75, table_size_m: float = 1.6) -> 
     return spec
 
 
-def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """Optical-frame rotation (z towards ``target``, x horizontal, y down) at ``eye``."""
-    z = np.asarray(target, float) - np.asarray(eye, float)
-    z /= np.linalg.norm(z)
-    x = np.cross(z, [0.0, 0.0, 1.0])
-    if np.linalg.norm(x) < 1e-6:
-        x = np.array([1.0, 0.0, 0.0])
-    x /= np.linalg.norm(x)
-    return np.column_stack([x, np.cross(z, x), z])
-
-
 def add_camera(
     spec: mujoco.MjSpec, name: str, eye: np.ndarray, target: np.ndarray, fovy_deg: float = 58.0
 ) -> None:
-    """A fixed camera at ``eye`` looking at ``target`` [m]."""
-    R = look_at(eye, target) @ R_MJCAM_OPTICAL
+    """A fixed camera at ``eye`` looking at ``target`` [m] (image x horizontal)."""
+    R = look_at(eye, target)[:3, :3] @ MJCAM_FROM_OPTICAL
     spec.worldbody.add_camera(name=name, pos=list(eye), xyaxes=[*R[:, 0], *R[:, 1]], fovy=fovy_deg)
 
 
-class SimCamera:
-    """A fixed MuJoCo camera as a ``drivers.interfaces.Camera`` (renders on ``capture``)."""
+class SimCamera(MujocoCamera):
+    """A fixed camera of a test scene with optional colour noise and depth dropout.
+
+    Args:
+        model: the compiled scene.
+        data: its data (after ``mj_forward``).
+        name: camera name in the scene.
+        width_px: image width [px].
+        height_px: image height [px].
+        rgb_noise: standard deviation of the colour noise [8-bit levels].
+        depth_noise_m: standard deviation of the depth noise on valid pixels [m].
+        dropout: probability that a depth pixel reads 0 (invalid).
+        seed: seed of both noise streams.
+    """
 
     def __init__(
         self,
@@ -79,55 +84,36 @@ class SimCamera:
         dropout: float = 0.0,
         seed: int = 0,
     ) -> None:
-        self._model, self._data, self._name = model, data, name
-        self._cam_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, name)
-        model.vis.quality.offsamples = 0
-        self._renderer = mujoco.Renderer(model, height_px, width_px)
-        fy = 0.5 * height_px / np.tan(np.deg2rad(model.cam_fovy[self._cam_id]) / 2)
-        K = np.array([[fy, 0, (width_px - 1) / 2], [0, fy, (height_px - 1) / 2], [0, 0, 1]])
-        self._intrinsics = CameraIntrinsics(width_px, height_px, K)
-        self._rgb_noise, self._depth_noise, self._dropout = rgb_noise, depth_noise_m, dropout
+        cam_id = model.camera(name).id
+        faults = FaultOptions(noise=NoiseOptions(depth_std_m=depth_noise_m))
+        super().__init__(
+            name,
+            data,
+            cam_id,
+            intrinsics_from_fovy(width_px, height_px, float(model.cam_fovy[cam_id])),
+            far_m=0.99 * model.vis.map.zfar * model.stat.extent,
+            pool=RendererPool(model),
+            pose=self.rendered_pose,
+            faults=FaultInjector(model, data, faults, np.random.default_rng([seed, 1]), 1e-3),
+        )
+        self._rgb_noise, self._dropout = rgb_noise, dropout
         self._rng = np.random.default_rng(seed)
 
-    @property
-    def name(self) -> str:
-        return self._name
-
-    @property
-    def intrinsics(self) -> CameraIntrinsics:
-        return self._intrinsics
-
-    def pose(self) -> np.ndarray:
-        T = np.eye(4)
-        T[:3, :3] = self._data.cam_xmat[self._cam_id].reshape(3, 3) @ R_MJCAM_OPTICAL
-        T[:3, 3] = self._data.cam_xpos[self._cam_id]
-        return T
-
     def capture(self, depth: bool = True) -> RGBDFrame:
-        r = self._renderer
-        r.update_scene(self._data, camera=self._name)
-        r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
-        rgb = r.render().copy()
+        """Render one frame, then add the colour noise and the depth dropout."""
+        frame = super().capture(depth)
+        rgb, depth_m = frame.rgb, frame.depth_m
         if self._rgb_noise > 0:
             noisy = rgb + self._rng.normal(0.0, self._rgb_noise, rgb.shape)
             rgb = np.clip(noisy, 0, 255).astype(np.uint8)
-        depth_m = None
-        if depth:
-            r.enable_depth_rendering()
-            r.update_scene(self._data, camera=self._name)
-            d = r.render().astype(np.float32)
-            r.disable_depth_rendering()
-            far = self._model.vis.map.zfar * self._model.stat.extent
-            d[d >= 0.99 * far] = 0.0
-            if self._depth_noise > 0:
-                d += self._rng.normal(0.0, self._depth_noise, d.shape).astype(np.float32) * (d > 0)
-            if self._dropout > 0:
-                d[self._rng.random(d.shape) < self._dropout] = 0.0
-            depth_m = d
-        return RGBDFrame(self._data.time, rgb, depth_m, self._intrinsics, self.pose())
+        if depth_m is not None and self._dropout > 0:
+            depth_m = depth_m.copy()
+            depth_m[self._rng.random(depth_m.shape) < self._dropout] = 0.0
+        return dataclasses.replace(frame, rgb=rgb, depth_m=depth_m)
 
     def close(self) -> None:
-        self._renderer.close()
+        """Release the renderer's GL context."""
+        self._pool.close()
 
 
 def compile_scene(spec: mujoco.MjSpec) -> tuple[mujoco.MjModel, mujoco.MjData]:
