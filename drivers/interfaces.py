@@ -76,6 +76,14 @@ class Arm(Protocol):
     def frames(self) -> Mapping[str, str]:
         """Frame name by role (``gripper``, ``tip``, ``camera``, ``ft``)."""
 
+    @property
+    def home(self) -> np.ndarray:
+        """Home configuration from the robot file [rad] (read-only)."""
+
+    @property
+    def controller(self) -> ServoController | None:
+        """The controller driving exactly this group now (None if it drives other joints too)."""
+
     def state(self) -> ArmState:
         """The latest measured joint state."""
 

@@ -110,7 +110,7 @@ def full_configuration(world: World, model: RobotModel) -> np.ndarray:
 
 def installed(arm: Arm) -> object | None:
     """The controller driving exactly this arm now, if the driver tells (None otherwise)."""
-    return getattr(arm, "controller", None)
+    return arm.controller
 
 
 def installed_dls(arm: Arm) -> TaskSpaceDls | None:

@@ -105,7 +105,4 @@ class Home(_JointMotion):
     """Move a joint group to the robot file's home configuration (ruckig, jerk-limited)."""
 
     def goal(self) -> np.ndarray:
-        home = getattr(self.arm, "home", None)
-        if home is None:
-            raise BehaviourError(f"{self.name}: arm '{self.arm.name}' has no home configuration")
-        return np.asarray(home)
+        return np.asarray(self.arm.home)

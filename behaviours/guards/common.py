@@ -41,7 +41,7 @@ class GuardLeaf(py_trees.behaviour.Behaviour):
     def _attach(self) -> bool:
         """Attach the latch to the installed controller; False when none takes monitors."""
         assert self._arm is not None
-        monitors = getattr(getattr(self._arm, "controller", None), "monitors", None)
+        monitors = getattr(self._arm.controller, "monitors", None)
         if not isinstance(monitors, MonitorList):
             return False
         if monitors is not self._monitors:

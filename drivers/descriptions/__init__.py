@@ -82,7 +82,7 @@ class Description:
 
     def robot_model(self) -> RobotModel:
         """A pinocchio model of the whole description (all arms and hands)."""
-        return RobotModel.from_urdf(self.urdf, self.frames, self.mesh_dirs)
+        return RobotModel.from_urdf(self.urdf, self.frames)
 
     def arm_model(self, arm: str) -> RobotModel:
         """A pinocchio model with only ``arm``'s joints movable (others locked at neutral).

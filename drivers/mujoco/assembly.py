@@ -20,7 +20,7 @@ from ambidex.errors import ConfigError
 from ambidex.servo import CommandMode
 from drivers.descriptions import Description
 from drivers.mujoco.camera import MJCAM_FROM_OPTICAL
-from drivers.mujoco.urdf_loader import urdf_to_mjspec
+from drivers.mujoco.urdf_loader import description_to_mjspec
 from drivers.robot_file import CameraSpec, RobotFile
 
 ROBOT_CONTYPE, ROBOT_CONAFFINITY = 2, 1
@@ -123,7 +123,7 @@ def robot_spec(
     Raises:
         ConfigError: a joint, frame or body named in the robot file is not in the description.
     """
-    spec = urdf_to_mjspec(description.urdf, description.mesh_dirs, description.frames)
+    spec = description_to_mjspec(description)
     # The URDF parser already dropped the URDF's visuals; keep the scene's visual-only geoms
     # (tag decals, fault occluders), which the compiler would otherwise discard.
     spec.compiler.discardvisual = False

@@ -31,7 +31,7 @@ def _mat_to_quat(R: np.ndarray) -> np.ndarray:
 def add_free_box(
     spec: mujoco.MjSpec,
     name: str,
-    extents_m: Sequence[float],
+    extents_m: np.ndarray | Sequence[float],
     mass_kg: float,
     friction: Sequence[float] = (1.0, 0.005, 0.0001),
     pos: Sequence[float] = (0.0, 0.0, 0.0),

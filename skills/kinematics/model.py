@@ -84,25 +84,18 @@ class RobotModel:
             arr.setflags(write=False)
 
     @classmethod
-    def from_urdf(
-        cls,
-        urdf_text: str,
-        frames: Sequence[FrameSpec] = (),
-        package_dirs: Sequence[str] = (),
-    ) -> RobotModel:
+    def from_urdf(cls, urdf_text: str, frames: Sequence[FrameSpec] = ()) -> RobotModel:
         """Build a fixed-base model from URDF text and attach the named frames.
 
         Args:
             urdf_text: the URDF document (its root link is fixed to the world).
-            frames: frames to add, each on a URDF link.
-            package_dirs: unused for kinematics and dynamics (meshes are not loaded); accepted
-                so callers can pass a Description's mesh dirs unchanged.
+            frames: frames to add, each on a URDF link (meshes are not loaded: kinematics and
+                dynamics need no geometry).
 
         Raises:
             SkillError: the URDF does not parse, a frame names an unknown link, or two frames
                 share a name.
         """
-        del package_dirs  # geometry is not needed for kinematics and dynamics
         try:
             model = pin.buildModelFromXML(urdf_text)
         except (RuntimeError, ValueError) as e:

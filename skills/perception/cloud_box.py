@@ -20,7 +20,6 @@ The estimate rests on the paper's two premises, which this module does not check
 
 from __future__ import annotations
 
-import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -32,6 +31,7 @@ from ambidex.errors import SkillError
 from skills.perception.clusters import cluster_points, remove_outliers, voxel_downsample
 from skills.perception.depth_cloud import crop_box, depth_to_points, transform_points
 from skills.perception.plane import PlaneFit, fit_support_plane, to_o3d
+from skills.perception.stopwatch import StageTimer
 
 PREMISES = (
     "homogeneous density: the centroid is the centre of mass",
@@ -86,6 +86,19 @@ class CloudBoxParams:
                 f"voxel_m, cluster_eps_m, plane_distance_m must be positive [m], got "
                 f"{self.voxel_m}, {self.cluster_eps_m}, {self.plane_distance_m}"
             )
+        counts = {
+            "stride": self.stride,
+            "plane_iterations": self.plane_iterations,
+            "outlier_neighbours": self.outlier_neighbours,
+            "cluster_min_points": self.cluster_min_points,
+            "min_object_points": self.min_object_points,
+            "extent_subsample": self.extent_subsample,
+        }
+        low = {k: v for k, v in counts.items() if v < 1}
+        if low:
+            raise SkillError(f"counts must be at least 1, got {low}")
+        if not 0.0 <= self.extent_quantile < 0.5:
+            raise SkillError(f"extent_quantile must be in [0, 0.5), got {self.extent_quantile}")
 
 
 class OrientedBox(NamedTuple):
@@ -153,17 +166,6 @@ class BoxNotFound:
 
     message: str
     stages_ms: dict[str, float] = field(default_factory=dict)
-
-
-class _Stopwatch:
-    def __init__(self) -> None:
-        self.stages_ms: dict[str, float] = {}
-        self._t = time.perf_counter()
-
-    def lap(self, stage: str) -> None:
-        now = time.perf_counter()
-        self.stages_ms[stage] = (now - self._t) * 1e3
-        self._t = now
 
 
 def minimal_box(points: np.ndarray) -> OrientedBox:
@@ -310,7 +312,7 @@ class CloudBoxEstimator:
         """
         p = self.params
         up = np.asarray(p.up_world, dtype=float)
-        clock = _Stopwatch()
+        clock = StageTimer()
         pts = transform_points(T_world_camera, depth_to_points(depth_m, K, p.stride))
         clock.lap("cloud")
         pts = crop_box(pts, np.asarray(p.workspace_lower_m), np.asarray(p.workspace_upper_m))

@@ -31,7 +31,6 @@ the approach.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -42,6 +41,7 @@ from ambidex.errors import SkillError
 from skills.perception.clusters import cluster_points, remove_outliers, voxel_downsample
 from skills.perception.depth_cloud import crop_box, depth_to_points, transform_points
 from skills.perception.plane import PlaneFit, fit_support_plane, to_o3d
+from skills.perception.stopwatch import StageTimer
 
 
 @dataclass(frozen=True)
@@ -104,6 +104,16 @@ class GraspPointParams:
             raise SkillError(
                 f"need band_m > 0, voxel_m > 0 and max_width_m > min_width_m, got "
                 f"{self.band_m}, {self.voxel_m}, {self.min_width_m}..{self.max_width_m}"
+            )
+        if self.normal_radius_m <= 0 or self.cluster_eps_m <= 0 or self.pregrasp_m < 0:
+            raise SkillError(
+                f"need normal_radius_m > 0, cluster_eps_m > 0 and pregrasp_m >= 0 [m], got "
+                f"{self.normal_radius_m}, {self.cluster_eps_m}, {self.pregrasp_m}"
+            )
+        if self.max_candidates < 2 or self.stride < 1:
+            raise SkillError(
+                f"need max_candidates >= 2 and stride >= 1, got {self.max_candidates}, "
+                f"{self.stride}"
             )
 
 
@@ -361,21 +371,20 @@ class GraspPointRanker:
     def __init__(self, params: GraspPointParams | None = None) -> None:
         self.params = params or GraspPointParams()
 
-    def segment(self, points_world: np.ndarray, stages_ms: dict[str, float]) -> Segmentation:
+    def segment(self, points_world: np.ndarray, timer: StageTimer) -> Segmentation:
         """Object clusters (each (n, 3)) above the table plane, largest first.
 
         Args:
             points_world: the cloud in the world frame [m], shape (n, 3).
-            stages_ms: receives the wall time of each stage [ms].
+            timer: gets one lap per stage (voxel, plane, outliers, dbscan).
         """
         p = self.params
         up = np.asarray(p.up_world, dtype=float)
-        t = time.perf_counter()
         pts = crop_box(
             points_world, np.asarray(p.workspace_lower_m), np.asarray(p.workspace_upper_m)
         )
         pts = voxel_downsample(pts, p.voxel_m)
-        t = _lap(stages_ms, "voxel", t)
+        timer.lap("voxel")
         if len(pts) < p.min_object_points:
             return Segmentation([], None)
         table = fit_support_plane(
@@ -383,11 +392,11 @@ class GraspPointRanker:
         )
         if table is not None:
             pts = pts[~table.inliers & (table.signed_distance_m(pts) > 0)]
-        t = _lap(stages_ms, "plane", t)
+        timer.lap("plane")
         pts = remove_outliers(pts, p.outlier_neighbours, p.outlier_std_ratio)
-        t = _lap(stages_ms, "outliers", t)
+        timer.lap("outliers")
         clusters = cluster_points(pts, p.cluster_eps_m, p.cluster_min_points)
-        _lap(stages_ms, "dbscan", t)
+        timer.lap("dbscan")
         return Segmentation([pts[c] for c in clusters if len(c) >= p.min_object_points], table)
 
     def grasp_object(
@@ -456,15 +465,13 @@ class GraspPointRanker:
             approach_hint_world: preferred approach direction (world); None approaches from
                 the camera's side.
         """
-        stages: dict[str, float] = {}
-        t = time.perf_counter()
+        timer = StageTimer()
         pts = transform_points(T_world_camera, depth_to_points(depth_m, K, self.params.stride))
-        _lap(stages, "cloud", t)
-        objects, table = self.segment(pts, stages)
-        t = time.perf_counter()
+        timer.lap("cloud")
+        objects, table = self.segment(pts, timer)
         viewpoint = np.asarray(T_world_camera, float)[:3, 3]
         found = [g for o in objects if (g := self.grasp_object(o, viewpoint, approach_hint_world))]
-        _lap(stages, "pairs", t)
+        timer.lap("pairs")
         found.sort(key=lambda g: g.pair.score)
         message = (
             ""
@@ -474,10 +481,4 @@ class GraspPointRanker:
                 f"pair {self.params.min_width_m}-{self.params.max_width_m} m wide"
             )
         )
-        return GraspPoints(tuple(found), table, stages, message)
-
-
-def _lap(stages_ms: dict[str, float], stage: str, t0: float) -> float:
-    now = time.perf_counter()
-    stages_ms[stage] = (now - t0) * 1e3
-    return now
+        return GraspPoints(tuple(found), table, timer.stages_ms, message)

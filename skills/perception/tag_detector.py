@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -46,6 +47,16 @@ class TagDetectorParams:
     edge_refine: bool = True
     edge_samples: int = 10
 
+    def __post_init__(self) -> None:
+        if not 0.0 < self.min_marker_perimeter_rate <= 4.0:
+            raise SkillError(
+                f"min_marker_perimeter_rate must be in (0, 4], got {self.min_marker_perimeter_rate}"
+            )
+        if self.edge_samples < 3:
+            raise SkillError(
+                f"edge_samples must be at least 3 (a line fit), got {self.edge_samples}"
+            )
+
 
 class TagDetector:
     """Finds AprilTag 36h11 markers in an image."""
@@ -80,11 +91,18 @@ class TagDetector:
         return sorted(found, key=lambda d: d.tag_id)
 
 
-def _fit_line(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Total least-squares line through points (n, 2): a point on it and its unit direction."""
+class _Line(NamedTuple):
+    """An image line: a point on it [px], shape (2,), and its unit direction, shape (2,)."""
+
+    point_px: np.ndarray
+    direction: np.ndarray
+
+
+def _fit_line(points: np.ndarray) -> _Line:
+    """Total least-squares line through points (n, 2) [px]."""
     mean = points.mean(axis=0)
     _, _, vt = np.linalg.svd(points - mean)
-    return mean, vt[0]
+    return _Line(mean, vt[0])
 
 
 def _intersect(p: np.ndarray, d: np.ndarray, q: np.ndarray, e: np.ndarray) -> np.ndarray | None:
@@ -111,7 +129,7 @@ def refine_corners_on_edges(gray: np.ndarray, corners_px: np.ndarray, samples: i
         return c
     offsets = np.linspace(-reach, reach, max(5, int(reach / 0.25) * 2 + 1))
     ts = np.linspace(0.2, 0.8, samples)
-    lines: list[tuple[np.ndarray, np.ndarray] | None] = []
+    lines: list[_Line | None] = []
     for k in range(4):
         a, b = c[k], c[(k + 1) % 4]
         d = (b - a) / np.linalg.norm(b - a)

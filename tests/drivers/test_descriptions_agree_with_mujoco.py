@@ -33,7 +33,7 @@ class _Pair:
 
     def __init__(self, desc: Description) -> None:
         self.desc = desc
-        self.model = RobotModel.from_urdf(desc.urdf, desc.frames, desc.mesh_dirs)
+        self.model = RobotModel.from_urdf(desc.urdf, desc.frames)
         self.mj = description_to_mjspec(desc).compile()
         self.data = mujoco.MjData(self.mj)
         ids = [self.mj.joint(name).id for name in self.model.joint_names]

@@ -13,7 +13,7 @@ from skills.control.dls import (
     pose_error,
     saturate_norm,
 )
-from skills.control.grasp import grasp_matrix
+from skills.control.grasp import grasp_matrix, gripper_errors_from_object
 from skills.control.orientation import matrix_from_rotation_vector, orientation_error
 from skills.control.potentials import JointLimitPotential, VirtualWall
 from skills.kinematics.model import RobotModel
@@ -129,7 +129,7 @@ def test_held_object_errors_are_the_object_error_through_the_grasp_matrix(
     T_d[:3, :3] = matrix_from_rotation_vector(xi[3:]) @ T_box[:3, :3]
     ctl.set_object_target(T_d)
     G = grasp_matrix(T_box[:3, 3], [T[:3, 3] for T in poses])
-    expected = G.T @ xi  # the grippers' displacement, twist form
+    expected = gripper_errors_from_object(G, xi)  # G^T xi: the grippers' displacements
     for i, (T, T_t) in enumerate(zip(poses, ctl.targets(), strict=True)):
         np.testing.assert_allclose(T_t[:3, 3] - T[:3, 3], expected[6 * i : 6 * i + 3], atol=2e-5)
         eps, _ = orientation_error(T_t[:3, :3], T[:3, :3])

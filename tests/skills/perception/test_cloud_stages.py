@@ -6,6 +6,7 @@ from scipy.spatial.transform import Rotation
 
 from ambidex.errors import SkillError
 from skills.perception.cloud_box import (
+    CloudBoxParams,
     face_contacts,
     fit_extents,
     minimal_box,
@@ -120,3 +121,19 @@ def test_contacts_sit_on_the_faces_the_approach_directions_meet() -> None:
     assert np.isclose(np.linalg.norm(contacts["left"].point_world - T[:3, 3]), EXTENTS[0] / 2)
     with pytest.raises(SkillError, match="two arms"):
         face_contacts(T, EXTENTS, {"left": np.array([0, -1.0, 0])})
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("voxel_m", 0.0, "must be positive"),
+        ("stride", 0, "'stride': 0"),
+        ("min_object_points", -1, "'min_object_points': -1"),
+        ("extent_quantile", 0.5, r"\[0, 0.5\), got 0.5"),
+    ],
+)
+def test_cloud_box_params_reject_bad_values_naming_them(
+    field: str, value: float, message: str
+) -> None:
+    with pytest.raises(SkillError, match=message):
+        CloudBoxParams(**{field: value})

@@ -1,7 +1,9 @@
 """Grasp-point stages on synthetic clouds: PCA axis, normals, pair scores, hand frame."""
 
 import numpy as np
+import pytest
 
+from ambidex.errors import SkillError
 from skills.perception.grasp_points import (
     GraspPointParams,
     GraspPointRanker,
@@ -80,3 +82,19 @@ def test_ranker_reports_why_an_empty_table_has_no_grasp() -> None:
     K = np.array([[50.0, 0, 31.5], [0, 50.0, 23.5], [0, 0, 1]])
     res = GraspPointRanker().rank(depth, K, np.eye(4))
     assert res.objects == () and "no graspable object" in res.message
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("band_m", 0.0, "band_m > 0"),
+        ("min_width_m", 0.2, r"0.2..0.15"),
+        ("normal_radius_m", -0.01, "normal_radius_m > 0"),
+        ("max_candidates", 1, "max_candidates >= 2"),
+    ],
+)
+def test_grasp_point_params_reject_bad_values_naming_them(
+    field: str, value: float, message: str
+) -> None:
+    with pytest.raises(SkillError, match=message):
+        GraspPointParams(**{field: value})

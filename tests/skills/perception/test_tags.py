@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from skills.perception.tag_detector import TagDetection
+from ambidex.errors import SkillError
+from skills.perception.tag_detector import TagDetection, TagDetectorParams
 from skills.perception.tag_layout import default_box_layout, tag_object_points
 from skills.perception.tag_pose import TagPoseCandidates, project_points
 from skills.perception.tags import BoxTagEstimate, BoxTagLocaliser, TagsNotFound
@@ -123,3 +124,10 @@ def test_box_is_within_5_mm_at_1_m_when_turned_against_the_camera(yaw: float) ->
     )
     assert isinstance(est, BoxTagEstimate)
     assert np.linalg.norm(est.T_camera_box[:3, 3] - T_camera_box[:3, 3]) < 0.005
+
+
+def test_detector_params_reject_too_few_edge_samples_and_a_zero_perimeter() -> None:
+    with pytest.raises(SkillError, match=r"edge_samples must be at least 3.*got 2"):
+        TagDetectorParams(edge_samples=2)
+    with pytest.raises(SkillError, match=r"\(0, 4\], got 0.0"):
+        TagDetectorParams(min_marker_perimeter_rate=0.0)
