@@ -27,6 +27,7 @@ from drivers.interfaces import RGBDFrame
 from drivers.scenes import build_world
 from skills.perception.cloud_box import CloudBoxEstimate, CloudBoxEstimator, CloudBoxParams
 from skills.perception.grasp_points import GraspPointParams, GraspPointRanker
+from skills.perception.stopwatch import StageTimer
 from skills.perception.tag_detector import TagDetector
 from skills.perception.tag_layout import default_box_layout
 from skills.perception.tags import BoxTagLocaliser
@@ -75,20 +76,18 @@ def tags() -> Callable[[], dict[str, float]]:
     K, dist = frame.intrinsics.K, frame.intrinsics.dist
 
     def run() -> dict[str, float]:
-        out: dict[str, float] = {}
-        t0 = time.perf_counter()
+        timer = StageTimer()
         found = detector.detect(frame.rgb)
-        t1 = time.perf_counter()
+        timer.lap("detect")
         cands = localiser.compute_candidates(found, K, dist)
-        t2 = time.perf_counter()
+        timer.lap("ippe")
         vote, poses = localiser.vote_face("+y", cands)
-        t3 = time.perf_counter()
+        timer.lap("vote")
         localiser.refine(poses, {d.tag_id: d for d in found}, K, dist)
-        t4 = time.perf_counter()
+        timer.lap("refine")
         if vote.votes < 3:
             raise SystemExit(f"tags bench: only {vote.votes} tags agree in the rendered frame")
-        out.update(detect=t1 - t0, ippe=t2 - t1, vote=t3 - t2, refine=t4 - t3)
-        return {k: v * 1e3 for k, v in out.items()}
+        return timer.stages_ms
 
     return run
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Protocol, Self
 
 import numpy as np
 
@@ -302,3 +302,9 @@ class World(Protocol):
 
     def close(self) -> None:
         """Release every resource (renderers, sessions, processes)."""
+
+    def __enter__(self) -> Self:
+        """Use the world as a context manager; ``close`` runs on exit."""
+
+    def __exit__(self, *exc: object) -> None:
+        """Close the world."""

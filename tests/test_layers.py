@@ -44,9 +44,11 @@ RULES = (
     Rule(
         "drivers",
         ("behaviours", "executive", "skills"),
-        # Drivers may use kinematics, and the tag layout to draw the tag textures they render.
-        allowed=("skills.kinematics", "skills.perception.tag_layout"),
-        reason="drivers import skills at most for kinematics (and the tag layout), never upward",
+        # Drivers may use kinematics, the tag layout to draw the tag textures they render, and
+        # the operator decoders: an operator source decodes next to its stream (as a remote
+        # source would in its own process) and publishes typed events, not raw signals.
+        allowed=("skills.kinematics", "skills.perception.tag_layout", "skills.operator"),
+        reason="drivers import skills only for kinematics, tag layout and operator decoding",
     ),
     Rule(
         "behaviours",

@@ -1,7 +1,9 @@
 """``hybrid_squeeze`` leaf: press every tip on its contact with the hybrid controller (system B).
 
 Each tip's target is its contact (point, z along the inward normal), the contact point pinned
-for rho_frc; the adaptive stiffness fades along z near the contact and the force PID (f_d,
+for rho_frc; with ``approach_s`` > 0 the target slides there from the tip's pose on a
+minimum-jerk line at the servo rate (a slow touch, so friction does not pin the tip off its
+contact as it does after a step of the target); the adaptive stiffness fades along z near the contact and the force PID (f_d,
 kp, ki, kd) with the momentum observer as the force sensor sets the squeeze. Succeeds once every
 arm's estimated force stayed within ``tolerance_n`` of ``force_n`` for ``settle_s``; on success
 the squeeze keeps running, otherwise each arm holds its pose with the force loop off.
@@ -14,8 +16,11 @@ from py_trees.common import Status
 from pydantic import Field
 
 from behaviours.control.common import ArmsLeaf, HybridLeafParams, contact_pose, hybrid_for
+from behaviours.control.reach_contacts import track_plan
 from behaviours.registry import register_leaf
 from skills.control.hybrid import HybridForceImpedance
+from skills.control.tracking import PlannedTargets
+from skills.planning.human_like import MinimumJerkPlan
 
 
 class HybridSqueezeParams(HybridLeafParams):
@@ -23,6 +28,12 @@ class HybridSqueezeParams(HybridLeafParams):
 
     tolerance_n: float = Field(1.0, gt=0, description="success band around force_n [N]")
     settle_s: float = Field(0.5, ge=0, description="time every force must stay in the band [s]")
+    approach_s: float = Field(
+        0.0,
+        ge=0,
+        le=10,
+        description="time the target slides from the tip's pose to the contact (0: a step) [s]",
+    )
 
 
 @register_leaf("hybrid_squeeze", HybridSqueezeParams, category="control")
@@ -36,25 +47,42 @@ class HybridSqueeze(ArmsLeaf):
         self._ctls: list[HybridForceImpedance] = []
 
     def initialise(self) -> None:
-        """Target every contact with the force loop on."""
+        """Target every contact with the force loop on (sliding there over ``approach_s``)."""
         p = self.params
         contacts = self.contacts()
         world = self.ctx.require_world(self.name)
         self._ctls = []
+        self._approaches: list[PlannedTargets] = []
         for arm in self._arms:
             ctl = hybrid_for(world, arm, p, self.name)
-            T = contact_pose(contacts[arm.name], ctl.point_pose(arm.state().q), self.name)
-            ctl.set_target(T)
+            T_now = ctl.point_pose(arm.state().q)
+            T = contact_pose(contacts[arm.name], T_now, self.name)
             ctl.set_contact(T[:3, 3])
             ctl.set_force(p.force_n, enabled=True)
-            arm.install(ctl)
+            if p.approach_s > 0:
+                plan = MinimumJerkPlan(T_now, T, p.approach_s)
+                ctl.set_target(T_now)
+                tracker = track_plan(ctl, plan)
+                arm.install(tracker)
+                self._approaches.append(tracker)
+            else:
+                ctl.set_target(T)
+                arm.install(ctl)
             self._ctls.append(ctl)
         self.start_clock()
         self._in_band_since: float | None = None
 
+    def _end_approaches(self) -> None:
+        """Once the approach plans have ended, run the plain controllers (targets at rest)."""
+        if self._approaches and all(tr.finished for tr in self._approaches):
+            for arm, ctl in zip(self._arms, self._ctls, strict=True):
+                arm.install(ctl)
+            self._approaches = []
+
     def update(self) -> Status:
         """Succeed once every force stayed in the band for ``settle_s``."""
         p = self.params
+        self._end_approaches()
         now = self.ctx.events.now_s()
         forces = [c.status.contact_force_n for c in self._ctls]
         for arm, f in zip(self._arms, forces, strict=True):
@@ -80,3 +108,5 @@ class HybridSqueeze(ArmsLeaf):
         for arm, ctl in zip(self._arms, self._ctls, strict=False):
             ctl.set_force(self.params.force_n, enabled=False)
             ctl.set_target(ctl.point_pose(arm.state().q))
+            arm.install(ctl)
+        self._approaches = []

@@ -22,6 +22,7 @@ from behaviours.registry import bb_read, register_leaf
 from skills.control.dls import TaskSpaceDls
 from skills.control.orientation import matrix_from_rotation_vector, orientation_error
 from skills.control.tracking import SmoothedTargets
+from skills.metrics import force_error_stats, tracking_rmse
 
 
 class MoveHeldObjectParams(BaseModel):
@@ -83,6 +84,10 @@ class MoveHeldObject(ArmLeaf):
             if key:
                 self._bb.register_key(key, access=py_trees.common.Access.READ)
         self._ctl: TaskSpaceDls | None = None
+        # over the whole run (every activation of this node): squeeze force and tracking error
+        self._forces_n: list[float] = []
+        self._desired_n: list[float] = []
+        self._errors_m: list[float] = []
 
     def _fixed_goal(self) -> np.ndarray | None:
         p = self.params
@@ -148,7 +153,12 @@ class MoveHeldObject(ArmLeaf):
         e_o = 2.0 * math.asin(min(1.0, float(np.linalg.norm(eps))))
         f = ctl.status.squeeze_force_n
         self.ctx.metrics.signal(f"{self.name}.box_target_m", goal[:3, 3].tolist())
+        self.ctx.metrics.signal(f"{self.name}.box_m", T_o[:3, 3].tolist())
         self.ctx.metrics.signal(f"{self.name}.force_n", None if math.isnan(f) else f)
+        if not math.isnan(f) and ctl.squeeze is not None:
+            self._forces_n.append(f)
+            self._desired_n.append(ctl.squeeze.force_n)
+        self._errors_m.append(e_p)
         arrive = p.until_reached or not p.target_key
         if (
             arrive
@@ -166,8 +176,40 @@ class MoveHeldObject(ArmLeaf):
         )
         return Status.RUNNING
 
+    def _report(self) -> None:
+        """Squeeze force and box position error (to the desired pose) over the run so far."""
+        metrics = self.ctx.metrics
+        if self._forces_n:
+            forces = np.array(self._forces_n)
+            err = force_error_stats(forces, np.array(self._desired_n))
+            metrics.report(
+                f"{self.name}.force_n",
+                {
+                    "mean": float(forces.mean()),
+                    "std": float(forces.std()),
+                    "min": float(forces.min()),
+                    "max": float(forces.max()),
+                    "error_rmse": err.rmse_n,
+                    "samples": int(forces.size),
+                },
+            )
+        if self._errors_m:
+            e = np.array(self._errors_m)
+            metrics.report(
+                f"{self.name}.box_error_m",
+                {
+                    "rms": tracking_rmse(np.zeros_like(e), e),
+                    "mean": float(e.mean()),
+                    "max": float(e.max()),
+                    "final": float(e[-1]),
+                    "samples": int(e.size),
+                },
+            )
+
     def terminate(self, new_status: Status) -> None:
         """Stop the box where it is, squeeze frozen; the bare DLS stays installed."""
+        if self._ctx is not None:
+            self._report()
         if self._ctl is not None and getattr(self, "_smoother", None) is not None:
             self._ctl.hold_setpoints()
             if self._arm is not None:

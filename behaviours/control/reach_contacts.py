@@ -8,7 +8,8 @@ tracked by the hybrid force/impedance controller with the force loop off.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
+from typing import Protocol
 
 import numpy as np
 from py_trees.common import Status
@@ -21,11 +22,35 @@ from skills.control.tracking import PlannedTargets
 from skills.planning.human_like import HumanLikePlanner
 
 
-def _first_target(ctl: HybridForceImpedance) -> Callable[[Sequence[np.ndarray]], None]:
-    def set_first(Ts: Sequence[np.ndarray]) -> None:
-        ctl.set_target(Ts[0])
+class Plan(Protocol):
+    """A time-parameterised path: pose (4x4) and linear velocity (3,) [m/s] at a time [s]."""
 
-    return set_first
+    duration_s: float
+
+    def pose_at(self, t_s: float) -> np.ndarray: ...
+    def velocity_at(self, t_s: float) -> np.ndarray: ...
+
+
+class _PlanFeed:
+    """Target setter for :class:`PlannedTargets`: the plan's pose and velocity at the
+    tracker's time, so the impedance damps the velocity error (no lag from damping)."""
+
+    def __init__(self, ctl: HybridForceImpedance, plan: Plan) -> None:
+        self._ctl = ctl
+        self._plan = plan
+        self.tracker: PlannedTargets | None = None
+
+    def __call__(self, Ts: Sequence[np.ndarray]) -> None:
+        t = self.tracker.elapsed_s if self.tracker is not None else 0.0
+        self._ctl.set_target(Ts[0], self._plan.velocity_at(t))
+
+
+def track_plan(ctl: HybridForceImpedance, plan: Plan) -> PlannedTargets:
+    """A servo-rate wrapper feeding ``ctl`` the plan's pose and velocity (install it)."""
+    feed = _PlanFeed(ctl, plan)
+    tracker = PlannedTargets(ctl, feed, [plan.pose_at], plan.duration_s)
+    feed.tracker = tracker
+    return tracker
 
 
 class ReachContactsParams(HybridLeafParams):
@@ -59,7 +84,7 @@ class ReachContacts(ArmsLeaf):
             T_pre = contact_pose(contacts[arm.name], T0, self.name)
             T_pre[:3, 3] -= p.standoff_m * T_pre[:3, 2]
             plan = planner.plan(T0, T_pre, p.duration_s)
-            tracker = PlannedTargets(ctl, _first_target(ctl), [plan.pose_at], p.duration_s)
+            tracker = track_plan(ctl, plan)
             arm.install(tracker)
             self._ctls.append((ctl, tracker, T_pre))
         self.start_clock()

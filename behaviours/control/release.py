@@ -15,6 +15,7 @@ from behaviours.control.common import (
 )
 from behaviours.registry import register_leaf
 from skills.control.dls import TaskSpaceDls
+from skills.control.orientation import rotation_vector
 
 
 class ReleaseParams(DlsLeafParams):
@@ -23,6 +24,11 @@ class ReleaseParams(DlsLeafParams):
     distance_m: float = Field(0.06, gt=0, le=0.5, description="each palm backs off this far [m]")
     tolerance_m: float = Field(0.003, gt=0, description="arrival radius of the palms [m]")
     open_grippers: bool = Field(True, description="also open the robot's grippers (if any)")
+    report_object: str = Field(
+        "",
+        description="scene object whose ground-truth pose is reported as a task metric once "
+        "released ('' for none) [m, rad]",
+    )
 
 
 @register_leaf("release", ReleaseParams, category="control")
@@ -68,12 +74,27 @@ class Release(ArmLeaf):
             return Status.RUNNING
         if st.position_error_m and max(st.position_error_m) <= self.params.tolerance_m:
             self.feedback_message = "released"
+            self._report_object()
             return Status.SUCCESS
         if self.elapsed_s() > self.params.timeout_s:
             self.feedback_message = f"timeout while backing off ({max(st.position_error_m):.3f} m)"
             return Status.FAILURE
         self.feedback_message = "backing off"
         return Status.RUNNING
+
+    def _report_object(self) -> None:
+        """Report where the released object ended up (ground truth, for the run summary)."""
+        name = self.params.report_object
+        if not name:
+            return
+        T = self.world.object_pose(name)
+        self.ctx.metrics.report(
+            f"{self.name}.{name}_pose",
+            {
+                "xyz_m": [round(float(v), 6) for v in T[:3, 3]],
+                "rotvec_rad": [round(float(v), 6) for v in rotation_vector(T[:3, :3])],
+            },
+        )
 
     def terminate(self, new_status: Status) -> None:
         """Stop where the set point is."""

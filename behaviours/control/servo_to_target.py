@@ -13,6 +13,7 @@ import py_trees
 from py_trees.common import Status
 from pydantic import Field
 
+from ambidex.errors import BehaviourError
 from behaviours.control.common import (
     ArmLeaf,
     DlsLeafParams,
@@ -21,7 +22,7 @@ from behaviours.control.common import (
     pose_from_value,
 )
 from behaviours.registry import bb_read, register_leaf
-from skills.control.grasp_targets import nearest_face_targets
+from skills.control.grasp_targets import measured_extents, nearest_face_targets
 from skills.control.potentials import KeepInView
 
 
@@ -33,6 +34,12 @@ class ServoToTargetParams(DlsLeafParams):
         (0.20, 0.30, 0.20), description="box size along its x, y, z axes [m]"
     )
     faces: tuple[str, str] = Field(("+y", "-y"), description="grasp faces by outward normal")
+    grasp_poses_key: str = bb_read(
+        "",
+        "palm targets on the measured grasp faces, {arm: 4x4} as localise_box_tags writes them "
+        "(with its palm_standoff_m 0) [m]; when set, the box extent between the two faces is "
+        "measured from them instead of taken from box_extents_m; '' = box_extents_m only",
+    )
     standoff_m: float = Field(
         0.003,
         ge=0,
@@ -59,6 +66,8 @@ class ServoToTarget(ArmLeaf):
         super().__init__(name, params)
         self._bb = self.attach_blackboard_client(name=name)
         self._bb.register_key(params.box_pose_key, access=py_trees.common.Access.READ)
+        if params.grasp_poses_key:
+            self._bb.register_key(params.grasp_poses_key, access=py_trees.common.Access.READ)
 
     def _box(self) -> np.ndarray | None:
         key = self.params.box_pose_key
@@ -66,11 +75,24 @@ class ServoToTarget(ArmLeaf):
             return None
         return pose_from_value(self._bb.get(key), self.name, key)
 
+    def _extents(self, T_box: np.ndarray) -> np.ndarray:
+        """The box extents, the one between the grasp faces measured when palm targets exist."""
+        p = self.params
+        extents = np.array(p.box_extents_m, dtype=float)
+        key = p.grasp_poses_key
+        if not key or not self._bb.exists(key):
+            return extents
+        palms = self._bb.get(key)
+        if not isinstance(palms, dict) or len(palms) != 2:
+            raise BehaviourError(f"{self.name}: '{key}' holds no two palm targets: {palms!r}")
+        a, b = (pose_from_value(T, self.name, key) for T in palms.values())
+        return measured_extents(T_box, extents, p.faces, a[:3, 3], b[:3, 3])
+
     def _retarget(self, T_box: np.ndarray) -> None:
         p = self.params
         poses = [self.arm.frame_pose(f) for f in self._grippers]
         self._ctl.set_targets(
-            nearest_face_targets(T_box, np.array(p.box_extents_m), p.faces, poses, p.standoff_m)
+            nearest_face_targets(T_box, self._extents(T_box), p.faces, poses, p.standoff_m)
         )
         for view in self._views:
             view.set_target(T_box[:3, 3])

@@ -218,8 +218,7 @@ def balance_inertias(robot: ET.Element, margin: float = 1e-3) -> list[str]:
     MuJoCo rejects principal moments with ``l1 + l2 < l3``; instead of letting MuJoCo's
     ``balanceinertia`` change them behind pinocchio's back, the two smaller principal moments of a
     violating link are raised (same principal axes) until ``l1 + l2 = (1 + margin) l3``, and the
-    URDF is rewritten,
-    so both engines read the corrected numbers.
+    URDF is rewritten, so both engines read the corrected numbers.
 
     Returns:
         The names of the links whose inertia changed.
@@ -231,9 +230,9 @@ def balance_inertias(robot: ET.Element, margin: float = 1e-3) -> list[str]:
         if inertia is None or mass is None or float(mass.get("value", "0")) <= 0:
             continue
         w, V = np.linalg.eigh(inertia)
-        w = np.maximum(w, 1e-12)
-        if w[0] + w[1] >= w[2] and np.all(np.linalg.eigvalsh(inertia) > 0):
+        if w[0] > 0 and w[0] + w[1] >= w[2]:
             continue
+        w = np.maximum(w, 1e-12)
         w[:2] += max((1.0 + margin) * w[2] - (w[0] + w[1]), 0.0) / 2.0
         I_new = V @ np.diag(w) @ V.T
         el = link.find("inertial/inertia")

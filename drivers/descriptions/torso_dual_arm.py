@@ -35,7 +35,6 @@ from skills.kinematics.model import FrameSpec
 NAME = "torso_dual_arm"
 
 TORSO_JOINT = "torso_joint_b1"
-ARM_JOINT_SUFFIXES: tuple[str, ...] = ("1_s", "2_l", "3_e", "4_u", "5_r", "6_b", "7_t")
 SIDES: tuple[str, str] = ("left", "right")
 
 PEDESTAL_HEIGHT_M = 0.90
@@ -77,6 +76,15 @@ _ARM: tuple[_Joint, ...] = (
     _Joint("6_b", "y", 0.14, -110, 110, 200, 60, 1.0, 0.05, 0.040),
     _Joint("7_t", "z", 0.05, -180, 180, 400, 30, 0.3, 0.02, 0.040),
 )
+ARM_JOINT_SUFFIXES: tuple[str, ...] = tuple(j.suffix for j in _ARM)
+"""Joint name suffixes of one arm, shoulder to wrist (S, L, E, U, R, B, T)."""
+
+
+def arm_joint(side: str, suffix: str) -> str:
+    """Joint name of one arm joint, e.g. ``arm_left_joint_4_u``."""
+    return f"arm_{side}_joint_{suffix}"
+
+
 _TORSO_LIMITS_DEG = (-170.0, 170.0)
 _TORSO_VELOCITY_DEG_S = 130.0
 _TORSO_EFFORT_NM = 400.0
@@ -155,7 +163,7 @@ def _fixed(name: str, parent: str, child: str, xyz: tuple[float, float, float]) 
 
 def joint_names() -> tuple[str, ...]:
     """All 15 joints: torso, then the left arm S..T, then the right arm S..T."""
-    arms = [f"arm_{side}_joint_{suffix}" for side in SIDES for suffix in ARM_JOINT_SUFFIXES]
+    arms = [arm_joint(side, suffix) for side in SIDES for suffix in ARM_JOINT_SUFFIXES]
     return (TORSO_JOINT, *arms)
 
 
@@ -173,7 +181,7 @@ def _arm(side: str) -> list[str]:
             xyz, rpy = (0.0, 0.0, j.offset_m), (0.0, 0.0, 0.0)
         parts.append(
             _revolute(
-                f"arm_{side}_joint_{j.suffix}",
+                arm_joint(side, j.suffix),
                 parent,
                 link,
                 xyz,
@@ -294,7 +302,7 @@ def torso_dual_arm() -> Description:
     """System A: the SDA10-like torso with two arms, F/T sensors, palms and wrist cameras."""
     arms = {
         "torso": (TORSO_JOINT,),
-        **{side: tuple(f"arm_{side}_joint_{x}" for x in ARM_JOINT_SUFFIXES) for side in SIDES},
+        **{side: tuple(arm_joint(side, x) for x in ARM_JOINT_SUFFIXES) for side in SIDES},
     }
     q_home = {TORSO_JOINT: 0.0}
     q_home |= dict(zip(arms["left"], Q_HOME_LEFT, strict=True))

@@ -71,7 +71,9 @@ def _quat(R: np.ndarray) -> list[float]:
     return q.tolist()
 
 
-def look_at(position_m: Sequence[float], target_m: Sequence[float]) -> np.ndarray:
+def look_at(
+    position_m: Sequence[float] | np.ndarray, target_m: Sequence[float] | np.ndarray
+) -> np.ndarray:
     """``T_world_optical`` of a camera at ``position_m`` looking at ``target_m``, up = z."""
     p = np.asarray(position_m, dtype=float)
     z = np.asarray(target_m, dtype=float) - p

@@ -78,3 +78,38 @@ def nearest_face_targets(
         face = remaining.pop(int(np.argmin(dists)))
         out.append(face_target(T_world_box, extents_m, face, T_g, standoff_m))
     return out
+
+
+def measured_extents(
+    T_world_box: np.ndarray,
+    extents_m: np.ndarray,
+    faces: Sequence[str],
+    p_world_a: np.ndarray,
+    p_world_b: np.ndarray,
+) -> np.ndarray:
+    """Box extents with the one between two opposite ``faces`` measured from points on them.
+
+    Args:
+        T_world_box: box pose (4x4) [m].
+        extents_m: nominal edge lengths (3,) [m].
+        faces: the two grasp faces, opposite (e.g. ``("+y", "-y")``).
+        p_world_a: a point on one of the faces (e.g. a palm target at zero standoff) (3,) [m].
+        p_world_b: a point on the other face (3,) [m].
+
+    Returns:
+        A copy of ``extents_m`` whose entry along the faces' axis is the distance of the two
+        points along that axis.
+
+    Raises:
+        SkillError: the faces are unknown or not opposite.
+    """
+    if len(faces) != 2 or any(f not in FACE_NORMALS for f in faces):
+        raise SkillError(f"need two faces of {sorted(FACE_NORMALS)}, got {list(faces)}")
+    n_a, n_b = FACE_NORMALS[faces[0]], FACE_NORMALS[faces[1]]
+    if not np.allclose(n_a, -n_b):
+        raise SkillError(f"faces {list(faces)} are not opposite")
+    axis = int(np.argmax(np.abs(n_a)))
+    n_world = np.asarray(T_world_box)[:3, axis]
+    out = np.array(extents_m, dtype=float)
+    out[axis] = abs(float((np.asarray(p_world_a) - np.asarray(p_world_b)) @ n_world))
+    return out

@@ -3,11 +3,12 @@
 Around a point of interest ``cr`` rigidly attached to the tip (offset ``r`` in tip axes), with
 ``J_cr = [[I, -[R r]x], [0, I]] J_tip`` (eq. 1) and ``z`` the tip's z axis (into the object)::
 
-    F_imp = -K_C(rho_imp) e - D_C v                        impedance, eq. 2-6
+    F_imp = -K_C(rho_imp) e - D_C (v - v_d)                impedance, eq. 2-6
                                      (e: position error; sin(angle) times axis of R R_d^T)
     F_frc = rho_frc (f_d + kp e_f + ki int e_f + kd de_f/dt) z            force PID, eq. 7-9
     tau   = J_cr^T (F_imp + F_frc) + N tau_null (+ g(q))
 
+- ``v_d`` is the target's velocity when a moving target gives it (:meth:`set_target`), else 0.
 - ``K_C = diag(R diag(k_t, k_t, rho_imp k_t) R^T, k_r I)``; ``D_C`` critically damped from the
   Cartesian inertia ``Lambda = (J M^-1 J^T)^-1`` by the factorisation design
   ``D = zeta (Lambda^1/2 K^1/2 + K^1/2 Lambda^1/2)``.
@@ -202,6 +203,7 @@ class HybridForceImpedance:
         self._in_order = bool(np.array_equal(self._idx, np.arange(self._n)))
         self._r_tip = np.array(self.params.tip_offset_m, dtype=float)
         self._target: np.ndarray | None = None
+        self._target_velocity = np.zeros(6)
         self._contact: np.ndarray | None = None
         self._force_n = self.params.force_n
         self._force_enabled = True
@@ -216,12 +218,27 @@ class HybridForceImpedance:
         self.status = HybridStatus()
         self.monitors = MonitorList()
 
-    def set_target(self, T_world_point: np.ndarray) -> None:
-        """Retarget the point of interest's pose (4x4, copied; z into the object)."""
+    def set_target(
+        self, T_world_point: np.ndarray, velocity_m_s: np.ndarray | None = None
+    ) -> None:
+        """Retarget the point of interest's pose (4x4, copied; z into the object).
+
+        Args:
+            T_world_point: the target pose.
+            velocity_m_s: the target's linear velocity (3,), world axes [m/s], for a moving
+                target (the damping then acts on the velocity error); None: at rest.
+        """
         T = np.array(T_world_point, dtype=float)
         if T.shape != (4, 4):
             raise SkillError(f"hybrid: target must be a 4x4 pose, got shape {T.shape}")
         self._target = T
+        if velocity_m_s is None:
+            self._target_velocity[:] = 0.0
+        else:
+            v = np.asarray(velocity_m_s, dtype=float)
+            if v.shape != (3,) or not np.all(np.isfinite(v)):
+                raise SkillError(f"hybrid: target velocity must be 3 finite values, got {v!r}")
+            self._target_velocity[:3] = v
 
     def set_contact(self, point_world_m: np.ndarray | None) -> None:
         """Pin the contact point rho_frc measures from (world, [m]); None: the target's position."""
@@ -307,7 +324,7 @@ class HybridForceImpedance:
         self._steps += 1
         wrench = self._J_pinv_T @ r  # the observer's contact wrench, eq. 10
         A = self._Lam_sqrt
-        v = J @ dq
+        v = J @ dq - self._target_velocity
         # D v = zeta (A K^1/2 + K^1/2 A) v, with K^1/2 applied blockwise in the tip axes
         Av = A @ v
         K1v = np.concatenate([R @ (sKt * (R.T @ v[:3])), sk_r * v[3:]])
@@ -340,3 +357,27 @@ class HybridForceImpedance:
         st.frame_positions_m = (x.copy(),)
         self.monitors.observe(inp, st)
         return tau if self._in_order else tau[self._idx]
+
+
+class StatusLog:
+    """A servo monitor that keeps, every step, the contact force [N], the distance of the point
+    of interest from its target [m] and its position [m] (for task metrics).
+
+    Attach it to :attr:`HybridForceImpedance.monitors`; it stores plain lists (one float or
+    one (3,) array per servo step).
+    """
+
+    def __init__(self) -> None:
+        self.stamp_s: list[float] = []
+        self.contact_force_n: list[float] = []
+        self.position_error_m: list[float] = []
+        self.position_m: list[np.ndarray] = []
+
+    def observe(self, inp: ServoInput, status: object) -> None:
+        """Keep one step of a :class:`HybridStatus` (other records are ignored)."""
+        if not isinstance(status, HybridStatus):
+            return
+        self.stamp_s.append(inp.stamp_s)
+        self.contact_force_n.append(status.contact_force_n)
+        self.position_error_m.append(status.position_error_m)
+        self.position_m.append(status.frame_positions_m[0])

@@ -76,6 +76,7 @@ class RobotModel:
         self._joint_ids = {
             model.names[j]: j for j in range(1, model.njoints) if model.joints[j].nv > 0
         }
+        self._lower_rows, self._lower_cols = np.tril_indices(model.nv, -1)
         self._q_min = np.array(model.lowerPositionLimit, dtype=float)
         self._q_max = np.array(model.upperPositionLimit, dtype=float)
         self._dq_max = np.array(model.velocityLimit, dtype=float)
@@ -282,8 +283,11 @@ class RobotModel:
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia matrix M(q), shape (nv, nv) [kg m^2 / kg]."""
-        M = pin.crba(self._model, self._data, self._check_q(q))
-        return np.triu(M) + np.triu(M, 1).T
+        # crba fills the upper triangle of its buffer only; copy it out, then mirror the upper
+        # triangle into the lower one (cheaper than two np.triu)
+        M = np.array(pin.crba(self._model, self._data, self._check_q(q)))
+        M[self._lower_rows, self._lower_cols] = M[self._lower_cols, self._lower_rows]
+        return M
 
     def coriolis(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Coriolis matrix C(q, dq), (nv, nv): ``C @ dq`` is the Coriolis/centrifugal torque.

@@ -143,10 +143,10 @@ class BoxTagLayout:
 
     def target(self, face: Face) -> TagPlacement:
         """The target tag of a face."""
-        for t in self.tags:
-            if t.face == face and t.role == "target":
-                return t
-        raise SkillError(f"face {face} has no target tag; faces with tags: {self.faces()}")
+        tag_id = self.target_id(face)
+        if tag_id is None:
+            raise SkillError(f"face {face} has no target tag; faces with tags: {self.faces()}")
+        return self.tag(tag_id)
 
     def T_box_tag(self, tag_id: int) -> np.ndarray:
         """Pose (4x4) of a tag frame in the box frame [m] (see the module docstring)."""

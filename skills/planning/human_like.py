@@ -5,7 +5,8 @@ Per Cartesian axis, ``x(t) = x_bar + S0(tau) + sum_{i=1..5} alpha_i S_i(tau)`` w
 boundary-value system: position, velocity and acceleration at ``t = 0`` and ``t = T``
 (velocities scale by ``1/T``, accelerations by ``1/T^2``). The basis is a data file
 (:mod:`skills.planning.fpca`); the orientation follows a minimum-jerk geodesic between the start
-and goal orientations.
+and goal orientations. :class:`MinimumJerkPlan` is the straight-line minimum-jerk reach (Flash
+and Hogan 1985) with the same interface, for short guarded moves (the final touch of a squeeze).
 """
 
 from __future__ import annotations
@@ -20,6 +21,12 @@ from skills.planning.fpca import FunctionalBasis, load_basis
 
 TABLE_DT_S = 1e-3
 """Resolution of the position table behind :meth:`HumanLikePlan.pose_at` [s]."""
+
+
+def minimum_jerk(s: float) -> float:
+    """The minimum-jerk profile ``10 s^3 - 15 s^4 + 6 s^5`` on ``s`` clipped to [0, 1]."""
+    s = min(1.0, max(0.0, s))
+    return s**3 * (10.0 - 15.0 * s + 6.0 * s**2)
 
 
 @dataclass(frozen=True)
@@ -101,6 +108,7 @@ class HumanLikePlan:
         self._R0 = np.array(R_start, dtype=float)
         self._rotvec = rotation_vector(self._R0.T @ np.asarray(R_goal, dtype=float))
         self._table: np.ndarray | None = None
+        self._vtable: np.ndarray | None = None
         self._table_t = np.zeros(0)
 
     def axis_values(self, t_s: np.ndarray | float, derivative: int = 0) -> np.ndarray:
@@ -131,6 +139,21 @@ class HumanLikePlan:
         s = 10 * s**3 - 15 * s**4 + 6 * s**5
         T[:3, :3] = self._R0 @ matrix_from_rotation_vector(s * self._rotvec)
         return T
+
+    def velocity_at(self, t_s: float) -> np.ndarray:
+        """The planned linear velocity (3,) [m/s] at ``t_s`` (zero outside [0, T]).
+
+        From a table at ``TABLE_DT_S`` with linear interpolation, like :meth:`pose_at`.
+        """
+        if t_s < 0.0 or t_s > self.duration_s:
+            return np.zeros(3)
+        if self._vtable is None:
+            n = max(2, int(np.ceil(self.duration_s / TABLE_DT_S)) + 1)
+            self._vtable = self.axis_values(np.linspace(0.0, self.duration_s, n), 1).T.copy()
+        u = t_s / self.duration_s * (self._vtable.shape[0] - 1)
+        k = min(int(u), self._vtable.shape[0] - 2)
+        a = u - k
+        return np.asarray((1.0 - a) * self._vtable[k] + a * self._vtable[k + 1])
 
     def sample(self, t_s: float) -> CartesianSample:
         """Planned state at ``t_s`` (clamped to [0, T])."""
@@ -180,3 +203,36 @@ class HumanLikePlanner:
         return HumanLikePlan(
             self.basis, weights, duration_s, np.asarray(T_start)[:3, :3], np.asarray(T_goal)[:3, :3]
         )
+
+
+class MinimumJerkPlan:
+    """Straight-line minimum-jerk motion between two poses, orientation along the geodesic."""
+
+    def __init__(self, T_start: np.ndarray, T_goal: np.ndarray, duration_s: float) -> None:
+        """Args:
+        T_start: start pose (4x4, copied).
+        T_goal: goal pose (4x4, copied).
+        duration_s: duration [s] (> 0).
+        """
+        if duration_s <= 0:
+            raise SkillError(f"minimum-jerk plan: duration must be > 0, got {duration_s}")
+        self.duration_s = float(duration_s)
+        self._p0 = np.array(T_start, dtype=float)[:3, 3]
+        self._dp = np.array(T_goal, dtype=float)[:3, 3] - self._p0
+        self._R0 = np.array(T_start, dtype=float)[:3, :3]
+        self._rotvec = rotation_vector(self._R0.T @ np.asarray(T_goal, dtype=float)[:3, :3])
+
+    def pose_at(self, t_s: float) -> np.ndarray:
+        """The pose (4x4) at ``t_s`` (clamped to [0, T])."""
+        s = minimum_jerk(t_s / self.duration_s)
+        T = np.eye(4)
+        T[:3, :3] = self._R0 @ matrix_from_rotation_vector(s * self._rotvec)
+        T[:3, 3] = self._p0 + s * self._dp
+        return T
+
+    def velocity_at(self, t_s: float) -> np.ndarray:
+        """The linear velocity (3,) [m/s] at ``t_s`` (zero outside [0, T])."""
+        u = t_s / self.duration_s
+        if u <= 0.0 or u >= 1.0:
+            return np.zeros(3)
+        return np.asarray(30.0 * u**2 * (1.0 - u) ** 2 / self.duration_s * self._dp)

@@ -103,13 +103,13 @@ def panda_pair() -> _Pair:
     return p
 
 
-def test_dual_panda_inverse_dynamics_agrees_with_mj_inverse(panda_pair: _Pair) -> None:
-    p = panda_pair
-    assert np.all(p.mj.dof_armature == 0.0)
-    damping = p.mj.dof_damping[p.vadr]
-    np.testing.assert_allclose(damping, 0.003)  # the URDF's <dynamics damping>
-    rng = np.random.default_rng(12)
-    for _ in range(N_CONFIGS):
+def assert_rnea_matches_mj_inverse(p: _Pair, damping: np.ndarray, configs: int, seed: int) -> None:
+    """RNEA plus URDF damping equals MuJoCo's inverse dynamics at random states (constraints off).
+
+    ``qfrc_inverse = M ddq + bias - passive`` with ``passive = -damping * dq``.
+    """
+    rng = np.random.default_rng(seed)
+    for _ in range(configs):
         q = rng.uniform(p.model.q_min, p.model.q_max)
         dq = rng.uniform(-p.model.dq_max, p.model.dq_max)
         ddq = rng.normal(scale=5.0, size=p.model.nv)
@@ -119,9 +119,16 @@ def test_dual_panda_inverse_dynamics_agrees_with_mj_inverse(panda_pair: _Pair) -
         p.data.qvel[p.vadr] = dq
         p.data.qacc[p.vadr] = ddq
         mujoco.mj_inverse(p.mj, p.data)
-        # qfrc_inverse = M ddq + bias - passive, passive = -damping * dq
         expected = p.model.inverse_dynamics(q, dq, ddq) + damping * dq
         np.testing.assert_allclose(p.data.qfrc_inverse[p.vadr], expected, rtol=1e-7, atol=1e-7)
+
+
+def test_dual_panda_inverse_dynamics_agrees_with_mj_inverse(panda_pair: _Pair) -> None:
+    p = panda_pair
+    assert np.all(p.mj.dof_armature == 0.0)
+    damping = p.mj.dof_damping[p.vadr]
+    np.testing.assert_allclose(damping, 0.003)  # the URDF's <dynamics damping>
+    assert_rnea_matches_mj_inverse(p, damping, N_CONFIGS, seed=12)
 
 
 def test_dual_panda_mass_matrix_and_gravity_agree_with_mujoco(panda_pair: _Pair) -> None:
@@ -168,18 +175,6 @@ def test_inverse_dynamics_agrees_with_mj_inverse_for_every_description(pair: _Pa
     saved = p.mj.opt.disableflags
     p.mj.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
     try:
-        rng = np.random.default_rng(15)
-        for _ in range(20):
-            q = rng.uniform(p.model.q_min, p.model.q_max)
-            dq = rng.uniform(-p.model.dq_max, p.model.dq_max)
-            ddq = rng.normal(scale=5.0, size=p.model.nv)
-            p.set_q(q)
-            p.data.qvel[:] = 0.0
-            p.data.qacc[:] = 0.0
-            p.data.qvel[p.vadr] = dq
-            p.data.qacc[p.vadr] = ddq
-            mujoco.mj_inverse(p.mj, p.data)
-            expected = p.model.inverse_dynamics(q, dq, ddq) + damping * dq
-            np.testing.assert_allclose(p.data.qfrc_inverse[p.vadr], expected, rtol=1e-7, atol=1e-7)
+        assert_rnea_matches_mj_inverse(p, damping, 20, seed=15)
     finally:
         p.mj.opt.disableflags = saved

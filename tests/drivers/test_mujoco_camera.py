@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
+
 import cv2
 import mujoco
 import numpy as np
@@ -29,41 +31,58 @@ def _segmentation(world: MujocoWorld, camera: str) -> np.ndarray:
     return seg
 
 
+@pytest.fixture(scope="module")
+def world_at_rest() -> Iterator[Callable[[str], MujocoWorld]]:
+    """Seed-0 worlds by scene, built once per module (for tests that only render, never step)."""
+    worlds: dict[str, MujocoWorld] = {}
+
+    def get(scene: str) -> MujocoWorld:
+        if scene not in worlds:
+            world = build_world(scene, seed=0)
+            assert isinstance(world, MujocoWorld)
+            worlds[scene] = world
+        return worlds[scene]
+
+    yield get
+    for world in worlds.values():
+        world.close()
+
+
 @pytest.mark.parametrize(("scene", "camera", "obj"), CASES)
 def test_camera_images_have_the_right_size_and_show_the_object(
-    scene: str, camera: str, obj: str
+    world_at_rest: Callable[[str], MujocoWorld], scene: str, camera: str, obj: str
 ) -> None:
-    with build_world(scene, seed=0) as world:
-        cam = world.robot.cameras[camera]
-        frame = cam.capture()
-        h, w = cam.intrinsics.height_px, cam.intrinsics.width_px
-        assert frame.rgb.shape == (h, w, 3) and frame.rgb.dtype == np.uint8
-        assert frame.depth_m is not None and frame.depth_m.shape == (h, w)
-        assert frame.depth_m.dtype == np.float32
-        seg = _segmentation(world, camera)
-        body = world.model.body(obj).id
-        geoms = np.flatnonzero(world.model.geom_bodyid == body)
-        mask = (seg[:, :, 1] == mujoco.mjtObj.mjOBJ_GEOM) & np.isin(seg[:, :, 0], geoms)
-        assert mask.mean() > 0.01, f"{obj} covers only {mask.mean():.3%} of {camera}"
-        # Back-project the object's pixels with K, depth and the optical-frame pose: they must
-        # land on the object (to its size), which checks intrinsics, depth units and pose at once.
-        v, u = np.nonzero(mask)
-        z = frame.depth_m[v, u].astype(float)
-        K = cam.intrinsics.K
-        pts = np.column_stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z])
-        T = frame.T_world_camera
-        world_pts = pts @ T[:3, :3].T + T[:3, 3]
-        T_obj = world.object_pose(obj)
-        local = (world_pts - T_obj[:3, 3]) @ T_obj[:3, :3]
-        half = np.max(world.model.geom_size[geoms][:, :3], axis=0) + 0.005
-        if obj == "can":
-            half = (
-                np.array(
-                    [world.model.geom_size[geoms[0]][0]] * 2 + [world.model.geom_size[geoms[0]][1]]
-                )
-                + 0.005
+    world = world_at_rest(scene)
+    cam = world.robot.cameras[camera]
+    frame = cam.capture()
+    h, w = cam.intrinsics.height_px, cam.intrinsics.width_px
+    assert frame.rgb.shape == (h, w, 3) and frame.rgb.dtype == np.uint8
+    assert frame.depth_m is not None and frame.depth_m.shape == (h, w)
+    assert frame.depth_m.dtype == np.float32
+    seg = _segmentation(world, camera)
+    body = world.model.body(obj).id
+    geoms = np.flatnonzero(world.model.geom_bodyid == body)
+    mask = (seg[:, :, 1] == mujoco.mjtObj.mjOBJ_GEOM) & np.isin(seg[:, :, 0], geoms)
+    assert mask.mean() > 0.01, f"{obj} covers only {mask.mean():.3%} of {camera}"
+    # Back-project the object's pixels with K, depth and the optical-frame pose: they must
+    # land on the object (to its size), which checks intrinsics, depth units and pose at once.
+    v, u = np.nonzero(mask)
+    z = frame.depth_m[v, u].astype(float)
+    K = cam.intrinsics.K
+    pts = np.column_stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z])
+    T = frame.T_world_camera
+    world_pts = pts @ T[:3, :3].T + T[:3, 3]
+    T_obj = world.object_pose(obj)
+    local = (world_pts - T_obj[:3, 3]) @ T_obj[:3, :3]
+    half = np.max(world.model.geom_size[geoms][:, :3], axis=0) + 0.005
+    if obj == "can":
+        half = (
+            np.array(
+                [world.model.geom_size[geoms[0]][0]] * 2 + [world.model.geom_size[geoms[0]][1]]
             )
-        assert np.mean(np.all(np.abs(local) <= half, axis=1)) > 0.99
+            + 0.005
+        )
+    assert np.mean(np.all(np.abs(local) <= half, axis=1)) > 0.99
 
 
 @pytest.mark.parametrize(

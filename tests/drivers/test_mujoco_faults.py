@@ -17,7 +17,7 @@ def test_joint_noise_has_the_configured_standard_deviation() -> None:
         errors = []
         for _ in range(300):
             world.advance(0.002)
-            errors.append(left.state().q - world.loop.true_state()[0][1:8])
+            errors.append(left.state().q - world.loop.true_state().q[1:8])
         assert np.std(errors) == pytest.approx(1e-3, rel=0.1)
         assert abs(np.mean(errors)) < 2e-4
 
@@ -60,7 +60,7 @@ def test_latency_delays_the_measured_state_by_whole_servo_periods() -> None:
         true_q, measured = [], []
         for _ in range(60):
             world.advance(0.002)
-            true_q.append(world.loop.true_state()[0][0])
+            true_q.append(world.loop.true_state().q[0])
             measured.append(torso.state().q[0])
             assert torso.state().stamp_s == pytest.approx(max(0.0, world.now_s() - 0.02))
         np.testing.assert_array_equal(measured[10:], true_q[:-10])

@@ -147,6 +147,7 @@ def test_estimate_box_cloud_writes_pose_extents_and_contacts_in_the_world() -> N
     assert leaf.status == Status.SUCCESS, leaf.feedback_message
     T_true = world.object_pose("box")
     T, ext = bb("/box/pose"), bb("/box/extents")
+    assert not T.flags.writeable and not ext.flags.writeable  # shared by reference
     assert np.linalg.norm(T[:3, 3] - T_true[:3, 3]) <= 0.01
     matched = np.abs(T_true[:3, :3].T @ T[:3, :3]) @ ext
     assert np.all(np.abs(matched - [0.405, 0.42, 0.31]) <= 0.01), matched
@@ -201,3 +202,8 @@ def test_leaves_build_without_a_world_and_reject_an_inverted_workspace() -> None
         LocaliseBoxTags("a", LocaliseBoxTagsParams(cameras=("nope",))).setup(
             context=context(world_of("torso_dual_arm"))[0]
         )
+
+
+def test_localise_box_tags_rejects_a_non_positive_box_edge_when_the_tree_loads() -> None:
+    with pytest.raises(ValidationError, match=r"box edge lengths must be in \(0, 2\] m"):
+        LocaliseBoxTagsParams(box_extents_m=(0.2, 0.0, 0.2))

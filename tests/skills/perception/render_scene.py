@@ -9,6 +9,7 @@ depth dropout.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 
 import mujoco
 import numpy as np
@@ -70,6 +71,8 @@ class SimCamera(MujocoCamera):
         depth_noise_m: standard deviation of the depth noise on valid pixels [m].
         dropout: probability that a depth pixel reads 0 (invalid).
         seed: seed of both noise streams.
+        pool: renderers to share with the scene's other cameras (creating one costs about
+            0.1 s on the CPU); None: the camera makes and closes its own.
     """
 
     def __init__(
@@ -83,8 +86,10 @@ class SimCamera(MujocoCamera):
         depth_noise_m: float = 0.0,
         dropout: float = 0.0,
         seed: int = 0,
+        pool: RendererPool | None = None,
     ) -> None:
         cam_id = model.camera(name).id
+        self._own_pool = pool is None
         faults = FaultOptions(noise=NoiseOptions(depth_std_m=depth_noise_m))
         super().__init__(
             name,
@@ -92,7 +97,7 @@ class SimCamera(MujocoCamera):
             cam_id,
             intrinsics_from_fovy(width_px, height_px, float(model.cam_fovy[cam_id])),
             far_m=0.99 * model.vis.map.zfar * model.stat.extent,
-            pool=RendererPool(model),
+            pool=RendererPool(model) if pool is None else pool,
             pose=self.rendered_pose,
             faults=FaultInjector(model, data, faults, np.random.default_rng([seed, 1]), 1e-3),
         )
@@ -112,8 +117,9 @@ class SimCamera(MujocoCamera):
         return dataclasses.replace(frame, rgb=rgb, depth_m=depth_m)
 
     def close(self) -> None:
-        """Release the renderer's GL context."""
-        self._pool.close()
+        """Release the renderers' GL contexts, unless the pool is shared."""
+        if self._own_pool:
+            self._pool.close()
 
 
 def compile_scene(spec: mujoco.MjSpec) -> tuple[mujoco.MjModel, mujoco.MjData]:
@@ -122,6 +128,25 @@ def compile_scene(spec: mujoco.MjSpec) -> tuple[mujoco.MjModel, mujoco.MjData]:
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     return model, data
+
+
+def place_mocap_body(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    name: str,
+    pos_m: Sequence[float] | np.ndarray,
+    quat: Sequence[float] | np.ndarray,
+) -> None:
+    """Move the mocap body ``name`` to ``pos_m`` [m] and ``quat`` (w, x, y, z), then run FK.
+
+    One compiled scene (and one renderer) then serves many object poses.
+    """
+    mocap = model.body_mocapid[model.body(name).id]
+    if mocap < 0:
+        raise ValueError(f"body {name!r} is not a mocap body")
+    data.mocap_pos[mocap] = pos_m
+    data.mocap_quat[mocap] = quat
+    mujoco.mj_forward(model, data)
 
 
 def body_pose(model: mujoco.MjModel, data: mujoco.MjData, name: str) -> np.ndarray:

@@ -2,10 +2,15 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from typing import NamedTuple
+
 import mujoco
 import numpy as np
 import pytest
 
+from drivers.interfaces import RGBDFrame
+from drivers.mujoco.camera import RendererPool
 from skills.perception.cloud_box import (
     PREMISES,
     CloudBoxEstimate,
@@ -19,41 +24,80 @@ from tests.skills.perception.render_scene import (
     base_spec,
     body_pose,
     compile_scene,
+    place_mocap_body,
 )
 
 TABLE_Z = 0.75
 EXTENTS = np.array([0.405, 0.42, 0.31])
 APPROACH = {"left": np.array([0.0, -1.0, 0.0]), "right": np.array([0.0, 1.0, 0.0])}
 CAN_RADIUS, CAN_HALF_HEIGHT = 0.033, 0.06
+CAN_EYE = np.array([-0.1, -0.45, 1.3])
+
+
+class Scene(NamedTuple):
+    """A compiled scene with one movable (mocap) object and the renderer its cameras share."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    pool: RendererPool
+
+
+def scene_with(add_object: str) -> Iterator[Scene]:
+    """Table, one mocap object (``box`` or ``can``) and the camera that looks at it."""
+    spec = base_spec(TABLE_Z)
+    body = spec.worldbody.add_body(name=add_object, mocap=True)
+    if add_object == "box":
+        body.add_geom(
+            type=mujoco.mjtGeom.mjGEOM_BOX, size=(EXTENTS / 2).tolist(), rgba=[0.8, 0.6, 0.4, 1]
+        )
+        add_camera(spec, "scene", np.array([-0.7, 0.0, 1.6]), np.array([0.45, 0.0, 0.8]))
+    else:
+        body.add_geom(
+            type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+            size=[CAN_RADIUS, CAN_HALF_HEIGHT, 0],
+            rgba=[0.7, 0.1, 0.1, 1],
+        )
+        add_camera(spec, "scene", CAN_EYE, np.array([0.5, 0.0, 0.8]))
+    model, data = compile_scene(spec)
+    pool = RendererPool(model)
+    yield Scene(model, data, pool)
+    pool.close()
+
+
+@pytest.fixture(scope="module")
+def box_scene() -> Iterator[Scene]:
+    yield from scene_with("box")
+
+
+@pytest.fixture(scope="module")
+def can_scene() -> Iterator[Scene]:
+    yield from scene_with("can")
 
 
 def yaw_quat(yaw: float) -> list[float]:
     return [np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)]
 
 
-def render_box(seed: int) -> tuple[np.ndarray, object]:
+def render_box(scene: Scene, seed: int) -> tuple[np.ndarray, RGBDFrame]:
     """The box at a random pose on the table, seen by a camera behind two (absent) arms."""
     rng = np.random.default_rng(seed)
-    spec = base_spec(TABLE_Z)
-    body = spec.worldbody.add_body(
-        name="box",
-        pos=[rng.uniform(0.35, 0.6), rng.uniform(-0.15, 0.15), TABLE_Z + EXTENTS[2] / 2],
-        quat=yaw_quat(rng.uniform(-np.pi, np.pi)),
+    pos = [rng.uniform(0.35, 0.6), rng.uniform(-0.15, 0.15), TABLE_Z + EXTENTS[2] / 2]
+    place_mocap_body(scene.model, scene.data, "box", pos, yaw_quat(rng.uniform(-np.pi, np.pi)))
+    cam = SimCamera(
+        scene.model,
+        scene.data,
+        "scene",
+        depth_noise_m=0.002,
+        dropout=0.01,
+        seed=seed,
+        pool=scene.pool,
     )
-    body.add_geom(
-        type=mujoco.mjtGeom.mjGEOM_BOX, size=(EXTENTS / 2).tolist(), rgba=[0.8, 0.6, 0.4, 1]
-    )
-    add_camera(spec, "scene", np.array([-0.7, 0.0, 1.6]), np.array([0.45, 0.0, 0.8]))
-    model, data = compile_scene(spec)
-    cam = SimCamera(model, data, "scene", depth_noise_m=0.002, dropout=0.01, seed=seed)
-    frame = cam.capture()
-    cam.close()
-    return body_pose(model, data, "box"), frame
+    return body_pose(scene.model, scene.data, "box"), cam.capture()
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2, 3])
-def test_box_centroid_and_extents_within_1_cm_at_random_poses(seed: int) -> None:
-    T_true, frame = render_box(seed)
+def test_box_centroid_and_extents_within_1_cm_at_random_poses(box_scene: Scene, seed: int) -> None:
+    T_true, frame = render_box(box_scene, seed)
     params = CloudBoxParams(workspace_lower_m=(-0.5, -1.0, 0.5), workspace_upper_m=(1.5, 1.0, 1.5))
     est = CloudBoxEstimator(params).estimate(
         frame.depth_m, frame.intrinsics.K, frame.T_world_camera, APPROACH
@@ -98,25 +142,21 @@ CAN_POSES = {
 
 @pytest.mark.parametrize("pose", list(CAN_POSES))
 @pytest.mark.parametrize("yaw", [0.0, 0.7])
-def test_can_grasp_pair_near_the_cutting_plane_and_antipodal(pose: str, yaw: float) -> None:
+def test_can_grasp_pair_near_the_cutting_plane_and_antipodal(
+    can_scene: Scene, pose: str, yaw: float
+) -> None:
     tilt, z = CAN_POSES[pose]
-    spec = base_spec(TABLE_Z)
     q = np.zeros(4)
     mujoco.mju_mulQuat(
         q, np.array(yaw_quat(yaw)), np.array([np.cos(tilt / 2), np.sin(tilt / 2), 0, 0])
     )
-    body = spec.worldbody.add_body(name="can", pos=[0.5, 0.0, TABLE_Z + z], quat=q.tolist())
-    body.add_geom(
-        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-        size=[CAN_RADIUS, CAN_HALF_HEIGHT, 0],
-        rgba=[0.7, 0.1, 0.1, 1],
+    model, data = can_scene.model, can_scene.data
+    place_mocap_body(model, data, "can", [0.5, 0.0, TABLE_Z + z], q)
+    cam = SimCamera(
+        model, data, "scene", depth_noise_m=0.001, dropout=0.01, seed=1, pool=can_scene.pool
     )
-    eye = np.array([-0.1, -0.45, 1.3])
-    add_camera(spec, "scene", eye, np.array([0.5, 0.0, 0.8]))
-    model, data = compile_scene(spec)
-    cam = SimCamera(model, data, "scene", depth_noise_m=0.001, dropout=0.01, seed=1)
     frame = cam.capture()
-    cam.close()
+    eye = CAN_EYE
     params = GraspPointParams(workspace_lower_m=(0.0, -0.5, 0.5), workspace_upper_m=(1.0, 0.5, 1.2))
     res = GraspPointRanker(params).rank(frame.depth_m, frame.intrinsics.K, frame.T_world_camera)
     assert len(res.objects) == 1, res.message

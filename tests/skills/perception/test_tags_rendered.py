@@ -9,6 +9,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from drivers.mujoco.camera import RendererPool
 from drivers.mujoco.tag_box import add_tagged_box
 from skills.perception.tag_detector import TagDetector
 from skills.perception.tag_layout import (
@@ -82,15 +83,19 @@ def localise(
         add_camera(spec, name, eye, face_centre(ext))
     model, data = compile_scene(spec)
     loc = BoxTagLocaliser(layout)
+    detector = TagDetector()
+    pool = RendererPool(model)
     out: dict[str, BoxTagEstimate | TagsNotFound] = {}
     for k, name in enumerate(cameras):
-        cam = SimCamera(model, data, name, rgb_noise=4.0, seed=k)
-        frame = cam.capture(depth=False)
-        cam.close()
-        found = TagDetector().detect(frame.rgb)
+        frame = SimCamera(model, data, name, rgb_noise=4.0, seed=k, pool=pool).capture(depth=False)
         out[name] = loc.localise(
-            found, frame.intrinsics.K, frame.intrinsics.dist, frame.T_world_camera, name
+            detector.detect(frame.rgb),
+            frame.intrinsics.K,
+            frame.intrinsics.dist,
+            frame.T_world_camera,
+            name,
         )
+    pool.close()
     return out, body_pose(model, data, "box")
 
 

@@ -1,0 +1,161 @@
+"""``close_hand`` and ``open_hand`` leaves: drive a gripper or multi-finger hand and watch it settle.
+
+Both command the ``Gripper`` driver once in ``initialise`` (closed or open configuration; the
+driver's finger servos are torque-limited, so closing fingers stop on the object) and watch the
+finger joints: the hand has settled when no finger joint moved faster than
+``settled_speed_rad_s`` for ``settle_s``. ``close_hand`` succeeds when it settled with at least
+``min_force_n`` of contact force (or, with ``require_contact: false``, settled at all) and fails
+when it closed on nothing; ``open_hand`` succeeds once settled. Halted before that, both leave the
+fingers where they are (commanded to the measured configuration).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import py_trees
+from py_trees.common import Status
+from pydantic import BaseModel, ConfigDict, Field
+
+from ambidex.errors import BehaviourError
+from behaviours.context import LeafContext, context_from_kwargs
+from behaviours.registry import register_leaf
+from drivers.interfaces import Gripper, GripperState
+
+
+class HandParams(BaseModel):
+    """Parameters shared by ``close_hand`` and ``open_hand``."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    gripper: str = Field("hand", min_length=1, description="the gripper or hand to drive")
+    settled_speed_rad_s: float = Field(
+        0.05, gt=0, description="fingers slower than this have stopped [rad/s]"
+    )
+    settle_s: float = Field(0.2, gt=0, le=5, description="how long the fingers stay still [s]")
+    timeout_s: float = Field(3.0, gt=0, description="fail when not settled after this long [s]")
+
+
+class CloseHandParams(HandParams):
+    """Parameters of ``close_hand``."""
+
+    min_force_n: float = Field(
+        2.0, ge=0, description="contact force on the fingers and palm that counts as a grasp [N]"
+    )
+    require_contact: bool = Field(True, description="fail when the hand closes on nothing")
+
+
+class _HandLeaf(py_trees.behaviour.Behaviour):
+    """Command the hand once, then succeed when the fingers have settled (subclass decides)."""
+
+    params: HandParams
+
+    def __init__(self, name: str, params: HandParams) -> None:
+        super().__init__(name)
+        self.params = params
+        self._ctx: LeafContext | None = None
+        self._gripper: Gripper | None = None
+        self._start_s = 0.0
+        self._still_since_s: float | None = None
+        self._last: GripperState | None = None
+
+    def setup(self, **kwargs: Any) -> None:
+        """Take the gripper from the context."""
+        self._ctx = context_from_kwargs(kwargs, self.name)
+        self._gripper = self._ctx.gripper(self.params.gripper, self.name)
+
+    @property
+    def gripper(self) -> Gripper:
+        if self._gripper is None:
+            raise BehaviourError(f"{self.name}: ticked before setup()")
+        return self._gripper
+
+    @property
+    def ctx(self) -> LeafContext:
+        if self._ctx is None:
+            raise BehaviourError(f"{self.name}: ticked before setup()")
+        return self._ctx
+
+    def command(self) -> None:
+        raise NotImplementedError
+
+    def initialise(self) -> None:
+        """Command the hand and start watching its fingers."""
+        self.command()
+        self._start_s = self.ctx.events.now_s()
+        self._still_since_s = None
+        self._last = self.gripper.state()
+
+    def settled(self, state: GripperState) -> bool:
+        """Whether the fingers have been still for ``settle_s`` (updated once per tick)."""
+        p, last = self.params, self._last
+        self._last = state
+        if last is None or state.stamp_s <= last.stamp_s:
+            return False
+        speed = float(np.max(np.abs(state.q - last.q), initial=0.0)) / (
+            state.stamp_s - last.stamp_s
+        )
+        if speed > p.settled_speed_rad_s:
+            self._still_since_s = None
+            return False
+        if self._still_since_s is None:
+            self._still_since_s = state.stamp_s
+        return state.stamp_s - self._still_since_s >= p.settle_s
+
+    def elapsed_s(self) -> float:
+        return self.ctx.events.now_s() - self._start_s
+
+    def terminate(self, new_status: Status) -> None:
+        """Halted before the end: keep the fingers where they are."""
+        if new_status is Status.INVALID and self._gripper is not None and self._last is not None:
+            self._gripper.move(self.gripper.state().q)
+
+
+@register_leaf("close_hand", CloseHandParams, category="control")
+class CloseHand(_HandLeaf):
+    """Close the hand; succeed when the fingers have stopped on the object."""
+
+    params: CloseHandParams
+
+    def command(self) -> None:
+        self.gripper.close()
+
+    def update(self) -> Status:
+        """SUCCESS settled in contact, FAILURE settled on nothing or on the timeout."""
+        p = self.params
+        state = self.gripper.state()
+        force = state.contact_force_n
+        if self.settled(state):
+            if force >= p.min_force_n or not p.require_contact:
+                self.feedback_message = f"closed: {force:.1f} N contact force"
+                self.ctx.metrics.report(f"{self.name}.contact_force_n", round(force, 3))
+                return Status.SUCCESS
+            self.feedback_message = (
+                f"closed on nothing: {force:.2f} N < {p.min_force_n} N on '{p.gripper}'"
+            )
+            return Status.FAILURE
+        if self.elapsed_s() > p.timeout_s:
+            self.feedback_message = f"fingers still moving after {p.timeout_s} s ({force:.1f} N)"
+            return Status.FAILURE
+        self.feedback_message = f"closing: {force:.1f} N"
+        return Status.RUNNING
+
+
+@register_leaf("open_hand", HandParams, category="control")
+class OpenHand(_HandLeaf):
+    """Open the hand; succeed when the fingers have stopped."""
+
+    def command(self) -> None:
+        self.gripper.open()
+
+    def update(self) -> Status:
+        """SUCCESS once settled, FAILURE on the timeout."""
+        state = self.gripper.state()
+        if self.settled(state):
+            self.feedback_message = f"open ({state.contact_force_n:.1f} N contact)"
+            return Status.SUCCESS
+        if self.elapsed_s() > self.params.timeout_s:
+            self.feedback_message = f"fingers still moving after {self.params.timeout_s} s"
+            return Status.FAILURE
+        self.feedback_message = "opening"
+        return Status.RUNNING

@@ -1,0 +1,91 @@
+"""``lift_monitor`` leaf: grasp-success metric from the object's ground-truth height.
+
+Runs beside the whole task (it never ends by itself): remembers the object's height when it
+starts and reports, on every tick and when halted, the lift [m], the longest time the object
+stayed at least ``min_lift_m`` up [s], and ``success`` (lifted at least ``min_lift_m`` and held
+there ``hold_s``; system C: 8 cm for 2 s). The height is the simulator's ground truth
+(``World.object_pose``), which is for metrics only: no leaf acts on it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import py_trees
+from py_trees.common import Status
+from pydantic import BaseModel, ConfigDict, Field
+
+from ambidex.errors import BehaviourError
+from behaviours.context import LeafContext, context_from_kwargs
+from behaviours.registry import register_leaf
+from drivers.interfaces import World
+
+
+class LiftMonitorParams(BaseModel):
+    """Parameters of ``lift_monitor``."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    object: str = Field("can", min_length=1, description="the scene object to watch")
+    min_lift_m: float = Field(0.08, gt=0, description="lift that counts as lifted [m]")
+    hold_s: float = Field(2.0, gt=0, description="time lifted that counts as held [s]")
+
+
+@register_leaf("lift_monitor", LiftMonitorParams, category="control")
+class LiftMonitor(py_trees.behaviour.Behaviour):
+    """Report the object's lift and whether it was lifted and held (metrics only; RUNNING)."""
+
+    def __init__(self, name: str, params: LiftMonitorParams) -> None:
+        super().__init__(name)
+        self.params = params
+        self._ctx: LeafContext | None = None
+        self._world: World | None = None
+        self._z0_m = 0.0
+        self._max_lift_m = 0.0
+        self._up_since_s: float | None = None
+        self._held_s = 0.0
+
+    def setup(self, **kwargs: Any) -> None:
+        """Take the world (its ground truth) and the metrics sink."""
+        self._ctx = context_from_kwargs(kwargs, self.name)
+        self._world = self._ctx.require_world(self.name)
+
+    def _lift_m(self) -> float:
+        if self._world is None:
+            raise BehaviourError(f"{self.name}: ticked before setup()")
+        return float(self._world.object_pose(self.params.object)[2, 3]) - self._z0_m
+
+    def initialise(self) -> None:
+        """Remember the object's height."""
+        self._z0_m = 0.0
+        self._z0_m = self._lift_m()
+        self._max_lift_m, self._up_since_s, self._held_s = 0.0, None, 0.0
+
+    def update(self) -> Status:
+        """Update the lift and the time held."""
+        p = self.params
+        now = self._world.now_s() if self._world is not None else 0.0
+        lift = self._lift_m()
+        self._max_lift_m = max(self._max_lift_m, lift)
+        if lift >= p.min_lift_m:
+            if self._up_since_s is None:
+                self._up_since_s = now
+            self._held_s = max(self._held_s, now - self._up_since_s)
+        else:
+            self._up_since_s = None
+        self._report(lift)
+        self.feedback_message = f"lift {lift * 100:.1f} cm, held {self._held_s:.2f} s"
+        return Status.RUNNING
+
+    def _report(self, lift_m: float) -> None:
+        if self._ctx is None:
+            return
+        m, p = self._ctx.metrics, self.params
+        m.report(f"{self.name}.lift_m", round(lift_m, 4))
+        m.report(f"{self.name}.max_lift_m", round(self._max_lift_m, 4))
+        m.report(f"{self.name}.held_s", round(self._held_s, 3))
+        m.report(f"{self.name}.success", self._held_s >= p.hold_s - 1e-9)
+
+    def terminate(self, new_status: Status) -> None:
+        """Report the final lift."""
+        if self._world is not None and self._ctx is not None:
+            self._report(self._lift_m())

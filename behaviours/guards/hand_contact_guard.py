@@ -1,0 +1,86 @@
+"""``hand_contact_guard`` leaf: fail when a held object slips out of the hand (system C).
+
+Watches the hand's contact force (the ``Gripper`` driver's ``contact_force_n``: normal force on
+the fingers and palm from anything that is not the robot) at the tick rate, beside the lift and
+the hold. An object that slips out of the hand takes its contact with it, so the guard fails once
+the force has stayed below ``min_force_n`` for ``grace_s`` (a short grace rides out the contact
+flicker of fingers re-seating under load). Chosen over watching the object's height: the arm
+has no sensor that tracks the object during the lift (the eye-to-hand camera is used once, before
+the grasp), and a fall is a loss of contact before it is a height error.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import py_trees
+from py_trees.common import Status
+from pydantic import BaseModel, ConfigDict, Field
+
+from ambidex.errors import BehaviourError
+from behaviours.context import LeafContext, context_from_kwargs
+from behaviours.registry import register_leaf
+from drivers.interfaces import Gripper
+
+
+class HandContactGuardParams(BaseModel):
+    """Parameters of ``hand_contact_guard``."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    gripper: str = Field("hand", min_length=1, description="the hand holding the object")
+    min_force_n: float = Field(1.0, gt=0, description="contact below this is lost [N]")
+    grace_s: float = Field(
+        0.1, ge=0, le=2, description="how long the contact may stay below min_force_n [s]"
+    )
+
+
+@register_leaf("hand_contact_guard", HandContactGuardParams, category="guards")
+class HandContactGuard(py_trees.behaviour.Behaviour):
+    """RUNNING while the hand holds the object; FAILURE once its contact is lost."""
+
+    def __init__(self, name: str, params: HandContactGuardParams) -> None:
+        super().__init__(name)
+        self.params = params
+        self._ctx: LeafContext | None = None
+        self._gripper: Gripper | None = None
+        self._low_since_s: float | None = None
+        self._min_seen_n = float("inf")
+
+    def setup(self, **kwargs: Any) -> None:
+        """Take the hand from the context."""
+        self._ctx = context_from_kwargs(kwargs, self.name)
+        self._gripper = self._ctx.gripper(self.params.gripper, self.name)
+
+    def initialise(self) -> None:
+        """Start watching."""
+        self._low_since_s = None
+        self._min_seen_n = float("inf")
+
+    def update(self) -> Status:
+        """FAILURE when the contact force stayed below the threshold for the grace time."""
+        if self._gripper is None or self._ctx is None:
+            raise BehaviourError(f"{self.name}: ticked before setup()")
+        p = self.params
+        now = self._ctx.events.now_s()
+        force = self._gripper.state().contact_force_n
+        self._min_seen_n = min(self._min_seen_n, force)
+        if force >= p.min_force_n:
+            self._low_since_s = None
+            self.feedback_message = f"holding: {force:.1f} N"
+            return Status.RUNNING
+        if self._low_since_s is None:
+            self._low_since_s = now
+        if now - self._low_since_s >= p.grace_s:
+            self.feedback_message = (
+                f"contact lost on '{p.gripper}': {force:.2f} N < {p.min_force_n} N "
+                f"for {now - self._low_since_s:.2f} s"
+            )
+            self._ctx.metrics.report(f"{self.name}.tripped_s", round(now, 3))
+            return Status.FAILURE
+        self.feedback_message = f"contact low: {force:.2f} N"
+        return Status.RUNNING
+
+    def terminate(self, new_status: Status) -> None:
+        """Report the weakest contact seen (the guard commands nothing: the fallback decides)."""
+        if self._ctx is not None and self._min_seen_n != float("inf"):
+            self._ctx.metrics.report(f"{self.name}.min_force_n", round(self._min_seen_n, 3))

@@ -1,0 +1,54 @@
+# System A, acquire the box: localise it from its tags, then servo both grippers to a pre-grasp
+# pose `standoff_m` outside the grasp faces while the localiser keeps refreshing the estimate
+# (visual servoing, Kruse et al.). The continuous localiser is the lost-object guard: it fails
+# when neither wrist camera has produced an estimate for `lost_after_s`.
+#
+# Decision: losing the box while approaching is recoverable (nothing is held yet). The arms go
+# home, where both wrist cameras see the box's faces again, and the box is localised afresh;
+# after `attempts` losses the acquisition fails and the task's safe stop takes over.
+name: acquire
+parameters:
+  attempts: {default: 2, description: "localise-and-approach attempts before giving up [-]"}
+  standoff_m: {default: 0.10, description: "pre-grasp distance outside the grasp faces [m]; the tags stay in view"}
+  lost_after_s: {default: 0.5, description: "lost object: no estimate for this long [s]"}
+  min_votes: {default: 3, description: "tags of a face that must agree [count]"}
+  timeout_s: {default: 20.0, description: "the approach fails after this long [s]"}
+record: [/task/phase]
+root:
+  retry:
+    name: acquire
+    attempts: $attempts
+    children:
+      - selector:
+          name: acquire_or_relocalise
+          memory: true
+          children:
+            - sequence:
+                name: localise_and_approach
+                children:
+                  - set_blackboard: {name: enter_localise, key: /task/phase, value: localise}
+                  - localise_box_tags: {name: localise, min_votes: $min_votes}
+                  - set_blackboard: {name: enter_approach, key: /task/phase, value: approach}
+                  - parallel:
+                      name: visual_servo
+                      policy: success_on_one
+                      children:
+                        - servo_to_target:
+                            name: servo_pregrasp
+                            standoff_m: $standoff_m
+                            grasp_poses_key: /box/grasp_poses
+                            position_tolerance_m: 0.002
+                            timeout_s: $timeout_s
+                            walls: [{centre_m: [0.0, 0.0, 0.93], inward_normal: [0.0, 0.0, 1.0]}]
+                        - localise_box_tags:
+                            name: track_box
+                            continuous: true
+                            min_votes: $min_votes
+                            lost_after_s: $lost_after_s
+            - sequence:
+                name: relocalise
+                children:
+                  - set_blackboard: {name: enter_relocalise, key: /task/phase, value: relocalise}
+                  - log: {name: log_lost, message: "box lost while approaching: homing to localise it again", level: warning}
+                  - home: {name: home_to_relocalise}
+                  - failure: {name: try_again}

@@ -1,0 +1,107 @@
+# System C: vision + EMG grasping. A position-controlled Panda with an Allegro hand, an
+# eye-to-hand RGB-D camera, a can (23 x 8 cm) and two boxes on a table. The tree segments the
+# scene and ranks antipodal grasp points, turns the best pair into a wrap-grasp hand pose on the
+# arm's side, moves to the pre-grasp 10 cm back, approaches to 5 cm, and lets the operator
+# correct the depth along the hand's approach axis with wrist EMG (weak flexion / extension move
+# 5 cm, halved at each reversal; the arm follows the corrected target). Strong flexion grasps:
+# final approach, close the hand, lift 10 cm and hold, guarded by the hand's contact; losing the
+# contact opens the hand and retracts. Run it with
+#   ambidex run trees/system_c/emg_grasp.yaml --events trees/system_c/operator_emg.yaml
+name: emg_grasp
+description: "System C: ranked grasp points, pre-grasp, approach, EMG depth correction, grasp, lift"
+scene: arm_hand
+parameters:
+  pregrasp_m: {default: 0.10, description: "pre-grasp distance back along the approach [m] (paper)"}
+  approach_m: {default: 0.05, description: "where the approach stops, short of the grasp [m]"}
+  emg_timeout_s: {default: 20.0, description: "fail (arm held, hand open) without a grasp command [s]"}
+  final_approach_m: {default: 0.01, description: "advance after the grasp command, before closing [m]"}
+  lift_m: {default: 0.10, description: "lift height [m]"}
+  hold_s: {default: 2.5, description: "how long the lifted object is held [s]"}
+  min_contact_n: {default: 1.0, description: "hand contact below this during lift and hold is a slip [N]"}
+record: [/hand/offset_m]
+root:
+  parallel:
+    name: system_c
+    policy: success_on_selected
+    selected: [task]
+    children:
+      - lift_monitor: {name: grasp_metrics, object: can, min_lift_m: 0.08, hold_s: 2.0}
+      - sequence:
+          name: task
+          memory: true
+          children:
+            - open_hand: {name: open_at_start}
+            - rank_grasp_points: {name: rank, pregrasp_m: $pregrasp_m}
+            - hand_grasp_pose:
+                {name: hand_poses, approach: robot, pregrasp_m: $pregrasp_m, approach_m: $approach_m}
+            - move_to_pose:
+                {name: to_pregrasp, arm: arm, target_key: /hand/pregrasp_pose, timeout_s: 10.0}
+            - move_to_pose:
+                name: approach
+                arm: arm
+                target_key: /hand/approach_pose
+                max_speed_m_s: 0.05
+                timeout_s: 5.0
+            - parallel:
+                name: emg_correction
+                policy: success_on_selected
+                selected: [correct]
+                children:
+                  - emg_adjust:
+                      name: correct
+                      start_pose_key: /hand/approach_pose
+                      target_key: /hand/target_pose
+                      offset_key: /hand/offset_m
+                      timeout_s: $emg_timeout_s
+                  - track_pose: {name: follow_target, arm: arm, target_key: /hand/target_pose}
+            - selector:
+                name: grasp_or_recover
+                memory: true
+                children:
+                  - sequence:
+                      name: grasp_and_lift
+                      memory: true
+                      children:
+                        - offset_pose:
+                            name: final_target
+                            source_key: /hand/target_pose
+                            target_key: /hand/final_pose
+                            distance_m: $final_approach_m
+                        - move_to_pose:
+                            name: final_approach
+                            arm: arm
+                            target_key: /hand/final_pose
+                            max_speed_m_s: 0.05
+                            timeout_s: 5.0
+                        - close_hand: {name: grasp, gripper: hand}
+                        - parallel:
+                            name: guarded_lift
+                            policy: success_on_selected
+                            selected: [lift_and_hold]
+                            children:
+                              - hand_contact_guard:
+                                  {name: slip_guard, gripper: hand, min_force_n: $min_contact_n}
+                              - sequence:
+                                  name: lift_and_hold
+                                  memory: true
+                                  children:
+                                    - move_to_pose:
+                                        name: lift
+                                        arm: arm
+                                        target_xyz_m: [0.0, 0.0, $lift_m]
+                                        relative: true
+                                        max_speed_m_s: 0.05
+                                        timeout_s: 8.0
+                                    - wait: {name: hold, duration_s: $hold_s}
+                  - sequence:
+                      name: recover
+                      memory: true
+                      children:
+                        - open_hand: {name: release}
+                        - move_to_pose:
+                            name: retract
+                            arm: arm
+                            target_xyz_m: [0.0, 0.0, 0.10]
+                            relative: true
+                            timeout_s: 6.0
+                        - failure: {name: grasp_lost}
