@@ -7,7 +7,7 @@ from py_trees.common import Status
 from pydantic import Field
 
 from ambidex.errors import BehaviourError
-from behaviours.control.common import ArmLeaf, DlsLeafParams, frames_by_role, make_dls
+from behaviours.control.common import ArmLeaf, DlsLeafParams, frames_by_role, is_reset, make_dls
 from behaviours.registry import register_leaf
 from skills.control.alignment import aligned_gripper_targets, palm_misalignment_rad
 
@@ -56,5 +56,7 @@ class AlignGrippers(ArmLeaf):
 
     def terminate(self, new_status: Status) -> None:
         """Stop where the set point is."""
+        if is_reset(self, new_status):
+            return
         if hasattr(self, "_ctl"):
             self._ctl.hold_setpoints()

@@ -1,11 +1,11 @@
-"""``close_hand`` and ``open_hand`` leaves: drive a gripper or multi-finger hand and watch it settle.
+"""``close_hand`` and ``open_hand`` leaves: drive a gripper or hand and watch its fingers settle.
 
 Both command the ``Gripper`` driver once in ``initialise`` (closed or open configuration; the
 driver's finger servos are torque-limited, so closing fingers stop on the object) and watch the
 finger joints: the hand has settled when no finger joint moved faster than
-``settled_speed_rad_s`` for ``settle_s``. ``close_hand`` succeeds when it settled with at least
-``min_force_n`` of contact force (or, with ``require_contact: false``, settled at all) and fails
-when it closed on nothing; ``open_hand`` succeeds once settled. Halted before that, both leave the
+``settled_speed_rad_s`` (on average) for ``settle_s``. ``close_hand`` succeeds when it settled
+with at least ``min_force_n`` of contact force (or, with ``require_contact: false``, settled at
+all) and fails when it closed on nothing; ``open_hand`` succeeds once settled. Halted before that, both leave the
 fingers where they are (commanded to the measured configuration).
 """
 
@@ -30,7 +30,7 @@ class HandParams(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
     gripper: str = Field("hand", min_length=1, description="the gripper or hand to drive")
     settled_speed_rad_s: float = Field(
-        0.05, gt=0, description="fingers slower than this have stopped [rad/s]"
+        0.1, gt=0, description="fingers slower than this (over settle_s) have stopped [rad/s]"
     )
     settle_s: float = Field(0.2, gt=0, le=5, description="how long the fingers stay still [s]")
     timeout_s: float = Field(3.0, gt=0, description="fail when not settled after this long [s]")
@@ -56,8 +56,8 @@ class _HandLeaf(py_trees.behaviour.Behaviour):
         self._ctx: LeafContext | None = None
         self._gripper: Gripper | None = None
         self._start_s = 0.0
-        self._still_since_s: float | None = None
-        self._last: GripperState | None = None
+        self._ref: GripperState | None = None
+        self.finger_speed_rad_s = 0.0
 
     def setup(self, **kwargs: Any) -> None:
         """Take the gripper from the context."""
@@ -83,32 +83,35 @@ class _HandLeaf(py_trees.behaviour.Behaviour):
         """Command the hand and start watching its fingers."""
         self.command()
         self._start_s = self.ctx.events.now_s()
-        self._still_since_s = None
-        self._last = self.gripper.state()
+        self._ref = self.gripper.state()
 
     def settled(self, state: GripperState) -> bool:
-        """Whether the fingers have been still for ``settle_s`` (updated once per tick)."""
-        p, last = self.params, self._last
-        self._last = state
-        if last is None or state.stamp_s <= last.stamp_s:
+        """Whether no finger joint moved more than ``settled_speed_rad_s * settle_s`` in the last
+        ``settle_s`` (a window, not one tick, so that contact jitter does not count)."""
+        p, ref = self.params, self._ref
+        if ref is None:
+            self._ref = state
             return False
-        speed = float(np.max(np.abs(state.q - last.q), initial=0.0)) / (
-            state.stamp_s - last.stamp_s
-        )
-        if speed > p.settled_speed_rad_s:
-            self._still_since_s = None
+        moved = float(np.max(np.abs(state.q - ref.q), initial=0.0))
+        window = state.stamp_s - ref.stamp_s
+        self.finger_speed_rad_s = moved / window if window > 0 else 0.0
+        if moved > p.settled_speed_rad_s * p.settle_s:
+            self._ref = state
             return False
-        if self._still_since_s is None:
-            self._still_since_s = state.stamp_s
-        return state.stamp_s - self._still_since_s >= p.settle_s
+        return window >= p.settle_s
 
     def elapsed_s(self) -> float:
         return self.ctx.events.now_s() - self._start_s
 
     def terminate(self, new_status: Status) -> None:
-        """Halted before the end: keep the fingers where they are."""
-        if new_status is Status.INVALID and self._gripper is not None and self._last is not None:
-            self._gripper.move(self.gripper.state().q)
+        """Halted while running: keep the fingers where they are (a finished leaf that its
+        parent resets commands nothing, so a later leaf's command stands)."""
+        if (
+            new_status is Status.INVALID
+            and self.status is Status.RUNNING
+            and self._gripper is not None
+        ):
+            self._gripper.move(self._gripper.state().q)
 
 
 @register_leaf("close_hand", CloseHandParams, category="control")
@@ -135,7 +138,10 @@ class CloseHand(_HandLeaf):
             )
             return Status.FAILURE
         if self.elapsed_s() > p.timeout_s:
-            self.feedback_message = f"fingers still moving after {p.timeout_s} s ({force:.1f} N)"
+            self.feedback_message = (
+                f"fingers still moving after {p.timeout_s} s "
+                f"({self.finger_speed_rad_s:.2f} rad/s, {force:.1f} N)"
+            )
             return Status.FAILURE
         self.feedback_message = f"closing: {force:.1f} N"
         return Status.RUNNING

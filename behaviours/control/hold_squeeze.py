@@ -7,7 +7,7 @@ import math
 from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
 
-from behaviours.control.common import ArmLeaf, installed_dls
+from behaviours.control.common import ArmLeaf, installed_dls, is_reset
 from behaviours.registry import register_leaf
 from skills.control.dls import TaskSpaceDls
 
@@ -45,6 +45,8 @@ class HoldSqueeze(ArmLeaf):
 
     def terminate(self, new_status: Status) -> None:
         """Freeze the set points where they are (zero squeeze increment)."""
+        if is_reset(self, new_status):
+            return
         ctl = getattr(self, "_ctl", None)
         if ctl is not None:
             ctl.hold_setpoints()

@@ -3,14 +3,17 @@
 Runs beside the whole task (it never ends by itself): remembers the object's height when it
 starts and reports, on every tick and when halted, the lift [m], the longest time the object
 stayed at least ``min_lift_m`` up [s], and ``success`` (lifted at least ``min_lift_m`` and held
-there ``hold_s``; system C: 8 cm for 2 s). The height is the simulator's ground truth
-(``World.object_pose``), which is for metrics only: no leaf acts on it.
+there ``hold_s``; system C: 8 cm for 2 s) and the object's tilt from its starting orientation
+[deg] (a grasp-quality figure: a wrap that holds the object off-centre lets it swing). Both come
+from the simulator's ground truth (``World.object_pose``), which is for metrics only: no leaf
+acts on it.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 import py_trees
 from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
@@ -40,6 +43,7 @@ class LiftMonitor(py_trees.behaviour.Behaviour):
         self._ctx: LeafContext | None = None
         self._world: World | None = None
         self._z0_m = 0.0
+        self._R0 = np.eye(3)
         self._max_lift_m = 0.0
         self._up_since_s: float | None = None
         self._held_s = 0.0
@@ -49,15 +53,18 @@ class LiftMonitor(py_trees.behaviour.Behaviour):
         self._ctx = context_from_kwargs(kwargs, self.name)
         self._world = self._ctx.require_world(self.name)
 
-    def _lift_m(self) -> float:
+    def _pose(self) -> np.ndarray:
         if self._world is None:
             raise BehaviourError(f"{self.name}: ticked before setup()")
-        return float(self._world.object_pose(self.params.object)[2, 3]) - self._z0_m
+        return self._world.object_pose(self.params.object)
+
+    def _lift_m(self) -> float:
+        return float(self._pose()[2, 3]) - self._z0_m
 
     def initialise(self) -> None:
-        """Remember the object's height."""
-        self._z0_m = 0.0
-        self._z0_m = self._lift_m()
+        """Remember the object's height and orientation."""
+        T = self._pose()
+        self._z0_m, self._R0 = float(T[2, 3]), T[:3, :3].copy()
         self._max_lift_m, self._up_since_s, self._held_s = 0.0, None, 0.0
 
     def update(self) -> Status:
@@ -84,6 +91,11 @@ class LiftMonitor(py_trees.behaviour.Behaviour):
         m.report(f"{self.name}.max_lift_m", round(self._max_lift_m, 4))
         m.report(f"{self.name}.held_s", round(self._held_s, 3))
         m.report(f"{self.name}.success", self._held_s >= p.hold_s - 1e-9)
+        cos_tilt = float(self._pose()[:3, 2] @ self._R0[:, 2])
+        m.report(
+            f"{self.name}.tilt_deg",
+            round(float(np.degrees(np.arccos(np.clip(cos_tilt, -1, 1)))), 2),
+        )
 
     def terminate(self, new_status: Status) -> None:
         """Report the final lift."""

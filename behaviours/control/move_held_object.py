@@ -6,6 +6,11 @@ comes from a blackboard key (default ``/operator/box_pose``, written by the oper
 every tick, or from fixed parameters; either way it passes a jerk-limited Cartesian smoother
 (ruckig) at the servo rate. With a key the leaf follows until halted; with a fixed pose (or
 ``until_reached``) it succeeds on arrival.
+
+Task metrics (summary, over every activation of the node in the run): ``<name>.force_n``, the
+squeeze force's mean, std, min, max and RMS error to the desired force [N]; ``<name>.box_error_m``,
+the distance of the box (its pose implied by the grasp at the set point) from the desired pose
+as read (the operator's command, before this leaf's smoother) as rms, mean, max and final [m].
 """
 
 from __future__ import annotations
@@ -17,7 +22,7 @@ import py_trees
 from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
 
-from behaviours.control.common import ArmLeaf, installed_dls, pose_from_value
+from behaviours.control.common import ArmLeaf, installed_dls, is_reset, pose_from_value
 from behaviours.registry import bb_read, register_leaf
 from skills.control.dls import TaskSpaceDls
 from skills.control.orientation import matrix_from_rotation_vector, orientation_error
@@ -208,6 +213,8 @@ class MoveHeldObject(ArmLeaf):
 
     def terminate(self, new_status: Status) -> None:
         """Stop the box where it is, squeeze frozen; the bare DLS stays installed."""
+        if is_reset(self, new_status):
+            return
         if self._ctx is not None:
             self._report()
         if self._ctl is not None and getattr(self, "_smoother", None) is not None:

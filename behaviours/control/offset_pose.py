@@ -11,6 +11,7 @@ from behaviours.control.common import pose_from_value
 from behaviours.registry import bb_read, bb_write, register_leaf
 from skills.control.hand_grasp import backed_off
 
+
 class OffsetPoseParams(BaseModel):
     """Parameters of ``offset_pose``."""
 
@@ -38,7 +39,9 @@ class OffsetPose(py_trees.behaviour.Behaviour):
         p = self.params
         if not self._bb.exists(p.source_key):
             raise BehaviourError(f"{self.name}: blackboard key '{p.source_key}' is not set")
-        T = backed_off(pose_from_value(self._bb.get(p.source_key), self.name, p.source_key), -p.distance_m)
+        T = backed_off(
+            pose_from_value(self._bb.get(p.source_key), self.name, p.source_key), -p.distance_m
+        )
         T.setflags(write=False)
         self._bb.set(p.target_key, T)
         self.feedback_message = f"{p.distance_m * 100:+.1f} cm along z"

@@ -3,7 +3,12 @@
 For every arm the contact (point, inward normal) comes from the blackboard (default
 ``/box/contacts``, written by the point-cloud leaf); the pre-contact pose is ``standoff_m`` back
 along the normal with the tip's z along it. The path is the fPCA human-like reach (eq. 11),
-tracked by the hybrid force/impedance controller with the force loop off.
+tracked by the hybrid force/impedance controller with the force loop off, the plan's pose and
+velocity fed to it at the servo rate (:func:`track_plan`).
+
+Task metrics: per arm the planned path's median jerk and peak speed (sampled at 1 ms), and on
+termination the RMS distance of the tip from its moving target and the executed path's median
+jerk (sampled at 10 ms), via ``skills.metrics``.
 """
 
 from __future__ import annotations
@@ -17,9 +22,15 @@ from pydantic import Field
 
 from behaviours.control.common import ArmsLeaf, HybridLeafParams, contact_pose, hybrid_for
 from behaviours.registry import register_leaf
-from skills.control.hybrid import HybridForceImpedance
+from skills.control.hybrid import HybridForceImpedance, StatusLog
 from skills.control.tracking import PlannedTargets
-from skills.planning.human_like import HumanLikePlanner
+from skills.metrics import median_cartesian_jerk
+from skills.planning.human_like import HumanLikePlan, HumanLikePlanner
+
+METRIC_DT_S = 1e-3
+"""Sample period of the planned path for its jerk metric [s]."""
+METRIC_DECIMATION = 10
+"""Servo steps per sample of the executed tip path for its jerk metric (10 ms at 1 kHz)."""
 
 
 class Plan(Protocol):
@@ -77,6 +88,7 @@ class ReachContacts(ArmsLeaf):
         world = self.ctx.require_world(self.name)
         planner = HumanLikePlanner()
         self._ctls: list[tuple[HybridForceImpedance, PlannedTargets, np.ndarray]] = []
+        self._logs: list[StatusLog] = []
         for arm in self._arms:
             ctl = hybrid_for(world, arm, p, self.name)
             ctl.set_force(p.force_n, enabled=False)
@@ -84,10 +96,24 @@ class ReachContacts(ArmsLeaf):
             T_pre = contact_pose(contacts[arm.name], T0, self.name)
             T_pre[:3, 3] -= p.standoff_m * T_pre[:3, 2]
             plan = planner.plan(T0, T_pre, p.duration_s)
+            self._report_plan(arm.name, plan)
             tracker = track_plan(ctl, plan)
+            log = StatusLog()
+            ctl.monitors.attach(log)
             arm.install(tracker)
             self._ctls.append((ctl, tracker, T_pre))
+            self._logs.append(log)
         self.start_clock()
+
+    def _report_plan(self, arm: str, plan: HumanLikePlan) -> None:
+        """Median jerk and peak speed of the planned path (sampled at 1 ms)."""
+        t = np.arange(0.0, plan.duration_s + 0.5 * METRIC_DT_S, METRIC_DT_S)
+        path = plan.axis_values(t, 0).T
+        speed = np.linalg.norm(plan.axis_values(t, 1), axis=0)
+        report = self.ctx.metrics.report
+        jerk = median_cartesian_jerk(path, METRIC_DT_S)
+        report(f"{self.name}.{arm}.planned_median_jerk_m_s3", round(jerk, 4))
+        report(f"{self.name}.{arm}.planned_peak_speed_m_s", round(float(speed.max()), 4))
 
     def update(self) -> Status:
         """Succeed when the plans have ended and every tip is within tolerance."""
@@ -106,9 +132,31 @@ class ReachContacts(ArmsLeaf):
         return Status.RUNNING
 
     def terminate(self, new_status: Status) -> None:
-        """Leave each arm on its impedance controller at its current target (no plan)."""
-        for arm, (ctl, _, _) in zip(self._arms, getattr(self, "_ctls", []), strict=False):
+        """Leave each arm on its impedance controller at its current target (no plan); report
+        how the tips tracked the plans."""
+        ctls = getattr(self, "_ctls", [])
+        for arm, (ctl, _, _) in zip(self._arms, ctls, strict=False):
             ctl.set_target(
                 ctl.point_pose(arm.state().q) if new_status is not Status.SUCCESS else ctl.target
             )
             arm.install(ctl)
+        for arm, (ctl, _, _), log in zip(
+            self._arms, ctls, getattr(self, "_logs", []), strict=False
+        ):
+            ctl.monitors.detach(log)
+            self._report_tracking(arm.name, log)
+        self._logs = []
+
+    def _report_tracking(self, arm: str, log: StatusLog) -> None:
+        """RMS distance from the moving target and median jerk of the executed tip path."""
+        if len(log.position_m) < 4 * METRIC_DECIMATION:
+            return
+        report = self.ctx.metrics.report
+        err = np.array(log.position_error_m)
+        report(f"{self.name}.{arm}.tracking_rmse_m", round(float(np.sqrt(np.mean(err**2))), 5))
+        path = np.array(log.position_m[::METRIC_DECIMATION])
+        dt = METRIC_DECIMATION * (log.stamp_s[1] - log.stamp_s[0])
+        report(
+            f"{self.name}.{arm}.executed_median_jerk_m_s3",
+            round(median_cartesian_jerk(path, dt), 4),
+        )

@@ -11,6 +11,7 @@ from behaviours.control.common import (
     DlsLeafParams,
     frames_by_role,
     installed_dls,
+    is_reset,
     make_dls,
 )
 from behaviours.registry import register_leaf
@@ -98,5 +99,7 @@ class Release(ArmLeaf):
 
     def terminate(self, new_status: Status) -> None:
         """Stop where the set point is."""
+        if is_reset(self, new_status):
+            return
         if hasattr(self, "_ctl"):
             self._ctl.hold_setpoints()

@@ -19,6 +19,7 @@ from behaviours.control.common import (
     DlsLeafParams,
     frames_by_role,
     installed_dls,
+    is_reset,
     make_dls,
 )
 from behaviours.registry import register_leaf
@@ -121,5 +122,7 @@ class SqueezeToForce(ArmLeaf):
 
     def terminate(self, new_status: Status) -> None:
         """On success keep regulating; otherwise freeze the set points (zero squeeze increment)."""
+        if is_reset(self, new_status):
+            return
         if hasattr(self, "_ctl") and new_status is not Status.SUCCESS:
             self._ctl.hold_setpoints()

@@ -123,8 +123,9 @@ class TrackPose(ArmLeaf):
         return Status.RUNNING
 
     def terminate(self, new_status: Status) -> None:
-        """Hold the arm where it is."""
-        if self._arm is not None and new_status is not Status.RUNNING:
+        """Hold the arm where it is (only when it was tracking: a parent resetting the finished
+        leaf must not override the controller a later leaf installed)."""
+        if self._arm is not None and self.status is Status.RUNNING:
             self._arm.hold()
             if self._ctx is not None:
                 self._ctx.metrics.report(f"{self.name}.retargets", self._retargets)

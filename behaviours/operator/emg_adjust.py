@@ -69,8 +69,6 @@ class EmgAdjust(OperatorLeaf):
         self._cursor = 0
         self._start_s = 0.0
         self._steps = 0
-        self._moves_m: list[float] = []
-        self._classes: dict[str, int] = {}
         self._T_start = np.eye(4)
         self._bb = self.attach_blackboard_client(name=name)
         self._bb.register_key(params.start_pose_key, access=py_trees.common.Access.READ)
@@ -84,8 +82,6 @@ class EmgAdjust(OperatorLeaf):
         self._cursor = view.cursor()
         self._start_s = view.now_s()
         self._steps = 0
-        self._moves_m = []
-        self._classes = {}
         self._correction.reset()
         try:
             T = np.array(self._bb.get(self.params.start_pose_key), dtype=float)
@@ -118,8 +114,6 @@ class EmgAdjust(OperatorLeaf):
             if p.sources and event.source not in p.sources:
                 continue
             emg_class = class_of_event(event.name, event.payload)
-            if emg_class is not None:
-                self._classes[emg_class.value] = self._classes.get(emg_class.value, 0) + 1
             if emg_class == EmgClass.STRONG_FLEXION:
                 self._cursor = view.cursor()
                 self.feedback_message = (
@@ -130,7 +124,6 @@ class EmgAdjust(OperatorLeaf):
                 continue
             step = self._correction.apply(ADJUST_DIRECTION[emg_class])
             self._steps += 1
-            self._moves_m.append(step.direction * step.step_m)
             self._write(step.offset_m)
             if self._metrics is not None:
                 self._metrics.signal(f"{self.name}.offset_m", step.offset_m)
@@ -149,5 +142,3 @@ class EmgAdjust(OperatorLeaf):
         if self._metrics is not None and self._view is not None:
             self._metrics.report(f"{self.name}.steps", self._steps)
             self._metrics.report(f"{self.name}.offset_m", self._correction.offset_m)
-            self._metrics.report(f"{self.name}.moves_m", list(self._moves_m))
-            self._metrics.report(f"{self.name}.classes", dict(self._classes))

@@ -32,6 +32,12 @@ class RankGraspPointsParams(WorkspaceParams):
     pregrasp_m: float = Field(
         0.10, gt=0.0, le=0.5, description="pre-grasp distance back along the approach [m]"
     )
+    min_extent_m: float = Field(
+        0.0,
+        ge=0.0,
+        le=1.0,
+        description="ignore objects shorter than this along their main axis [m] (0: any object)",
+    )
     grasp_key: str = bb_write("/grasp/pose", "grasp frame in the world (4x4) [m], z approach")
     pregrasp_key: str = bb_write("/grasp/pregrasp_pose", "pre-grasp hand pose (4x4) [m]")
     object_key: str = bb_write(
@@ -66,7 +72,15 @@ class RankGraspPoints(DepthImageLeaf):
         if not res.objects:
             self.feedback_message = f"camera '{p.camera}': {res.message}"
             return Status.FAILURE
-        best = res.objects[0]
+        objects = [o for o in res.objects if o.extent_m >= p.min_extent_m]
+        if not objects:
+            extents = [round(o.extent_m, 3) for o in res.objects]
+            self.feedback_message = (
+                f"camera '{p.camera}': no object of {len(res.objects)} is at least "
+                f"{p.min_extent_m} m long (extents {extents} m)"
+            )
+            return Status.FAILURE
+        best = objects[0]
         T = read_only_copy(best.T_world_grasp)
         T_pre = read_only_copy(best.T_world_pregrasp)
         self._bb.set(p.grasp_key, T)

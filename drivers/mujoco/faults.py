@@ -196,6 +196,7 @@ class FaultInjector:
         self.latency_steps = round(faults.latency_s / servo_dt_s)
         self._slip_geoms: np.ndarray = np.zeros(0, dtype=int)
         self._slip_friction = np.zeros((0, 3))
+        self._slip_priority: np.ndarray = np.zeros(0, dtype=int)
         self._slip_on = False
         if faults.slip is not None:
             try:
@@ -206,6 +207,7 @@ class FaultInjector:
                 ) from e
             self._slip_geoms = np.flatnonzero(model.geom_bodyid == body)
             self._slip_friction = model.geom_friction[self._slip_geoms].copy()
+            self._slip_priority = model.geom_priority[self._slip_geoms].copy()
         self._occluders = [
             model.geom(occluder_geom_name(k)).id for k in range(len(faults.occluders))
         ]
@@ -226,6 +228,12 @@ class FaultInjector:
             self._slip_on = slip.active(t_s)
             scale = slip.friction_scale if self._slip_on else 1.0
             self._model.geom_friction[self._slip_geoms, 0] = self._slip_friction[:, 0] * scale
+            # MuJoCo takes the larger friction of two touching geoms of equal priority: while
+            # slipping, the object's geoms take priority so that their lowered friction counts
+            priority = int(self._model.geom_priority.max()) + 1
+            self._model.geom_priority[self._slip_geoms] = (
+                priority if self._slip_on else self._slip_priority
+            )
         for gid, occ in zip(self._occluders, self.options.occluders, strict=True):
             self._model.geom_rgba[gid, 3] = 1.0 if occ.active(t_s) else 0.0
         for eq, qadr, stuck in self._stuck:

@@ -14,7 +14,9 @@ Around a point of interest ``cr`` rigidly attached to the tip (offset ``r`` in t
   ``D = zeta (Lambda^1/2 K^1/2 + K^1/2 Lambda^1/2)``.
 - ``rho_imp`` (adaptive stiffness) fades the stiffness along ``z`` from 1 when the point is more
   than ``delta_imp`` (1 cm) from its target along ``z`` (either side) to 0 at the target, so the
-  force loop alone sets the squeeze while a target moved away still pulls the tip back.
+  force loop alone sets the squeeze while a target moved away still pulls the tip back. With
+  the force loop off the controller is a plain impedance (``rho_imp = 1``), so a tip tracks
+  its target along z too.
 - ``rho_frc`` (disabling factor) fades the force command from 1 at the contact point to 0 when
   the point of interest is ``delta_frc`` (5 cm) or more away from it, so an arm pulled off the
   object stops pushing. The contact point is the target's position unless
@@ -218,9 +220,7 @@ class HybridForceImpedance:
         self.status = HybridStatus()
         self.monitors = MonitorList()
 
-    def set_target(
-        self, T_world_point: np.ndarray, velocity_m_s: np.ndarray | None = None
-    ) -> None:
+    def set_target(self, T_world_point: np.ndarray, velocity_m_s: np.ndarray | None = None) -> None:
         """Retarget the point of interest's pose (4x4, copied; z into the object).
 
         Args:
@@ -248,6 +248,16 @@ class HybridForceImpedance:
     def target(self) -> np.ndarray | None:
         """The current target (a copy) or None."""
         return None if self._target is None else self._target.copy()
+
+    @property
+    def force_n(self) -> float:
+        """The current f_d [N]."""
+        return self._force_n
+
+    @property
+    def force_enabled(self) -> bool:
+        """Whether the force loop is on."""
+        return self._force_enabled
 
     def set_force(self, force_n: float, enabled: bool = True) -> None:
         """Retarget f_d [N]; ``enabled=False`` turns the force loop off (pure impedance)."""
@@ -302,7 +312,7 @@ class HybridForceImpedance:
         Re = R @ T_d[:3, :3].T
         e_o = 0.5 * np.array([Re[2, 1] - Re[1, 2], Re[0, 2] - Re[2, 0], Re[1, 0] - Re[0, 1]])
         dist = math.sqrt(float(e_p @ e_p))
-        r_imp = rho_imp(abs(float(e_p @ z)), p.delta_imp_m)
+        r_imp = rho_imp(abs(float(e_p @ z)), p.delta_imp_m) if self._force_enabled else 1.0
         if self._contact is None:
             d_contact = dist
         else:

@@ -236,3 +236,58 @@ class MinimumJerkPlan:
         if u <= 0.0 or u >= 1.0:
             return np.zeros(3)
         return np.asarray(30.0 * u**2 * (1.0 - u) ** 2 / self.duration_s * self._dp)
+
+
+class GuardedApproachPlan:
+    """A guarded move onto a contact: minimum jerk to a point ``near_m`` short of it, then a
+    constant creep at ``speed_m_s`` along the contact's z axis, up to ``overshoot_m`` past it.
+
+    The creep is meant to be stopped by touch detection (the caller's); the slow, steady speed
+    makes the touch gentle wherever the real surface lies within the creep.
+    """
+
+    def __init__(
+        self,
+        T_start: np.ndarray,
+        T_contact: np.ndarray,
+        duration_s: float,
+        near_m: float = 0.015,
+        speed_m_s: float = 0.02,
+        overshoot_m: float = 0.03,
+    ) -> None:
+        """Args:
+        T_start: start pose (4x4).
+        T_contact: contact pose (4x4), z into the surface.
+        duration_s: duration of the minimum-jerk part [s] (> 0).
+        near_m: where the creep starts, short of the contact along z [m] (>= 0).
+        speed_m_s: creep speed [m/s] (> 0).
+        overshoot_m: how far past the contact the creep goes [m] (>= 0).
+        """
+        if speed_m_s <= 0 or near_m < 0 or overshoot_m < 0:
+            raise SkillError(
+                f"guarded approach: need speed > 0, near >= 0, overshoot >= 0; got "
+                f"{speed_m_s}, {near_m}, {overshoot_m}"
+            )
+        self._z = np.array(T_contact, dtype=float)[:3, 2]
+        self._T_near = np.array(T_contact, dtype=float)
+        self._T_near[:3, 3] -= near_m * self._z
+        self._move = MinimumJerkPlan(T_start, self._T_near, duration_s)
+        self._speed = float(speed_m_s)
+        self.creep_start_s = float(duration_s)
+        self.duration_s = self.creep_start_s + (near_m + overshoot_m) / self._speed
+
+    def pose_at(self, t_s: float) -> np.ndarray:
+        """The pose (4x4) at ``t_s`` (clamped to [0, T])."""
+        if t_s <= self.creep_start_s:
+            return self._move.pose_at(t_s)
+        T = self._T_near.copy()
+        T[:3, 3] += self._speed * (min(t_s, self.duration_s) - self.creep_start_s) * self._z
+        return T
+
+    def velocity_at(self, t_s: float) -> np.ndarray:
+        """The linear velocity (3,) [m/s] at ``t_s`` (zero outside [0, T])."""
+        if t_s <= self.creep_start_s:
+            return self._move.velocity_at(t_s)
+        if t_s >= self.duration_s:
+            return np.zeros(3)
+        return np.asarray(self._speed * self._z)

@@ -9,7 +9,7 @@
 #   21-24 s  moves the box 5 cm forward and 12 cm to the left
 #   25 s     hands together (pause); the box holds while the hands wander (27-29 s)
 #   31 s     hands together again (resume)
-#   33-37 s  lowers the box onto the table (the workspace floor, z = 1.0 m, stops it there)
+#   33-37 s  lowers the box to just above the table (the workspace floor, z = 1.01 m, stops it)
 #   38 s     hands far apart (release); the robot releases and homes the arms
 skeleton:
   rate_hz: 30
@@ -43,6 +43,6 @@ skeleton:
     - {t: 41.0, pose: standing}
   box_pose:
     offset_m: [0.08, 0.0, 0.03]           # hold_box midpoint (0.42, 0, 1.12) -> (0.50, 0, 1.15)
-    workspace_min_m: [0.35, -0.25, 1.0]   # the floor keeps the box on (not in) the table
+    workspace_min_m: [0.35, -0.25, 1.01]  # floor: 5 mm above the tallest box resting on the table
     workspace_max_m: [0.70, 0.25, 1.35]
     max_speed_m_s: 0.25

@@ -11,6 +11,7 @@ name: emg_grasp
 description: "System C: ranked grasp points, pre-grasp, approach, EMG depth correction, grasp, lift"
 scene: arm_hand
 parameters:
+  min_object_extent_m: {default: 0.17, description: "shortest object (along its main axis) to grasp [m]"}
   pregrasp_m: {default: 0.10, description: "pre-grasp distance back along the approach [m] (paper)"}
   approach_m: {default: 0.05, description: "where the approach stops, short of the grasp [m]"}
   emg_timeout_s: {default: 20.0, description: "fail (arm held, hand open) without a grasp command [s]"}
@@ -26,12 +27,14 @@ root:
     selected: [task]
     children:
       - lift_monitor: {name: grasp_metrics, object: can, min_lift_m: 0.08, hold_s: 2.0}
+      - emg_monitor: {name: emg_commands}
       - sequence:
           name: task
           memory: true
           children:
             - open_hand: {name: open_at_start}
-            - rank_grasp_points: {name: rank, pregrasp_m: $pregrasp_m}
+            - rank_grasp_points:  # the can (23 cm seen as ~22 cm) and not the boxes (12 cm at most)
+                {name: rank, pregrasp_m: $pregrasp_m, min_extent_m: $min_object_extent_m}
             - hand_grasp_pose:
                 {name: hand_poses, approach: robot, pregrasp_m: $pregrasp_m, approach_m: $approach_m}
             - move_to_pose:
@@ -67,12 +70,17 @@ root:
                             source_key: /hand/target_pose
                             target_key: /hand/final_pose
                             distance_m: $final_approach_m
-                        - move_to_pose:
+                        - parallel:
                             name: final_approach
-                            arm: arm
-                            target_key: /hand/final_pose
-                            max_speed_m_s: 0.05
-                            timeout_s: 5.0
+                            policy: success_on_one
+                            children:
+                              - move_to_pose:
+                                  name: advance
+                                  arm: arm
+                                  target_key: /hand/final_pose
+                                  max_speed_m_s: 0.05
+                                  timeout_s: 5.0
+                              - wait_for_contact: {name: touch, gripper: hand}
                         - close_hand: {name: grasp, gripper: hand}
                         - parallel:
                             name: guarded_lift

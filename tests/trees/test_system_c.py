@@ -1,0 +1,143 @@
+"""System C end to end: ``trees/system_c/emg_grasp.yaml`` on the ``arm_hand`` scene, scripted EMG.
+
+Each run goes through the executive's loader, timeline and runner on the real MuJoCo scene:
+rendered depth -> grasp ranking -> pre-grasp -> approach -> EMG correction (synthetic EMG decoded
+with the calibration file) -> grasp -> lift -> hold.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import py_trees
+import pytest
+
+from drivers.descriptions.allegro import HAND_OPEN
+from drivers.interfaces import World
+from drivers.mujoco.controllers import HoldPosition
+from drivers.scenes import build_world
+from executive.diagnostics import Problems
+from executive.loader import load_tree
+from executive.runner import Outcome, Runner, RunOptions, RunResult
+from executive.timeline import load_timeline
+
+SYSTEM_C = Path(__file__).resolve().parents[2] / "trees" / "system_c"
+TREE = SYSTEM_C / "emg_grasp.yaml"
+
+
+def _run(
+    timeline: str, overrides: list[str] | None = None, max_time_s: float = 40.0
+) -> tuple[RunResult, Runner, World]:
+    tree = load_tree(TREE, overrides)
+    assert tree.scene == "arm_hand"
+    problems = Problems()
+    sources = load_timeline(SYSTEM_C / timeline, 0, problems)
+    problems.raise_if_any()
+    world = build_world(tree.scene, 0, {})
+    runner = Runner(tree, world, sources, RunOptions(max_time_s=max_time_s, seed=0))
+    return runner.run(), runner, world
+
+
+def _hand_frame(world: World) -> np.ndarray:
+    arm = world.robot.arms["arm"]
+    return arm.frame_pose(arm.frames["gripper"])
+
+
+def _assert_hand_open(world: World) -> None:
+    hand = world.robot.grippers["hand"]
+    q_open = np.array([HAND_OPEN[j] for j in hand.finger_joint_names])
+    state = hand.state()
+    assert np.max(np.abs(state.q - q_open)) < 0.05
+    assert state.contact_force_n == 0.0
+
+
+@pytest.fixture(scope="module")
+def nominal() -> tuple[RunResult, Runner, World]:
+    return _run("operator_emg.yaml")
+
+
+def test_every_tree_file_in_system_c_validates_and_every_timeline_loads() -> None:
+    trees = [p for p in sorted(SYSTEM_C.glob("*.yaml")) if "root:" in p.read_text()]
+    timelines = [p for p in sorted(SYSTEM_C.glob("*.yaml")) if p.read_text().count("\nemg:")]
+    assert [p.name for p in trees] == ["emg_grasp.yaml"]
+    assert len(timelines) == 3
+    for path in trees:
+        assert load_tree(path).scene == "arm_hand"
+    for path in timelines:
+        problems = Problems()
+        sources = load_timeline(path, 0, problems)
+        problems.raise_if_any()
+        assert sources
+
+
+def test_nominal_run_grasps_the_standing_can_lifts_it_and_holds_it(nominal) -> None:
+    result, _, world = nominal
+    m = result.metrics
+    assert result.outcome == Outcome.SUCCESS, m
+    assert m["correct.steps"] == 1
+    assert m["correct.offset_m"] == pytest.approx(0.05)
+    assert m["emg_commands.classes"] == {"strong_flexion": 1, "weak_flexion": 1}
+    assert m["grasp.contact_force_n"] > 5.0
+    assert m["grasp_metrics.success"] is True
+    assert m["grasp_metrics.max_lift_m"] >= 0.08
+    assert m["grasp_metrics.held_s"] >= 2.0
+    assert "slip_guard.tripped_s" not in m
+    # the can is still in the hand at the end; the wrap holds it off-centre, so it tilts
+    assert world.robot.grippers["hand"].state().contact_force_n > 5.0
+    assert m["grasp_metrics.tilt_deg"] < 40.0
+    assert world.object_pose("can")[2, 2] > np.cos(np.radians(40.0))
+
+
+def test_bisecting_operator_moves_the_hand_5_then_2_5_then_1_25_cm_in_alternating_directions() -> (
+    None
+):
+    result, runner, _ = _run("operator_emg_bisect.yaml")
+    m = result.metrics
+    assert result.outcome == Outcome.SUCCESS, m
+    assert m["correct.steps"] == 3
+    assert m["correct.offset_m"] == pytest.approx(0.0375)
+    assert m["emg_commands.classes"] == {
+        "strong_flexion": 1,
+        "weak_extension": 1,
+        "weak_flexion": 2,
+    }
+    offsets = [s.value for s in runner.metrics.samples("correct.offset_m")]
+    assert offsets == pytest.approx([0.05, 0.025, 0.0375])
+    assert np.diff([0.0, *offsets]) == pytest.approx([0.05, -0.025, 0.0125])
+    # the arm followed each corrected target along the approach axis before the grasp
+    T_approach = np.asarray(py_trees.blackboard.Blackboard.get("/hand/approach_pose"))
+    reached = [np.asarray(s.value) for s in runner.metrics.samples("follow_target.reached_xyz_m")]
+    along = [float((p - T_approach[:3, 3]) @ T_approach[:3, 2]) for p in reached]
+    assert along == pytest.approx([0.0, 0.05, 0.025, 0.0375], abs=0.004)
+    assert m["grasp_metrics.success"] is True
+
+
+def test_no_strong_flexion_times_out_with_the_hand_open_and_the_arm_held() -> None:
+    result, _, world = _run("operator_emg_no_grasp.yaml", ["emg_timeout_s=5.0"])
+    m = result.metrics
+    assert result.outcome == Outcome.FAILURE
+    assert result.sim_time_s == pytest.approx(6.45 + 5.0, abs=0.5)
+    assert m["correct.steps"] == 1
+    assert m["grasp_metrics.max_lift_m"] < 0.005
+    assert "grasp.contact_force_n" not in m  # the hand never closed
+    _assert_hand_open(world)
+    arm = world.robot.arms["arm"]
+    assert isinstance(arm.controller, HoldPosition)
+    before = _hand_frame(world)
+    world.advance(0.5)
+    assert np.linalg.norm(_hand_frame(world)[:3, 3] - before[:3, 3]) < 1e-3
+    assert np.max(np.abs(arm.state().dq)) < 0.01
+
+
+def test_lost_hand_contact_during_the_lift_opens_the_hand_and_retracts() -> None:
+    # a contact threshold above any force the hand makes: the guard reads the lift as a slip
+    result, _, world = _run("operator_emg.yaml", ["min_contact_n=500.0"])
+    m = result.metrics
+    assert result.outcome == Outcome.FAILURE
+    assert "slip_guard.tripped_s" in m
+    assert m["grasp_metrics.success"] is False
+    _assert_hand_open(world)
+    # retracted 10 cm up from where the lift stopped, the can left on the table
+    assert _hand_frame(world)[2, 3] > world.object_pose("can")[2, 3] + 0.08
+    assert world.object_pose("can")[2, 3] == pytest.approx(0.30 + 0.23 / 2, abs=0.01)

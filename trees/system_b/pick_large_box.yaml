@@ -1,0 +1,162 @@
+# System B: two torque-controlled Pandas 1.3 m apart pick a large box (40.5 x 42 x 31 cm,
+# 0.78 kg) found in the RGB-D point cloud, squeezing it between their soft tips with hybrid
+# force/impedance control (the momentum observer as the force sensor), lift it, hold it, put it
+# down, let go and go home. Run it with
+#   ambidex run trees/system_b/pick_large_box.yaml --events trees/system_b/events.yaml
+# and an abort during the lift with --events trees/system_b/events_abort.yaml.
+#
+# Abort decision: an `abort` event at any time (also while waiting for start) fails the task
+# branch through the abort monitor beside it; the running step is halted (its terminate leaves
+# the arm on its impedance controller at a held target) and the fallback `safe_stop` releases
+# the squeeze, backs the tips off and fails, so the run ends with outcome failure (exit code 1)
+# with the box released and the arms held clear of it. A guard trip or a failed step takes
+# the same fallback. The tree handles the abort instead of the executive's exit event, because
+# an exit event halts the tree and closes the world without letting go of the box.
+#
+# Departure from the paper: the contacts are placed `grasp_height_m` above the estimated
+# centroid (offset_contacts). Through the centroid, the few millimetres of centroid error of a
+# one-view estimate leave a gravity moment about the line between the point contacts, and the
+# simulated soft tips' torsional friction creeps under it: with grasp_height_m = 0 the box
+# turns by 8-10 deg in the 4.5 s it is held up. Above the centroid it hangs below the contact
+# line (a stable pendulum) and settles at about 3 deg. `--set grasp_height_m=0.0` runs the
+# paper's contacts.
+name: pick_large_box
+description: "System B: dual-arm pick of a large box with hybrid force/impedance control"
+scene: dual_panda
+parameters:
+  start_timeout_s: {default: 30.0, description: "how long to wait for the start event [s]"}
+  grasp_height_m: {default: 0.05, description: "contacts this far above the centroid [m]"}
+  standoff_m: {default: 0.08, description: "pre-contact distance in front of each face [m]"}
+  reach_s: {default: 2.5, description: "duration of the human-like reach [s]"}
+  approach_s: {default: 1.0, description: "time from pre-contact to the contact [s]"}
+  force_n: {default: 10.0, description: "desired squeeze force f_d of each tip [N]"}
+  lift_m: {default: 0.10, description: "lift height [m]"}
+  lower_m: {default: -0.10, description: "put-down displacement: minus the lift height [m]"}
+  lift_s: {default: 2.0, description: "duration of the lift and of the put-down [s]"}
+  hold_s: {default: 2.0, description: "time the box is held up [s]"}
+  min_force_n: {default: 5.0, description: "lost contact below this force [N]"}
+  max_force_n: {default: 25.0, description: "force out of range above this [N]"}
+record: [/task/phase]
+root:
+  selector:
+    name: pick_or_safe_stop
+    memory: true
+    children:
+      - parallel:
+          name: task_until_abort
+          policy: success_on_selected
+          selected: [task]
+          children:
+            - sequence:
+                name: task
+                children:
+                  - set_blackboard: {name: phase_wait_start, key: /task/phase, value: wait_start}
+                  - wait_for_event: {name: wait_start, event: start, timeout_s: $start_timeout_s}
+                  - set_blackboard: {name: phase_perceive, key: /task/phase, value: perceive}
+                  - estimate_box_cloud: {name: estimate_box}
+                  - offset_contacts:
+                      name: grasp_above_centroid
+                      offset_m: [0.0, 0.0, $grasp_height_m]
+                      output_key: /box/grasp_contacts
+                  - set_blackboard: {name: phase_reach, key: /task/phase, value: reach}
+                  - parallel:
+                      name: reach_guarded
+                      policy: success_on_selected
+                      selected: [reach]
+                      children:
+                        - reach_contacts:
+                            name: reach
+                            contacts_key: /box/grasp_contacts
+                            standoff_m: $standoff_m
+                            duration_s: $reach_s
+                            tolerance_m: 0.002
+                        - include:
+                            file: subtrees/limit_guards.yaml
+                            parameters: {step: reach}
+                  - set_blackboard: {name: phase_squeeze, key: /task/phase, value: squeeze}
+                  - parallel:
+                      name: squeeze_guarded
+                      policy: success_on_selected
+                      selected: [squeeze]
+                      children:
+                        - hybrid_squeeze:
+                            name: squeeze
+                            contacts_key: /box/grasp_contacts
+                            force_n: $force_n
+                            approach_s: $approach_s
+                        - include:
+                            file: subtrees/contact_guards.yaml
+                            parameters:
+                              step: squeeze
+                              min_force_n: $min_force_n
+                              max_force_n: $max_force_n
+                  - parallel:
+                      name: held_guarded
+                      policy: success_on_selected
+                      selected: [held]
+                      children:
+                        - sequence:
+                            name: held
+                            children:
+                              - set_blackboard: {name: phase_lift, key: /task/phase, value: lift}
+                              - hybrid_move_object:
+                                  name: lift
+                                  displacement_m: [0.0, 0.0, $lift_m]
+                                  duration_s: $lift_s
+                                  force_n: $force_n
+                                  object: box
+                                  object_start_key: /metrics/box_before_lift
+                              - set_blackboard: {name: phase_hold, key: /task/phase, value: hold}
+                              - hybrid_move_object:
+                                  name: hold
+                                  displacement_m: [0.0, 0.0, 0.0]
+                                  duration_s: $hold_s
+                                  settle_s: 0.0
+                                  force_n: $force_n
+                                  object: box
+                                  object_reference_key: /metrics/box_before_lift
+                              - set_blackboard:
+                                  name: phase_put_down
+                                  key: /task/phase
+                                  value: put_down
+                              - hybrid_move_object:
+                                  name: put_down
+                                  displacement_m: [0.0, 0.0, $lower_m]
+                                  duration_s: $lift_s
+                                  force_n: $force_n
+                                  object: box
+                                  object_reference_key: /metrics/box_before_lift
+                        - include:
+                            file: subtrees/contact_guards.yaml
+                            parameters:
+                              step: held
+                              min_force_n: $min_force_n
+                              max_force_n: $max_force_n
+                  - set_blackboard: {name: phase_release, key: /task/phase, value: release}
+                  - parallel:
+                      name: release_guarded
+                      policy: success_on_selected
+                      selected: [release]
+                      children:
+                        - hybrid_release: {name: release, distance_m: $standoff_m}
+                        - include:
+                            file: subtrees/limit_guards.yaml
+                            parameters: {step: release}
+                  - set_blackboard: {name: phase_home, key: /task/phase, value: home}
+                  - parallel:
+                      name: home_guarded
+                      policy: success_on_selected
+                      selected: [go_home]
+                      children:
+                        - home: {name: go_home, arm: both}
+                        - include:
+                            file: subtrees/limit_guards.yaml
+                            parameters: {step: home}
+                  - set_blackboard: {name: phase_done, key: /task/phase, value: done}
+            - success_is_failure:
+                name: abort_monitor
+                children:
+                  - wait_for_event: {name: wait_abort, event: abort}
+      - include:
+          file: subtrees/safe_stop.yaml
+          parameters: {retreat_m: $standoff_m}
