@@ -5,23 +5,19 @@ driver's finger servos are torque-limited, so closing fingers stop on the object
 finger joints: the hand has settled when no finger joint moved faster than
 ``settled_speed_rad_s`` (on average) for ``settle_s``. ``close_hand`` succeeds when it settled
 with at least ``min_force_n`` of contact force (or, with ``require_contact: false``, settled at
-all) and fails when it closed on nothing; ``open_hand`` succeeds once settled. Halted before that, both leave the
-fingers where they are (commanded to the measured configuration).
+all) and fails when it closed on nothing; ``open_hand`` succeeds once settled. Halted before
+that, both leave the fingers where they are (commanded to the measured configuration).
 """
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
-import py_trees
 from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
 
-from ambidex.errors import BehaviourError
-from behaviours.context import LeafContext, context_from_kwargs
+from behaviours.control.gripper_leaf import GripperLeaf
 from behaviours.registry import register_leaf
-from drivers.interfaces import Gripper, GripperState
+from drivers.interfaces import GripperState
 
 
 class HandParams(BaseModel):
@@ -45,36 +41,16 @@ class CloseHandParams(HandParams):
     require_contact: bool = Field(True, description="fail when the hand closes on nothing")
 
 
-class _HandLeaf(py_trees.behaviour.Behaviour):
+class _HandLeaf(GripperLeaf):
     """Command the hand once, then succeed when the fingers have settled (subclass decides)."""
 
     params: HandParams
 
     def __init__(self, name: str, params: HandParams) -> None:
-        super().__init__(name)
-        self.params = params
-        self._ctx: LeafContext | None = None
-        self._gripper: Gripper | None = None
+        super().__init__(name, params)
         self._start_s = 0.0
         self._ref: GripperState | None = None
         self.finger_speed_rad_s = 0.0
-
-    def setup(self, **kwargs: Any) -> None:
-        """Take the gripper from the context."""
-        self._ctx = context_from_kwargs(kwargs, self.name)
-        self._gripper = self._ctx.gripper(self.params.gripper, self.name)
-
-    @property
-    def gripper(self) -> Gripper:
-        if self._gripper is None:
-            raise BehaviourError(f"{self.name}: ticked before setup()")
-        return self._gripper
-
-    @property
-    def ctx(self) -> LeafContext:
-        if self._ctx is None:
-            raise BehaviourError(f"{self.name}: ticked before setup()")
-        return self._ctx
 
     def command(self) -> None:
         raise NotImplementedError

@@ -70,7 +70,8 @@ class HybridRelease(ArmsLeaf):
         self._retreat_start_s = 0.0
         self.start_clock()
 
-    def _start_retreat(self, r: _Retreat) -> None:
+    def _start_retreat(self, r: _Retreat) -> tuple[MinimumJerkPlan, np.ndarray]:
+        """Force loop off; plan the retreat from where the tip is, back along its z axis."""
         r.ctl.set_force(0.0, enabled=False)
         T0 = r.ctl.point_pose(r.arm.state().q)
         goal = T0.copy()
@@ -78,6 +79,7 @@ class HybridRelease(ArmsLeaf):
         r.plan = MinimumJerkPlan(T0, goal, self.params.duration_s)
         r.goal = goal
         self._retreat_start_s = self.elapsed_s()
+        return r.plan, goal
 
     def update(self) -> Status:
         """Ramp, then retreat; succeed when every tip has backed off."""
@@ -92,13 +94,13 @@ class HybridRelease(ArmsLeaf):
             return Status.RUNNING
         errors = []
         for r in self._retreats:
-            if r.plan is None:
-                self._start_retreat(r)
-            assert r.plan is not None and r.goal is not None
+            plan, goal = (
+                self._start_retreat(r) if r.plan is None or r.goal is None else (r.plan, r.goal)
+            )
             tr = t - self._retreat_start_s
-            r.ctl.set_target(r.plan.pose_at(tr), r.plan.velocity_at(tr))
+            r.ctl.set_target(plan.pose_at(tr), plan.velocity_at(tr))
             x = r.ctl.point_pose(r.arm.state().q)[:3, 3]
-            errors.append(float(np.linalg.norm(x - r.goal[:3, 3])))
+            errors.append(float(np.linalg.norm(x - goal[:3, 3])))
         worst = max(errors, default=0.0)
         retreat_done = not self._retreats or t - self._retreat_start_s >= p.duration_s
         if retreat_done and worst <= p.tolerance_m:

@@ -21,7 +21,13 @@ import numpy as np
 from py_trees.common import Status
 from pydantic import Field
 
-from behaviours.control.common import ArmsLeaf, HybridLeafParams, contact_pose, hybrid_for
+from behaviours.control.common import (
+    ArmsLeaf,
+    HybridLeafParams,
+    contact_pose,
+    hybrid_for,
+    is_reset,
+)
 from behaviours.control.reach_contacts import track_plan
 from behaviours.registry import register_leaf
 from skills.control.hybrid import HybridForceImpedance
@@ -145,8 +151,9 @@ class HybridSqueeze(ArmsLeaf):
         return Status.RUNNING
 
     def terminate(self, new_status: Status) -> None:
-        """On failure or halt: hold each tip where it is with the force loop off."""
-        if new_status is Status.SUCCESS:
+        """On failure or halt: hold each tip where it is with the force loop off (on success,
+        and on a reset after the leaf finished, the squeeze keeps running)."""
+        if new_status is Status.SUCCESS or is_reset(self, new_status):
             return
         for arm, ctl in zip(self._arms, self._ctls, strict=False):
             ctl.set_force(self.params.force_n, enabled=False)

@@ -20,7 +20,13 @@ import numpy as np
 from py_trees.common import Status
 from pydantic import Field
 
-from behaviours.control.common import ArmsLeaf, HybridLeafParams, contact_pose, hybrid_for
+from behaviours.control.common import (
+    ArmsLeaf,
+    HybridLeafParams,
+    contact_pose,
+    hybrid_for,
+    is_reset,
+)
 from behaviours.registry import register_leaf
 from skills.control.hybrid import HybridForceImpedance, StatusLog
 from skills.control.tracking import PlannedTargets
@@ -133,7 +139,9 @@ class ReachContacts(ArmsLeaf):
 
     def terminate(self, new_status: Status) -> None:
         """Leave each arm on its impedance controller at its current target (no plan); report
-        how the tips tracked the plans."""
+        how the tips tracked the plans. A reset after the leaf finished commands nothing."""
+        if is_reset(self, new_status):
+            return
         ctls = getattr(self, "_ctls", [])
         for arm, (ctl, _, _) in zip(self._arms, ctls, strict=False):
             ctl.set_target(

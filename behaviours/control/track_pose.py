@@ -26,7 +26,7 @@ from skills.control.tracking import SmoothedTargets
 
 
 class TrackPoseParams(DlsLeafParams):
-    """Parameters of ``track_pose`` (``timeout_s``: longest time to reach a new target)."""
+    """Parameters of ``track_pose``."""
 
     arm: str = Field("arm", min_length=1, description="joint group that moves")
     frame_role: str = Field("gripper", min_length=1, description="role of the frame to move")
@@ -36,6 +36,9 @@ class TrackPoseParams(DlsLeafParams):
     max_jerk_m_s3: float = Field(5.0, gt=0, description="smoother jerk limit [m/s^3]")
     max_angular_speed_rad_s: float = Field(0.6, gt=0, description="smoother [rad/s]")
     position_tolerance_m: float = Field(0.003, gt=0, description="reached radius [m]")
+    timeout_s: float = Field(
+        10.0, gt=0, description="fail when a new target is not reached within this long [s]"
+    )
 
 
 @register_leaf("track_pose", TrackPoseParams, category="control")

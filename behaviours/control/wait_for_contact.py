@@ -8,16 +8,11 @@ the palm does not push the object away before the fingers close.
 
 from __future__ import annotations
 
-from typing import Any
-
-import py_trees
 from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
 
-from ambidex.errors import BehaviourError
-from behaviours.context import LeafContext, context_from_kwargs
+from behaviours.control.gripper_leaf import GripperLeaf
 from behaviours.registry import register_leaf
-from drivers.interfaces import Gripper
 
 
 class WaitForContactParams(BaseModel):
@@ -29,28 +24,17 @@ class WaitForContactParams(BaseModel):
 
 
 @register_leaf("wait_for_contact", WaitForContactParams, category="control")
-class WaitForContact(py_trees.behaviour.Behaviour):
+class WaitForContact(GripperLeaf):
     """RUNNING until the hand's contact force reaches ``min_force_n``, then SUCCESS."""
 
-    def __init__(self, name: str, params: WaitForContactParams) -> None:
-        super().__init__(name)
-        self.params = params
-        self._ctx: LeafContext | None = None
-        self._gripper: Gripper | None = None
-
-    def setup(self, **kwargs: Any) -> None:
-        """Take the hand from the context."""
-        self._ctx = context_from_kwargs(kwargs, self.name)
-        self._gripper = self._ctx.gripper(self.params.gripper, self.name)
+    params: WaitForContactParams
 
     def update(self) -> Status:
         """SUCCESS on contact."""
-        if self._gripper is None or self._ctx is None:
-            raise BehaviourError(f"{self.name}: ticked before setup()")
-        force = self._gripper.state().contact_force_n
+        force = self.gripper.state().contact_force_n
         if force >= self.params.min_force_n:
             self.feedback_message = f"touched: {force:.2f} N"
-            self._ctx.metrics.report(f"{self.name}.touched_s", round(self._ctx.events.now_s(), 3))
+            self.ctx.metrics.report(f"{self.name}.touched_s", round(self.ctx.events.now_s(), 3))
             return Status.SUCCESS
         self.feedback_message = f"no contact ({force:.2f} N)"
         return Status.RUNNING

@@ -11,16 +11,11 @@ the grasp), and a fall is a loss of contact before it is a height error.
 
 from __future__ import annotations
 
-from typing import Any
-
-import py_trees
 from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
 
-from ambidex.errors import BehaviourError
-from behaviours.context import LeafContext, context_from_kwargs
+from behaviours.control.gripper_leaf import GripperLeaf
 from behaviours.registry import register_leaf
-from drivers.interfaces import Gripper
 
 
 class HandContactGuardParams(BaseModel):
@@ -35,21 +30,15 @@ class HandContactGuardParams(BaseModel):
 
 
 @register_leaf("hand_contact_guard", HandContactGuardParams, category="guards")
-class HandContactGuard(py_trees.behaviour.Behaviour):
+class HandContactGuard(GripperLeaf):
     """RUNNING while the hand holds the object; FAILURE once its contact is lost."""
 
+    params: HandContactGuardParams
+
     def __init__(self, name: str, params: HandContactGuardParams) -> None:
-        super().__init__(name)
-        self.params = params
-        self._ctx: LeafContext | None = None
-        self._gripper: Gripper | None = None
+        super().__init__(name, params)
         self._low_since_s: float | None = None
         self._min_seen_n = float("inf")
-
-    def setup(self, **kwargs: Any) -> None:
-        """Take the hand from the context."""
-        self._ctx = context_from_kwargs(kwargs, self.name)
-        self._gripper = self._ctx.gripper(self.params.gripper, self.name)
 
     def initialise(self) -> None:
         """Start watching."""
@@ -58,11 +47,9 @@ class HandContactGuard(py_trees.behaviour.Behaviour):
 
     def update(self) -> Status:
         """FAILURE when the contact force stayed below the threshold for the grace time."""
-        if self._gripper is None or self._ctx is None:
-            raise BehaviourError(f"{self.name}: ticked before setup()")
         p = self.params
-        now = self._ctx.events.now_s()
-        force = self._gripper.state().contact_force_n
+        now = self.ctx.events.now_s()
+        force = self.gripper.state().contact_force_n
         self._min_seen_n = min(self._min_seen_n, force)
         if force >= p.min_force_n:
             self._low_since_s = None
@@ -75,7 +62,7 @@ class HandContactGuard(py_trees.behaviour.Behaviour):
                 f"contact lost on '{p.gripper}': {force:.2f} N < {p.min_force_n} N "
                 f"for {now - self._low_since_s:.2f} s"
             )
-            self._ctx.metrics.report(f"{self.name}.tripped_s", round(now, 3))
+            self.ctx.metrics.report(f"{self.name}.tripped_s", round(now, 3))
             return Status.FAILURE
         self.feedback_message = f"contact low: {force:.2f} N"
         return Status.RUNNING

@@ -75,6 +75,10 @@ def test_nominal_run_grasps_the_standing_can_lifts_it_and_holds_it(nominal) -> N
     result, _, world = nominal
     m = result.metrics
     assert result.outcome == Outcome.SUCCESS, m
+    # the ranked object is the can (not a box), the wrap grasp on its axis within the
+    # one-view centroid bias (about 2 cm towards the camera)
+    can_start = build_world("arm_hand", 0, {}).object_pose("can")[:3, 3]
+    assert np.linalg.norm(np.subtract(m["hand_poses.grasp_xyz_m"], can_start)[:2]) < 0.03
     assert m["correct.steps"] == 1
     assert m["correct.offset_m"] == pytest.approx(0.05)
     assert m["emg_commands.classes"] == {"strong_flexion": 1, "weak_flexion": 1}

@@ -4,8 +4,12 @@
 # arm's side, moves to the pre-grasp 10 cm back, approaches to 5 cm, and lets the operator
 # correct the depth along the hand's approach axis with wrist EMG (weak flexion / extension move
 # 5 cm, halved at each reversal; the arm follows the corrected target). Strong flexion grasps:
-# final approach, close the hand, lift 10 cm and hold, guarded by the hand's contact; losing the
-# contact opens the hand and retracts. Run it with
+# final approach (1 cm further, stopping at the first touch), close the hand, lift 10 cm and
+# hold, guarded by the hand's contact force; losing the contact (or failing to close on the can)
+# opens the hand and retracts 10 cm up. Without a grasp command the correction times out and the
+# task fails with the hand open and the arm held. Beside the task: the grasp-success metric
+# (can lifted >= 8 cm and held 2 s, from the simulator's ground truth) and the EMG command counts.
+# Run it with
 #   ambidex run trees/system_c/emg_grasp.yaml --events trees/system_c/operator_emg.yaml
 name: emg_grasp
 description: "System C: ranked grasp points, pre-grasp, approach, EMG depth correction, grasp, lift"
