@@ -24,7 +24,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
-import cv2
 import numpy as np
 
 from ambidex.errors import SkillError
@@ -191,6 +190,8 @@ def upright_box(points: np.ndarray, plane: PlaneFit) -> OrientedBox:
 
     The bottom face of the box lies on the plane.
     """
+    import cv2  # on first use, so that discovering node types does not load OpenCV
+
     n = plane.normal
     u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
     u /= np.linalg.norm(u)

@@ -35,7 +35,6 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
-import open3d as o3d
 
 from ambidex.errors import SkillError
 from skills.perception.clusters import cluster_points, remove_outliers, voxel_downsample
@@ -274,6 +273,8 @@ def normals_and_curvature(
     points: np.ndarray, radius_m: float, viewpoint: np.ndarray
 ) -> SurfaceNormals:
     """Unit normals (n, 3) oriented towards ``viewpoint`` and surface variation (n,) in [0, 1/3]."""
+    import open3d as o3d  # on first use: importing open3d takes about 0.5 s
+
     pc = to_o3d(points)
     search = o3d.geometry.KDTreeSearchParamHybrid(radius=radius_m, max_nn=30)
     pc.estimate_covariances(search)

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import open3d as o3d
 
 from ambidex.errors import SkillError
+
+if TYPE_CHECKING:
+    import open3d as o3d
 
 
 @dataclass(frozen=True)
@@ -31,6 +34,8 @@ class PlaneFit:
 
 def to_o3d(points: np.ndarray) -> o3d.geometry.PointCloud:
     """An open3d cloud of points (n, 3)."""
+    import open3d as o3d  # on first use: importing open3d takes about 0.5 s
+
     return o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.ascontiguousarray(points)))
 
 
@@ -50,6 +55,8 @@ def fit_plane(
         up_hint: direction the normal should point to (e.g. world +z); None keeps RANSAC's.
         seed: RANSAC seed, for reproducible runs.
     """
+    import open3d as o3d
+
     if len(points) < 3:
         raise SkillError(f"a plane needs at least 3 points, got {len(points)}")
     o3d.utility.random.seed(seed)

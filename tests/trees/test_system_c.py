@@ -27,15 +27,15 @@ TREE = SYSTEM_C / "emg_grasp.yaml"
 
 
 def _run(
-    timeline: str, overrides: list[str] | None = None, max_time_s: float = 40.0
+    timeline: str, overrides: list[str] | None = None, max_time_s: float = 40.0, seed: int = 0
 ) -> tuple[RunResult, Runner, World]:
     tree = load_tree(TREE, overrides)
     assert tree.scene == "arm_hand"
     problems = Problems()
-    sources = load_timeline(SYSTEM_C / timeline, 0, problems)
+    sources = load_timeline(SYSTEM_C / timeline, seed, problems)
     problems.raise_if_any()
-    world = build_world(tree.scene, 0, {})
-    runner = Runner(tree, world, sources, RunOptions(max_time_s=max_time_s, seed=0))
+    world = build_world(tree.scene, seed, {})
+    runner = Runner(tree, world, sources, RunOptions(max_time_s=max_time_s, seed=seed))
     return runner.run(), runner, world
 
 
@@ -91,6 +91,18 @@ def test_nominal_run_grasps_the_standing_can_lifts_it_and_holds_it(nominal) -> N
     assert world.robot.grippers["hand"].state().contact_force_n > 5.0
     assert m["grasp_metrics.tilt_deg"] < 40.0
     assert world.object_pose("can")[2, 2] > np.cos(np.radians(40.0))
+
+
+def test_the_can_is_chosen_over_a_better_scored_box_and_the_approach_stops_on_touch() -> None:
+    # seed 3: a box's pair scores better than the can's, and the can stands right in front of
+    # the arm, where the corrected depth puts the palm against it before the final approach
+    result, _, _ = _run("operator_emg.yaml", seed=3)
+    m = result.metrics
+    assert result.outcome == Outcome.SUCCESS, m
+    can_start = build_world("arm_hand", 3, {}).object_pose("can")[:3, 3]
+    assert np.linalg.norm(np.subtract(m["hand_poses.grasp_xyz_m"], can_start)[:2]) < 0.03
+    assert "touch.touched_s" in m
+    assert m["grasp_metrics.success"] is True
 
 
 def test_bisecting_operator_moves_the_hand_5_then_2_5_then_1_25_cm_in_alternating_directions() -> (
