@@ -29,6 +29,7 @@ $(STAMP): pyproject.toml
 	@touch $(STAMP)
 
 demo: setup
+	@rm -rf runs/demo
 	$(BIN)/ambidex run trees/system_a/box_task.yaml --scene torso_dual_arm --seed 1 \
 	  --events trees/system_a/operator_demo.yaml --record runs/demo --summary-json runs/demo/summary.json
 

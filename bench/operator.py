@@ -3,7 +3,10 @@
 Prints JSON lines ``{"bench": "operator", "signal": "emg" | "gesture", "realtime_factor": ...,
 "event_latency_ms": ...}`` with extra fields. EMG: a 2-channel 1500 Hz synthetic session decoded
 in 10 ms chunks (envelope, 0.5 s classifier, event filter; synthesis not timed); latency from a
-step in activation (at random phases of the window grid) to the event. Gesture: the recogniser
+step in activation (at random phases of the window grid) to the event, for the default rule
+(``confirm``: undecided windows settled by the 0.1 s after them) and the two-half-window rule it
+replaced (``halves``), each also with contraction strengths spread +-50 % around calibration.
+Gesture: the recogniser
 on 30 Hz frames with tracker noise; latency from the noise-free feature crossing its threshold to
 the event. Targets: EMG at least 100x real time; gesture at least 1,000 frames/s.
 """
@@ -13,13 +16,20 @@ from __future__ import annotations
 import itertools
 import json
 import time
+from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
 from drivers.operator.emg_synthetic import calibrate_synthetic
 from drivers.operator.gesture_events import to_skeleton
-from drivers.operator.skeleton_timeline import ScriptedSkeletonSource, keyframe
+from drivers.operator.skeleton_timeline import (
+    ScriptedSkeletonSource,
+    SkeletonKeyframe,
+    keyframe,
+)
 from skills.operator.emg_accuracy import contraction_session, score_session
+from skills.operator.emg_calibration import EmgThresholds
 from skills.operator.emg_classes import EmgClass
 from skills.operator.emg_classifier import EmgClassifier, EmgClassifierParams, EmgEventFilter
 from skills.operator.emg_envelope import EmgEnvelope
@@ -35,9 +45,11 @@ RATE_HZ = 1500.0
 CHUNK = 15  # 10 ms at 1500 Hz: one tick of a 100 Hz tree
 
 
-def _decode(raw, thresholds, params=None):
+def _decode(
+    raw: np.ndarray, thresholds: EmgThresholds, params: EmgClassifierParams
+) -> list[tuple[float, EmgClass]]:
     env, clf, filt = EmgEnvelope(2), EmgClassifier(thresholds, params), EmgEventFilter()
-    commands = []
+    commands: list[tuple[float, EmgClass]] = []
     for i in range(0, raw.shape[0], CHUNK):
         for w in clf.update(env.process(raw[i : i + CHUNK]), i / RATE_HZ):
             c = filt.update(w)
@@ -46,7 +58,13 @@ def _decode(raw, thresholds, params=None):
     return commands
 
 
-def bench_emg(decision_s: float | None = None, strength_spread: float = 0.0) -> dict:
+PAPER_RULE = EmgClassifierParams(n_subwindows=2, confirm_s=None)
+"""The decision rule before the confirmation span: two half windows must agree, else wait."""
+
+
+def bench_emg(
+    params: EmgClassifierParams, rule: str, strength_spread: float = 0.0
+) -> dict[str, Any]:
     thresholds = calibrate_synthetic(seed=100)
     rng = np.random.default_rng(0)
     classes = [EmgClass(c) for c in rng.choice(list(EmgClass), size=60)]
@@ -55,7 +73,6 @@ def bench_emg(decision_s: float | None = None, strength_spread: float = 0.0) -> 
     strengths = 1.0 + strength_spread * rng.uniform(-1.0, 1.0, size=len(schedule))
     profile = ActivationProfile.from_classes(schedule, strengths)
     raw = EmgSynthesizer(profile, seed=1).generate(round(duration_s * RATE_HZ))
-    params = EmgClassifierParams(decision_s=decision_s)
     t0 = time.perf_counter()
     commands = _decode(raw, thresholds, params)
     wall = time.perf_counter() - t0
@@ -75,7 +92,10 @@ def bench_emg(decision_s: float | None = None, strength_spread: float = 0.0) -> 
     return {
         "bench": "operator",
         "signal": "emg",
-        "decision_s": decision_s if decision_s is not None else 0.5,
+        "rule": rule,
+        "n_subwindows": params.n_subwindows,
+        "decision_s": params.decision_s if params.decision_s is not None else params.window_s,
+        "confirm_s": params.confirm_s,
         "realtime_factor": round(duration_s / wall, 1),
         "event_latency_ms": round(float(np.median(lat)), 1),
         "event_latency_max_ms": round(float(lat.max()), 1),
@@ -96,7 +116,7 @@ def bench_emg(decision_s: float | None = None, strength_spread: float = 0.0) -> 
     }
 
 
-def _gesture_timeline(n: int) -> list:
+def _gesture_timeline(n: int) -> list[SkeletonKeyframe]:
     ks = [keyframe(0.0)]
     t = 0.5
     for k in range(n):
@@ -112,7 +132,7 @@ def _gesture_timeline(n: int) -> list:
     return ks
 
 
-def bench_gesture() -> list[dict]:
+def bench_gesture() -> list[dict[str, Any]]:
     ks = _gesture_timeline(60)
     end_s = ks[-1].t_s
     clean = [to_skeleton(f) for f in ScriptedSkeletonSource(ks, 30.0).read(end_s)]
@@ -148,9 +168,12 @@ def bench_gesture() -> list[dict]:
 
 
 def main() -> None:
-    print(json.dumps(bench_emg()))
-    print(json.dumps(bench_emg(decision_s=0.25)))
-    print(json.dumps(bench_emg(strength_spread=0.5)))
+    confirm = EmgClassifierParams()
+    print(json.dumps(bench_emg(confirm, "confirm")))
+    print(json.dumps(bench_emg(confirm, "confirm", strength_spread=0.5)))
+    print(json.dumps(bench_emg(PAPER_RULE, "halves")))
+    print(json.dumps(bench_emg(PAPER_RULE, "halves", strength_spread=0.5)))
+    print(json.dumps(bench_emg(replace(PAPER_RULE, decision_s=0.25), "halves")))
     for line in bench_gesture():
         print(json.dumps(line))
 

@@ -34,8 +34,8 @@ def run(timeline: str, seed: int) -> dict[str, object]:
     problems = Problems()
     sources = load_timeline(SYSTEM_C / timeline, seed, problems)
     problems.raise_if_any()
-    world = build_world(tree.scene or "arm_hand", seed, {})
-    result = Runner(tree, world, sources, RunOptions(max_time_s=60.0, seed=seed)).run()
+    with build_world(tree.scene or "arm_hand", seed, {}) as world:
+        result = Runner(tree, world, sources, RunOptions(max_time_s=60.0, seed=seed)).run()
     m, ticks = result.metrics, result.tick_stats
     return {
         "bench": "system_c",

@@ -6,16 +6,25 @@ Exit codes: 0 success, 1 the tree failed (or was halted), 2 configuration error 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import sys
 import time
+import traceback
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
-from ambidex.errors import AmbidexError, ConfigError
+from ambidex.errors import AmbidexError, ConfigError, ExecutiveError
 from executive.diagnostics import Problems, TreeLoadError
+
+if TYPE_CHECKING:
+    from ambidex.events import EventSource
+    from drivers.interfaces import World
+    from executive.nodetable import NodeRow
+    from executive.runner import RunOptions, RunResult
+    from executive.tree import LoadedTree
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -68,6 +77,11 @@ def _parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--setup-timeout", type=float, default=30.0, metavar="SECONDS")
     p.add_argument("--record", type=Path, metavar="DIR", help="run directory (default runs/...)")
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace a recording already in the run directory (else the run is refused)",
+    )
     p.add_argument("--summary-json", type=Path, metavar="FILE", help="also write the summary")
     p.add_argument("--view", action="store_true", help="serve a live view on 127.0.0.1")
     p.add_argument("--view-port", type=int, default=8765, help="port of the live view")
@@ -108,6 +122,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # output piped into a pager or head that closed early
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         code = EXIT_OK
+    except KeyboardInterrupt:  # Ctrl-C outside a run (a run handles it and ends 'interrupted')
+        print("ambidex: interrupted", file=sys.stderr)
+        code = EXIT_FAILED
     return code
 
 
@@ -128,10 +145,15 @@ def _emit(text: str, output: Path | None) -> None:
     if output is None:
         sys.stdout.write(text)
     else:
-        output.write_text(text, encoding="utf-8")
+        _write_text(output, text, "-o")
 
 
-def _draw(rows: Any, statuses: Any, feedback: Any, fmt: str) -> str:
+def _draw(
+    rows: Sequence[NodeRow],
+    statuses: Sequence[str] | None,
+    feedback: Sequence[str] | None,
+    fmt: str,
+) -> str:
     from executive.views import render_dot, render_svg, render_text
 
     if fmt == "dot":
@@ -157,78 +179,55 @@ def _show(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _key_values(items: list[str], flag: str) -> dict[str, Any]:
-    import yaml
-
-    out: dict[str, Any] = {}
-    for item in items:
-        key, sep, text = item.partition("=")
-        if not sep or not key:
-            raise ConfigError(f"{flag} expects KEY=VALUE, got '{item}'")
-        out[key] = yaml.safe_load(text) if text else ""
-    return out
-
-
 def _run(args: argparse.Namespace) -> int:
-    from drivers.scenes import build_world
     from executive.loader import load_tree
     from executive.recorder import Recorder
-    from executive.runner import Runner, RunOptions, SetupError
-    from executive.timeline import load_timeline
+    from executive.runner import Runner
     from executive.views import render_text
 
     tree = load_tree(args.tree, args.overrides)
-    if args.rate <= 0:
-        raise ConfigError(f"--rate must be positive, got {args.rate}")
-    if args.max_time is not None and args.max_time < 0:
-        raise ConfigError(f"--max-time must not be negative, got {args.max_time}")
-    sources = []
-    if args.events is not None:
-        problems = Problems()
-        sources = load_timeline(args.events, args.seed, problems)
-        problems.raise_if_any()
-    options = RunOptions(
-        rate_hz=args.rate,
-        realtime=args.realtime,
-        max_time_s=args.max_time,
-        setup_timeout_s=args.setup_timeout,
-        exit_event=args.exit_event or tree.exit_event,
-        record_keys=tuple(args.signal),
-        seed=args.seed,
-    )
-    scene = args.scene or tree.scene
-    world = None
-    if scene:
-        world = build_world(scene, args.seed, _key_values(args.scene_option, "--scene-option"))
-    run_dir = args.record or Path("runs") / f"{tree.name}-{time.strftime('%Y%m%d-%H%M%S')}"
-    runner = Runner(tree, world, sources, options, Recorder(run_dir))
-    if not args.quiet:
-        runner.on_start = lambda r: print(
-            f"running '{tree.name}' ({len(r.nodes)} nodes, {options.rate_hz:g} Hz, "
-            f"{'wall' if options.realtime else 'sim'} clock); recording in {run_dir}",
-            flush=True,
-        )
-    server = None
-    if args.view:
-        from executive.liveview import LiveView
-
-        server = LiveView(runner, port=args.view_port)
-        print(f"live view on {server.url}", flush=True)
-    try:
-        result = runner.run()
-    except SetupError as e:
-        print(f"ambidex: error: {e}", file=sys.stderr)
-        return EXIT_CONFIG
-    except AmbidexError as e:
-        print(f"ambidex: error while running: {e}", file=sys.stderr)
-        return EXIT_FAILED
-    finally:
-        if server is not None:
-            server.close()
-    summary = result.summary()
+    options = _run_options(args, tree)
+    sources = _timeline_sources(args)
     if args.summary_json is not None:
-        args.summary_json.parent.mkdir(parents=True, exist_ok=True)
-        args.summary_json.write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
+        _check_writable(args.summary_json, "--summary-json")
+    run_dir = args.record or Path("runs") / f"{tree.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    _check_writable(run_dir / "run.json", "--record")
+    try:
+        recorder = Recorder(run_dir, overwrite=args.overwrite)
+    except ExecutiveError as e:
+        raise ConfigError(str(e)) from e
+    with contextlib.ExitStack() as stack:
+        world = _build_world(args, tree.scene)
+        if world is not None:
+            stack.enter_context(world)
+        runner = Runner(tree, world, sources, options, stack.enter_context(recorder))
+        if not args.quiet:
+
+            def announce(r: Runner) -> None:
+                """Say once, after the first tick, that the run is under way."""
+                r.on_tick = None
+                print(
+                    f"running '{tree.name}' ({len(r.nodes)} nodes, {options.rate_hz:g} Hz, "
+                    f"{'wall' if options.realtime else 'sim'} clock); recording in {run_dir}",
+                    flush=True,
+                )
+
+            runner.on_tick = announce
+        if args.view:
+            from executive.liveview import LiveView
+
+            try:
+                server = stack.enter_context(LiveView(runner, port=args.view_port))
+            except ExecutiveError as e:
+                raise ConfigError(f"--view-port: {e}") from e
+            print(f"live view on {server.url}", flush=True)
+        try:
+            result = runner.run()
+        except Exception as e:  # reported, with the recording's place; a bug with its traceback
+            _write_summary(args.summary_json, runner.result)
+            return _report_run_error(e, runner.result, run_dir)
+    if not _write_summary(args.summary_json, result):
+        return EXIT_FAILED
     if not args.quiet:
         sys.stdout.write(render_text(runner.rows, runner.statuses(), None, show_params=False))
     ticks = result.tick_stats
@@ -238,6 +237,127 @@ def _run(args: argparse.Namespace) -> int:
         f"recording in {run_dir}"
     )
     return result.exit_code
+
+
+def _report_run_error(error: Exception, result: RunResult | None, run_dir: Path) -> int:
+    """Print why a run stopped on an exception and return the exit code.
+
+    A setup failure is a configuration error (nothing ticked); an ``AmbidexError`` while
+    ticking is a fault with its own message; anything else is a bug, shown with its traceback
+    and the node that raised it.
+    """
+    from executive.runner import SetupError
+
+    if isinstance(error, SetupError):
+        print(f"ambidex: error: {error}; recording in {run_dir}", file=sys.stderr)
+        return EXIT_CONFIG
+    if isinstance(error, AmbidexError):
+        message = str(error)
+    else:
+        traceback.print_exception(error)
+        node = result.extra.get("error_node") if result is not None else None
+        where = f"node '{node}' raised" if node else "the run failed with"
+        message = f"{where} {type(error).__name__}: {error}"
+    print(f"ambidex: error while running: {message}; recording in {run_dir}", file=sys.stderr)
+    return EXIT_FAILED
+
+
+def _run_options(args: argparse.Namespace, tree: LoadedTree) -> RunOptions:
+    from executive.runner import RunOptions
+
+    if args.rate <= 0:
+        raise ConfigError(f"--rate must be positive, got {args.rate}")
+    if args.max_time is not None and args.max_time < 0:
+        raise ConfigError(f"--max-time must not be negative, got {args.max_time}")
+    return RunOptions(
+        rate_hz=args.rate,
+        realtime=args.realtime,
+        max_time_s=args.max_time,
+        setup_timeout_s=args.setup_timeout,
+        exit_event=args.exit_event or tree.exit_event,
+        record_keys=tuple(args.signal),
+        seed=args.seed,
+    )
+
+
+def _timeline_sources(args: argparse.Namespace) -> list[EventSource]:
+    from executive.timeline import load_timeline
+
+    if args.events is None:
+        return []
+    problems = Problems()
+    sources = load_timeline(args.events, args.seed, problems)
+    problems.raise_if_any()
+    return sources
+
+
+def _build_world(args: argparse.Namespace, default_scene: str | None) -> World | None:
+    """The world of ``--scene`` (else the tree's ``scene:``), or None when there is neither.
+
+    Raises:
+        TreeLoadError: a malformed ``--scene-option``.
+        ConfigError: the scene is unknown, rejects its options or fails to build.
+    """
+    from drivers.scenes import build_world
+    from executive.parameters import parse_set
+
+    scene = args.scene or default_scene
+    if not scene:
+        return None
+    problems = Problems()
+    parsed = parse_set(args.scene_option, problems, "--scene-option")
+    problems.raise_if_any()
+    options = {key: value for key, (value, _) in parsed.items()}
+    try:
+        return build_world(scene, args.seed, options)
+    except ConfigError:
+        raise
+    except AmbidexError as e:
+        raise ConfigError(f"scene '{scene}' could not be built: {e}") from e
+
+
+def _check_writable(path: Path, flag: str) -> None:
+    """Refuse before the run a file that could not be written after it (nothing is created).
+
+    Raises:
+        ConfigError: ``path`` is a directory, or its nearest existing ancestor is not a
+            writable directory, or it exists read-only.
+    """
+    if path.is_dir():
+        raise ConfigError(f"{flag}: '{path}' is a directory; give a file name")
+    parent = path.parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir() or not os.access(parent, os.W_OK | os.X_OK):
+        raise ConfigError(f"{flag}: cannot write '{path}': '{parent}' is not a writable directory")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise ConfigError(f"{flag}: cannot write '{path}': it is read-only")
+
+
+def _write_summary(path: Path | None, result: RunResult | None) -> bool:
+    """Write ``--summary-json`` if asked; False (with a message) when it cannot be written."""
+    if path is None or result is None:
+        return True
+    try:
+        _write_text(path, json.dumps(result.summary(), indent=1) + "\n", "--summary-json")
+    except ConfigError as e:
+        where = f"; the summary is in {result.run_dir}/summary.json" if result.run_dir else ""
+        print(f"ambidex: error: the run ended ({result.outcome}) but {e}{where}", file=sys.stderr)
+        return False
+    return True
+
+
+def _write_text(path: Path, text: str, flag: str) -> None:
+    """Write ``text`` to ``path``, creating its directory.
+
+    Raises:
+        ConfigError: the file cannot be written (the message names the flag and the reason).
+    """
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text, encoding="utf-8")
+    except OSError as e:
+        raise ConfigError(f"{flag}: cannot write '{path}': {e.strerror}") from e
 
 
 def _nodes(args: argparse.Namespace) -> int:

@@ -11,6 +11,8 @@ import threading
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from typing import TYPE_CHECKING, Any
 
+from ambidex.errors import ExecutiveError
+
 if TYPE_CHECKING:
     from executive.runner import Runner
 
@@ -52,10 +54,17 @@ poll();
 
 
 class LiveView:
-    """Serves the live view of ``runner`` on ``127.0.0.1:port`` (0: any free port)."""
+    """Serves the live view of ``runner`` on ``127.0.0.1:port`` (0: any free port).
+
+    A context manager: leaving the ``with`` block stops the server.
+
+    Raises:
+        ExecutiveError: the port cannot be bound (in use, or not allowed).
+    """
 
     def __init__(self, runner: Runner, port: int = 0) -> None:
         self.runner = runner
+        self.finished = False
         view = self
 
         class Handler(BaseHTTPRequestHandler):
@@ -79,13 +88,23 @@ class LiveView:
             def log_message(self, format: str, *args: Any) -> None:
                 return  # keep the run's output clean
 
-        self._server = ThreadingHTTPServer(("127.0.0.1", port), Handler)
+        try:
+            self._server = ThreadingHTTPServer(("127.0.0.1", port), Handler)
+        except OSError as e:
+            raise ExecutiveError(
+                f"cannot serve the live view on 127.0.0.1:{port}: {e.strerror}"
+            ) from e
         self._server.daemon_threads = True
         self._thread = threading.Thread(
             target=self._server.serve_forever, name="ambidex-live-view", daemon=True
         )
         self._thread.start()
-        self.finished = False
+
+    def __enter__(self) -> LiveView:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     @property
     def url(self) -> str:
@@ -108,7 +127,9 @@ class LiveView:
         }  # fmt: skip
 
     def close(self) -> None:
-        """Stop serving."""
+        """Stop serving (idempotent)."""
+        if self.finished:
+            return
         self.finished = True
         self._server.shutdown()
         self._server.server_close()

@@ -37,10 +37,6 @@ class RunMetrics:
         self._signals: list[SignalSample] = []
         self._drained = 0
 
-    def set_clock(self, clock: Callable[[], float]) -> None:
-        """Stamp later signals with ``clock()`` (the runner binds its own clock here)."""
-        self._clock = clock
-
     def report(self, name: str, value: Any) -> None:
         """Record a named metric value; the last report wins in the summary."""
         self._metrics[name] = value

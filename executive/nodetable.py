@@ -7,7 +7,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from executive.tree import LoadedTree
+from executive.tree import LoadedTree, NodeDecl
 
 
 @dataclass(frozen=True)
@@ -39,7 +39,7 @@ def node_table(tree: LoadedTree) -> list[NodeRow]:
     """Rows for every node of a loaded tree, depth first."""
     rows: list[NodeRow] = []
 
-    def walk(decl: Any, parent: int | None) -> None:
+    def walk(decl: NodeDecl, parent: int | None) -> None:
         index = len(rows)
         rows.append(
             NodeRow(

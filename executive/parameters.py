@@ -143,22 +143,25 @@ class Scope:
         return None
 
 
-def parse_set(items: list[str], problems: Problems) -> dict[str, tuple[Any, Mark]]:
-    """``--set NAME=VALUE`` arguments; VALUE is read as YAML (``--set n=3`` is an integer).
+def parse_set(
+    items: list[str], problems: Problems, flag: str = "--set"
+) -> dict[str, tuple[Any, Mark]]:
+    """``NAME=VALUE`` arguments of ``flag``; VALUE is read as YAML (``--set n=3`` is an integer).
 
-    Problems are reported at ``--set:I:COL`` (I-th ``--set``, column in its argument).
+    A VALUE that is not valid YAML is kept as its text. Problems are reported at
+    ``FLAG:I:COL`` (the I-th use of the flag, column in its argument).
     """
     out: dict[str, tuple[Any, Mark]] = {}
     for index, item in enumerate(items, start=1):
         name, sep, text = item.partition("=")
         if not sep or not _NAME.match(name):
-            problems.add(Mark("--set", index, 1), f"expected NAME=VALUE, got '{item}'")
+            problems.add(Mark(flag, index, 1), f"expected NAME=VALUE, got '{item}'")
             continue
         try:
             value = yaml.safe_load(text) if text else ""
         except yaml.YAMLError:
             value = text
-        out[name] = (value, Mark("--set", index, len(name) + 2))
+        out[name] = (value, Mark(flag, index, len(name) + 2))
     return out
 
 
@@ -176,9 +179,8 @@ def bind(
     values = {name: d.default for name, d in declared.items()}
     for name, (value, name_mark, value_mark) in overrides.items():
         if name not in declared:
-            problems.add(
-                name_mark, f"{what} has no parameter '{name}'{suggest(name, list(declared))}"
-            )
+            hint = suggest(name, list(declared)) or " (it declares none under 'parameters:')"
+            problems.add(name_mark, f"{what} has no parameter '{name}'{hint}")
             continue
         default = declared[name].default
         if not type_matches(default, value):

@@ -21,6 +21,7 @@ import dataclasses
 import enum
 import json
 from collections.abc import Sequence
+from contextlib import ExitStack
 from pathlib import Path
 from typing import IO, Any
 
@@ -28,7 +29,7 @@ import numpy as np
 import yaml
 
 from ambidex.errors import ExecutiveError
-from ambidex.events import Event
+from ambidex.events import Command, Event
 from executive.bus import Delivery
 from executive.metrics import SignalSample
 from executive.nodetable import NodeRow, write_table
@@ -58,29 +59,100 @@ def dumps(value: Any) -> str:
     return json.dumps(value, default=to_json, separators=(",", ":"))
 
 
-class Recorder:
-    """Writes one run directory (created if missing; existing recordings are replaced)."""
+RECORDING_FILES = (
+    "run.json",
+    "tree.yaml",
+    "nodes.json",
+    "ticks.jsonl",
+    "events.jsonl",
+    "signals.jsonl",
+    "summary.json",
+)
+"""The files a recording consists of (a directory holding any of them holds a recording)."""
 
-    def __init__(self, run_dir: Path | str) -> None:
+
+class _Streams:
+    """The three line streams of a recording, open for writing."""
+
+    def __init__(self, run_dir: Path) -> None:
+        with ExitStack() as opened:
+            self.ticks: IO[str] = opened.enter_context(_open(run_dir / "ticks.jsonl"))
+            self.events: IO[str] = opened.enter_context(_open(run_dir / "events.jsonl"))
+            self.signals: IO[str] = opened.enter_context(_open(run_dir / "signals.jsonl"))
+            opened.pop_all()
+
+    def close(self) -> None:
+        for stream in (self.ticks, self.events, self.signals):
+            stream.close()
+
+
+def _open(path: Path) -> IO[str]:
+    try:
+        return open(path, "w", encoding="utf-8")
+    except OSError as e:
+        raise ExecutiveError(f"cannot write '{path}': {e.strerror}") from e
+
+
+class Recorder:
+    """Writes one run directory; a context manager that closes its files on exit.
+
+    The directory is created if missing. One that already holds a recording is refused at
+    construction (so that nothing starts), unless ``overwrite`` is set: then the previous
+    recording's files are deleted when the run starts, so no stale file is mixed in.
+
+    Args:
+        run_dir: the run directory.
+        overwrite: replace a recording already in ``run_dir``.
+
+    Raises:
+        ExecutiveError: ``run_dir`` holds a recording and ``overwrite`` is not set, or it is
+            not a directory.
+    """
+
+    def __init__(self, run_dir: Path | str, overwrite: bool = False) -> None:
         self.run_dir = Path(run_dir)
-        try:
-            self.run_dir.mkdir(parents=True, exist_ok=True)
-        except OSError as e:
-            raise ExecutiveError(f"cannot create run directory '{run_dir}': {e.strerror}") from e
-        (self.run_dir / "summary.json").unlink(missing_ok=True)
-        self._ticks: IO[str] = open(self.run_dir / "ticks.jsonl", "w", encoding="utf-8")  # noqa: SIM115
-        self._events: IO[str] = open(self.run_dir / "events.jsonl", "w", encoding="utf-8")  # noqa: SIM115
-        self._signals: IO[str] = open(self.run_dir / "signals.jsonl", "w", encoding="utf-8")  # noqa: SIM115
+        self.overwrite = overwrite
+        if self.run_dir.exists() and not self.run_dir.is_dir():
+            raise ExecutiveError(f"run directory '{run_dir}' exists and is not a directory")
+        previous = self.previous_files()
+        if previous and not overwrite:
+            raise ExecutiveError(
+                f"run directory '{run_dir}' already holds a recording ({', '.join(previous)}); "
+                "choose another directory or allow overwriting it (ambidex run --overwrite)"
+            )
+        self._streams: _Streams | None = None
+
+    def previous_files(self) -> list[str]:
+        """Names of the recording files already in the run directory."""
+        return [name for name in RECORDING_FILES if (self.run_dir / name).exists()]
+
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
     def start(self, tree: LoadedTree, rows: Sequence[NodeRow], run_info: dict[str, Any]) -> None:
-        """Write what the run is: run.json, tree.yaml and nodes.json."""
-        (self.run_dir / "run.json").write_text(
-            json.dumps(run_info, default=to_json, indent=1) + "\n", encoding="utf-8"
-        )
-        (self.run_dir / "tree.yaml").write_text(
-            yaml.safe_dump(json.loads(dumps(tree.to_data())), sort_keys=False), encoding="utf-8"
-        )
-        write_table(list(rows), self.run_dir / "nodes.json")
+        """Create the run directory and write what the run is: run.json, tree.yaml, nodes.json.
+
+        Raises:
+            ExecutiveError: the directory or a file cannot be written.
+        """
+        try:
+            self.run_dir.mkdir(parents=True, exist_ok=True)
+            for name in self.previous_files():
+                (self.run_dir / name).unlink()
+            (self.run_dir / "run.json").write_text(
+                json.dumps(run_info, default=to_json, indent=1) + "\n", encoding="utf-8"
+            )
+            (self.run_dir / "tree.yaml").write_text(
+                yaml.safe_dump(json.loads(dumps(tree.to_data())), sort_keys=False),
+                encoding="utf-8",
+            )
+            write_table(list(rows), self.run_dir / "nodes.json")
+        except OSError as e:
+            raise ExecutiveError(f"cannot write run directory '{self.run_dir}': {e}") from e
+        self._streams = _Streams(self.run_dir)
 
     def tick(
         self,
@@ -91,37 +163,65 @@ class Recorder:
         samples: Sequence[SignalSample],
         halt: bool = False,
     ) -> None:
-        """Record one tick: its status changes, the items delivered before it, new samples."""
+        """Record one tick: its status changes, the items delivered before it, new samples.
+
+        Raises:
+            ExecutiveError: called before ``start`` or after ``finish``.
+        """
+        streams = self._streams
+        if streams is None:
+            raise ExecutiveError(f"recorder of '{self.run_dir}' is not started (or finished)")
         if delivery:
             for item in delivery:
-                record: dict[str, Any] = {"tick": tick, "t": t_s, "name": item.name}
-                record["source"] = item.source
-                record["stamp_s"] = item.stamp_s
-                if isinstance(item, Event):
-                    record["kind"] = "event"
-                    record["payload"] = item.payload
-                else:
-                    record["kind"] = "command"
-                    record["value"] = item.value
-                self._events.write(dumps(record) + "\n")
-            self._events.flush()
+                streams.events.write(dumps(_delivered(tick, t_s, item)) + "\n")
+            streams.events.flush()
         if samples:
             for s in samples:
-                self._signals.write(dumps({"t": s.stamp_s, "name": s.name, "value": s.value}))
-                self._signals.write("\n")
-            self._signals.flush()
+                streams.signals.write(dumps({"t": s.stamp_s, "name": s.name, "value": s.value}))
+                streams.signals.write("\n")
+            streams.signals.flush()
         if changes:
             line: dict[str, Any] = {"tick": tick, "t": t_s, "s": changes}
             if halt:
                 line["halt"] = True
-            self._ticks.write(dumps(line) + "\n")
-            self._ticks.flush()
+            streams.ticks.write(dumps(line) + "\n")
+            streams.ticks.flush()
 
     def finish(self, summary: dict[str, Any]) -> None:
-        """Write summary.json and close every file."""
-        for f in (self._ticks, self._events, self._signals):
-            f.close()
+        """Close the line files and write summary.json (atomically: it is complete or absent).
+
+        Raises:
+            ExecutiveError: summary.json cannot be written.
+        """
+        self.close()
         path = self.run_dir / "summary.json"
         tmp = path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(summary, default=to_json, indent=1) + "\n", encoding="utf-8")
-        tmp.replace(path)
+        try:
+            tmp.write_text(json.dumps(summary, default=to_json, indent=1) + "\n", encoding="utf-8")
+            tmp.replace(path)
+        except OSError as e:
+            raise ExecutiveError(f"cannot write '{path}': {e.strerror}") from e
+
+    def close(self) -> None:
+        """Close the line files (idempotent); summary.json is only written by ``finish``."""
+        if self._streams is not None:
+            self._streams.close()
+            self._streams = None
+
+
+def _delivered(tick: int, t_s: float, item: Event | Command) -> dict[str, Any]:
+    """The events.jsonl record of one delivered event or command."""
+    record: dict[str, Any] = {
+        "tick": tick,
+        "t": t_s,
+        "name": item.name,
+        "source": item.source,
+        "stamp_s": item.stamp_s,
+    }
+    if isinstance(item, Event):
+        record["kind"] = "event"
+        record["payload"] = item.payload
+    else:
+        record["kind"] = "command"
+        record["value"] = item.value
+    return record

@@ -31,12 +31,22 @@ class Recording:
         nodes = run_dir / "nodes.json"
         if not nodes.is_file():
             raise ExecutiveError(f"'{run_dir}' is not a run directory (no nodes.json)")
+        try:
+            rows = read_table(nodes)
+        except (json.JSONDecodeError, TypeError) as e:
+            raise ExecutiveError(f"'{nodes}' is not a node table: {e}") from e
         summary_path = run_dir / "summary.json"
+        summary = None
+        if summary_path.is_file():
+            try:
+                summary = json.loads(summary_path.read_text(encoding="utf-8"))
+            except json.JSONDecodeError as e:
+                raise ExecutiveError(f"'{summary_path}' is not valid JSON: {e}") from e
         return cls(
-            rows=read_table(nodes),
+            rows=rows,
             ticks=_jsonl(run_dir / "ticks.jsonl"),
             events=_jsonl(run_dir / "events.jsonl"),
-            summary=json.loads(summary_path.read_text()) if summary_path.is_file() else None,
+            summary=summary,
         )
 
     def end_time_s(self) -> float:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import signal
 import threading
 import time
+import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -87,9 +88,9 @@ class RunOptions:
         return 1.0 / self.rate_hz
 
 
-@dataclass
+@dataclass(frozen=True)
 class RunResult:
-    """What a run did."""
+    """What a run did: the content of summary.json."""
 
     outcome: Outcome
     root_status: str
@@ -161,10 +162,10 @@ class Runner:
         self._watched_last: list[Any] = [_MISSING] * len(self._watched)
         self.stats = TickStats(self.options.period_s)
         """Tick timing of the current (or last) run."""
-        self.on_start: Callable[[Runner], None] | None = None
-        """Called once after setup, before the first tick."""
         self.on_tick: Callable[[Runner], None] | None = None
-        """Called after every tick (the live view reads statuses here)."""
+        """Called after every tick (it may replace or clear itself)."""
+        self.result: RunResult | None = None
+        """What the last ``run`` did, also when it raised."""
 
     def request_stop(self) -> None:
         """Halt before the next tick (safe from signal handlers and other threads)."""
@@ -198,13 +199,22 @@ class Runner:
             raise SetupError(f"setup failed: {e}") from e
 
     def run(self) -> RunResult:
-        """Set up, tick until done, halt safely (SIGINT halts too when on the main thread)."""
-        previous: Any = None
+        """Set up, tick until done, halt safely; the result is also kept in ``result``.
+
+        On the main thread Ctrl-C (SIGINT) interrupts a setup that hangs, and during the ticks
+        halts the run before the next tick; either way the run ends ``interrupted``.
+
+        Raises:
+            SetupError: a node's setup failed or timed out.
+            Exception: whatever a node raised while ticking, unchanged; the recording is
+                complete and its summary names the node (``error_node``).
+        """
         on_main = threading.current_thread() is threading.main_thread()
+        previous: Any = signal.getsignal(signal.SIGINT) if on_main else None
         if on_main:
-            previous = signal.signal(signal.SIGINT, self._on_sigint)
+            signal.signal(signal.SIGINT, signal.default_int_handler)
         try:
-            return self._run()
+            return self._run(stop_on_sigint=on_main)
         finally:
             if on_main:
                 signal.signal(signal.SIGINT, previous)
@@ -212,7 +222,7 @@ class Runner:
     def _on_sigint(self, signum: int, frame: FrameType | None) -> None:
         self.request_stop()
 
-    def _run(self) -> RunResult:
+    def _run(self, stop_on_sigint: bool) -> RunResult:
         opts = self.options
         period = opts.period_s
         stats = self.stats = TickStats(period)
@@ -223,82 +233,101 @@ class Runner:
         error: BaseException | None = None
         try:
             self.setup()
-            if self.on_start is not None:
-                self.on_start(self)
-            clock = self._clock
-            clock.start()
-            k = 0
-            bus, root, sources, recorder = self.bus, self.root, self.sources, self.recorder
-            drain, now = self.metrics.drain, time.perf_counter
-            exit_event = opts.exit_event
-            while True:
-                if self._stop_reason is not None:  # e.g. Ctrl-C during setup or the last wait
-                    outcome = self._stop_reason
-                    break
-                t = k * period
-                lateness = clock.wait_until(t)
-                t0 = now()
-                self.tick_index, self.now_s = k, t
-                for source in sources:
-                    source.poll(t, bus)
-                delivery = bus.deliver(t)
-                if exit_event is not None and any(
-                    isinstance(item, Event) and item.name == exit_event for item in delivery
-                ):
-                    self._record(k, t, self._changes(), delivery)
-                    outcome = Outcome.EXIT_EVENT
-                    break
-                root.tick_once()
-                changes = self._changes()
-                if self._watched:
-                    self._sample_keys()
-                samples = drain()
-                if recorder is not None and (changes or delivery or samples):
-                    recorder.tick(k, t, changes, delivery, samples)
-                stats.add(now() - t0, lateness)
-                if self.on_tick is not None:
-                    self.on_tick(self)
-                status = root.status
-                if status is Status.SUCCESS:
-                    outcome = Outcome.SUCCESS
-                    break
-                if status is Status.FAILURE:
-                    outcome = Outcome.FAILURE
-                    break
-                if self._stop_reason is not None:
-                    outcome = self._stop_reason
-                    break
-                if opts.max_time_s is not None and t + period > opts.max_time_s + _EPS_S:
-                    outcome = Outcome.MAX_TIME
-                    break
-                if self.world is not None:
-                    self.world.advance(period)
-                k += 1
-        except KeyboardInterrupt:
+            if stop_on_sigint:  # from now on Ctrl-C halts between ticks instead of raising
+                signal.signal(signal.SIGINT, self._on_sigint)
+            outcome = self._loop(stats)
+        except KeyboardInterrupt:  # Ctrl-C during setup (or before the handler above was set)
             outcome = Outcome.INTERRUPTED
-            raise
         except BaseException as e:
             error = e
             raise
         finally:
-            halted = self._halt()
-            extra: dict[str, Any] = {"halted": halted}
-            if error is not None:
-                extra["error"] = f"{type(error).__name__}: {error}"
-            final = outcome or Outcome.ERROR
-            result = RunResult(
-                outcome=final,
-                root_status=self._last[0].name,
-                sim_time_s=self.now_s,
-                wall_time_s=time.perf_counter() - wall_start,
-                tick_stats=stats.summary(),
-                metrics=self.metrics.metrics,
-                events_delivered=self.bus.cursor(),
-                run_dir=str(self.recorder.run_dir) if self.recorder is not None else None,
-                extra=extra,
-            )
-            if self.recorder is not None:
+            if stop_on_sigint:  # a second Ctrl-C must not cut the halt and the recording short
+                signal.signal(signal.SIGINT, self._on_sigint)
+            self.result = self._finish(outcome, error, stats, wall_start)
+        return self.result
+
+    def _loop(self, stats: TickStats) -> Outcome:
+        """Tick until the tree, a limit, the exit event or a stop request ends the run."""
+        opts = self.options
+        period = opts.period_s
+        clock = self._clock
+        clock.start()
+        k = 0
+        bus, root, sources, recorder, world = (
+            self.bus, self.root, self.sources, self.recorder, self.world
+        )  # fmt: skip
+        drain, now = self.metrics.drain, time.perf_counter
+        exit_event, max_time_s = opts.exit_event, opts.max_time_s
+        while True:
+            if self._stop_reason is not None:  # e.g. Ctrl-C during setup or the last wait
+                return self._stop_reason
+            t = k * period
+            lateness = clock.wait_until(t)
+            t0 = now()
+            self.tick_index, self.now_s = k, t
+            for source in sources:
+                source.poll(t, bus)
+            delivery = bus.deliver(t)
+            if exit_event is not None and delivery and _has_event(delivery, exit_event):
+                self._record(k, t, self._changes(), delivery)
+                return Outcome.EXIT_EVENT
+            root.tick_once()
+            changes = self._changes()
+            if self._watched:
+                self._sample_keys()
+            samples = drain()
+            if recorder is not None and (changes or delivery or samples):
+                recorder.tick(k, t, changes, delivery, samples)
+            stats.add(now() - t0, lateness)
+            if self.on_tick is not None:
+                self.on_tick(self)
+            status = root.status
+            if status is Status.SUCCESS:
+                return Outcome.SUCCESS
+            if status is Status.FAILURE:
+                return Outcome.FAILURE
+            if self._stop_reason is not None:
+                return self._stop_reason
+            if max_time_s is not None and t + period > max_time_s + _EPS_S:
+                return Outcome.MAX_TIME
+            if world is not None:
+                world.advance(period)
+            k += 1
+
+    def _finish(
+        self,
+        outcome: Outcome | None,
+        error: BaseException | None,
+        stats: TickStats,
+        wall_start: float,
+    ) -> RunResult:
+        """Halt the tree, close the world and complete the recording, whatever ended the run."""
+        halted = self._halt()
+        extra: dict[str, Any] = {"halted": halted}
+        if error is not None:
+            extra["error"] = f"{type(error).__name__}: {error}"
+            node = _raising_node(error, self.nodes)
+            if node is not None:
+                extra["error_node"] = node.name
+        result = RunResult(
+            outcome=outcome or Outcome.ERROR,
+            root_status=self._last[0].name,
+            sim_time_s=self.now_s,
+            wall_time_s=time.perf_counter() - wall_start,
+            tick_stats=stats.summary(),
+            metrics=self.metrics.metrics,
+            events_delivered=self.bus.cursor(),
+            run_dir=str(self.recorder.run_dir) if self.recorder is not None else None,
+            extra=extra,
+        )
+        if self.recorder is not None:
+            try:
                 self.recorder.finish(result.summary())
+            except ExecutiveError as e:
+                if error is None:
+                    raise
+                error.add_note(f"and the recording could not be completed: {e}")
         return result
 
     def _halt(self) -> bool:
@@ -372,6 +401,24 @@ class Runner:
 
 
 _MISSING = object()
+
+
+def _has_event(delivery: Delivery, name: str) -> bool:
+    """Whether an event called ``name`` is among the delivered items."""
+    return any(isinstance(item, Event) and item.name == name for item in delivery)
+
+
+def _raising_node(
+    error: BaseException, nodes: Sequence[py_trees.behaviour.Behaviour]
+) -> py_trees.behaviour.Behaviour | None:
+    """The innermost node of the tree whose method is on the traceback of ``error``, if any."""
+    ours = {id(n): n for n in nodes}
+    found = None
+    for frame, _ in traceback.walk_tb(error.__traceback__):
+        owner = frame.f_locals.get("self")
+        if id(owner) in ours and ours[id(owner)] is owner:
+            found = ours[id(owner)]
+    return found
 
 
 def _same(a: Any, b: Any) -> bool:

@@ -25,7 +25,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from ambidex.errors import ConfigError
 from ambidex.events import Command, Event, EventSink, EventSource
-from behaviours.core.compare import CompareOp, compare
+from behaviours.core.compare import BlackboardCondition
 from drivers.sources import build_source
 from executive.diagnostics import Problems
 from executive.modelerrors import report_validation
@@ -34,21 +34,14 @@ from executive.yamlsource import YamlFile
 _EPS_S = 1e-9
 
 
-class Condition(BaseModel):
-    """A blackboard condition of a timeline entry."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-    key: str = Field(..., min_length=1, description="blackboard key, e.g. /task/phase")
-    op: CompareOp = Field(CompareOp.EQ, description="comparison: eq ne lt le gt ge exists")
-    value: Any = Field(True, description="value compared with")
-
-
 class TimelineEntry(BaseModel):
     """One timeline entry: an event or a command, at a time or on a condition."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     at: float | None = Field(None, ge=0, description="time of the entry [s, run clock]")
-    when: Condition | None = Field(None, description="blackboard condition that triggers it")
+    when: BlackboardCondition | None = Field(
+        None, description="blackboard condition that triggers it"
+    )
     after_s: float = Field(0.0, ge=0, description="delay after the condition first holds [s]")
     event: str | None = Field(None, min_length=1, description="event name")
     command: str | None = Field(None, min_length=1, description="command channel name")
@@ -82,7 +75,7 @@ class ScriptedTimeline:
             if self._fired[i]:
                 continue
             due = self._due_s[i]
-            if due is None and entry.when is not None and _holds(entry.when):
+            if due is None and entry.when is not None and entry.when.holds(Blackboard.get):
                 due = self._due_s[i] = now_s + entry.after_s
             if due is None or due > now_s + _EPS_S:
                 continue
@@ -92,14 +85,6 @@ class ScriptedTimeline:
                 sink.publish_event(Event(entry.event, entry.source, due, dict(entry.payload)))
             elif entry.command is not None:
                 sink.publish_command(Command(entry.command, entry.source, due, entry.value))
-
-
-def _holds(condition: Condition) -> bool:
-    try:
-        actual = Blackboard.get(condition.key)
-    except KeyError:
-        return False
-    return compare(condition.op, actual, condition.value)
 
 
 def load_timeline(path: Path | str, seed: int, problems: Problems) -> list[EventSource]:

@@ -1,7 +1,9 @@
-"""Task metrics as plain functions: tracking RMSE, Cartesian jerk, force error, phase delay."""
+"""Task metrics as plain functions: tracking RMSE, Cartesian jerk, force error, phase delay,
+tilt."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,6 +30,14 @@ def tracking_rmse(reference: np.ndarray, response: np.ndarray) -> float:
     if r.shape != y.shape or r.shape[0] == 0:
         raise SkillError(f"tracking_rmse: shapes differ or are empty: {r.shape} vs {y.shape}")
     return float(np.sqrt(np.mean(np.sum((y - r) ** 2, axis=1))))
+
+
+def rms(values: np.ndarray) -> float:
+    """Root mean square of a sampled signal (any shape; every entry counts) [its unit]."""
+    v = np.asarray(values, dtype=float)
+    if v.size == 0:
+        raise SkillError("rms: no samples")
+    return float(np.sqrt(np.mean(v**2)))
 
 
 def median_cartesian_jerk(positions_m: np.ndarray, dt_s: float) -> float:
@@ -86,3 +96,9 @@ def phase_delay(reference: np.ndarray, response: np.ndarray, dt_s: float) -> flo
         if den != 0:
             shift += 0.5 * (c[k - 1] - c[k + 1]) / den
     return shift * dt_s
+
+
+def tilt_deg(R_reference: np.ndarray, R: np.ndarray) -> float:
+    """Angle between the z axes of two orientations (3x3 each) [deg]: how far an object tipped."""
+    c = float(np.clip(np.asarray(R_reference)[:, 2] @ np.asarray(R)[:, 2], -1.0, 1.0))
+    return math.degrees(math.acos(c))

@@ -7,21 +7,25 @@ potentials the same way.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 import py_trees
+from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
 
 from ambidex.errors import BehaviourError
 from ambidex.servo import ServoController
-from behaviours.context import LeafContext, context_from_kwargs
+from behaviours.context import LeafContext
+from behaviours.control.context_leaf import ContextLeaf
 from behaviours.registry import bb_read
 from drivers.interfaces import Arm, World
 from skills.control.alignment import minimal_rotation
 from skills.control.dls import DlsParams, SqueezeSetup, TaskSpaceDls
 from skills.control.hybrid import HybridForceImpedance, HybridParams
+from skills.control.orientation import PoseDistance
 from skills.control.potentials import JointLimitPotential, Potential, VirtualWall
 from skills.control.squeeze import GeneralizedDamperSqueeze
 from skills.control.tracking import PlannedTargets, SmoothedTargets
@@ -189,26 +193,16 @@ def make_dls(
     return ctl
 
 
-class ArmLeaf(py_trees.behaviour.Behaviour):
+class ArmLeaf(ContextLeaf):
     """Base of the moving leaves: stores parameters; ``setup`` takes the world and the arm."""
 
     def __init__(self, name: str, params: Any) -> None:
-        super().__init__(name)
-        self.params = params
-        self._ctx: LeafContext | None = None
+        super().__init__(name, params)
         self._arm: Arm | None = None
-        self._start_s = 0.0
 
-    def setup(self, **kwargs: Any) -> None:
-        """Take the world and the named arm from the context."""
-        self._ctx = context_from_kwargs(kwargs, self.name)
-        self._arm = self._ctx.arm(self.params.arm, self.name)
-
-    @property
-    def ctx(self) -> LeafContext:
-        if self._ctx is None:
-            raise BehaviourError(f"{self.name}: ticked before setup()")
-        return self._ctx
+    def take_drivers(self, ctx: LeafContext) -> None:
+        """Take the arm named by ``params.arm``."""
+        self._arm = ctx.arm(self.params.arm, self.name)
 
     @property
     def world(self) -> World:
@@ -220,17 +214,31 @@ class ArmLeaf(py_trees.behaviour.Behaviour):
             raise BehaviourError(f"{self.name}: ticked before setup()")
         return self._arm
 
-    def start_clock(self) -> None:
-        """Remember when ``initialise`` ran (for timeouts)."""
-        self._start_s = self.ctx.events.now_s()
-
-    def elapsed_s(self) -> float:
-        """Run time since ``initialise`` [s]."""
-        return self.ctx.events.now_s() - self._start_s
-
     def install(self, controller: ServoController) -> None:
         """Install on the arm, naming the leaf in a driver error."""
         self.arm.install(controller)
+
+    def arrival(
+        self,
+        arrived: bool,
+        error: PoseDistance,
+        timeout_s: float,
+        *,
+        at: str,
+        timeout: str,
+        moving: str,
+    ) -> Status:
+        """SUCCESS when ``arrived``, FAILURE once ``timeout_s`` has run out, else RUNNING; the
+        feedback is the phrase for the outcome followed by the pose error (mm, deg)."""
+        text = f"{error.position_m * 1000:.1f} mm, {math.degrees(error.angle_rad):.2f} deg"
+        if arrived:
+            self.feedback_message = f"{at}: {text}"
+            return Status.SUCCESS
+        if self.elapsed_s() > timeout_s:
+            self.feedback_message = f"{timeout}: {text}"
+            return Status.FAILURE
+        self.feedback_message = f"{moving}: {text}"
+        return Status.RUNNING
 
 
 def installed_hybrid(arm: Arm) -> HybridForceImpedance | None:
@@ -314,30 +322,20 @@ def contact_pose(contact: Any, T_tip_now: np.ndarray, who: str) -> np.ndarray:
     return T
 
 
-class ArmsLeaf(py_trees.behaviour.Behaviour):
+class ArmsLeaf(ContextLeaf):
     """Base of the leaves that drive several arms at once (system B): ``params.arms``."""
 
     def __init__(self, name: str, params: Any, contacts_key: str = "") -> None:
-        super().__init__(name)
-        self.params = params
-        self._ctx: LeafContext | None = None
+        super().__init__(name, params)
         self._arms: list[Arm] = []
         self._contacts_key = contacts_key
         self._bb = self.attach_blackboard_client(name=name)
         if contacts_key:
             self._bb.register_key(contacts_key, access=py_trees.common.Access.READ)
-        self._start_s = 0.0
 
-    def setup(self, **kwargs: Any) -> None:
-        """Take the arms from the context."""
-        self._ctx = context_from_kwargs(kwargs, self.name)
-        self._arms = [self._ctx.arm(a, self.name) for a in self.params.arms]
-
-    @property
-    def ctx(self) -> LeafContext:
-        if self._ctx is None:
-            raise BehaviourError(f"{self.name}: ticked before setup()")
-        return self._ctx
+    def take_drivers(self, ctx: LeafContext) -> None:
+        """Take the arms named by ``params.arms``."""
+        self._arms = [ctx.arm(a, self.name) for a in self.params.arms]
 
     def contacts(self) -> dict[str, Any]:
         """The contact record of every arm from the blackboard.
@@ -353,9 +351,3 @@ class ArmsLeaf(py_trees.behaviour.Behaviour):
         if missing:
             raise BehaviourError(f"{self.name}: no contact for arms {missing} on '{key}'")
         return dict(contacts)
-
-    def start_clock(self) -> None:
-        self._start_s = self.ctx.events.now_s()
-
-    def elapsed_s(self) -> float:
-        return self.ctx.events.now_s() - self._start_s

@@ -8,32 +8,22 @@ from __future__ import annotations
 
 from typing import Any
 
-import py_trees
-
 from ambidex.errors import BehaviourError
-from behaviours.context import LeafContext, context_from_kwargs
+from behaviours.context import LeafContext
+from behaviours.control.context_leaf import ContextLeaf
 from drivers.interfaces import Gripper
 
 
-class GripperLeaf(py_trees.behaviour.Behaviour):
+class GripperLeaf(ContextLeaf):
     """Stores the parameters (which name ``gripper``); ``setup`` takes that gripper."""
 
     def __init__(self, name: str, params: Any) -> None:
-        super().__init__(name)
-        self.params = params
-        self._ctx: LeafContext | None = None
+        super().__init__(name, params)
         self._gripper: Gripper | None = None
 
-    def setup(self, **kwargs: Any) -> None:
-        """Take the gripper from the context."""
-        self._ctx = context_from_kwargs(kwargs, self.name)
-        self._gripper = self._ctx.gripper(self.params.gripper, self.name)
-
-    @property
-    def ctx(self) -> LeafContext:
-        if self._ctx is None:
-            raise BehaviourError(f"{self.name}: ticked before setup()")
-        return self._ctx
+    def take_drivers(self, ctx: LeafContext) -> None:
+        """Take the gripper named by ``params.gripper``."""
+        self._gripper = ctx.gripper(self.params.gripper, self.name)
 
     @property
     def gripper(self) -> Gripper:

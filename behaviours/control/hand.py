@@ -48,7 +48,6 @@ class _HandLeaf(GripperLeaf):
 
     def __init__(self, name: str, params: HandParams) -> None:
         super().__init__(name, params)
-        self._start_s = 0.0
         self._ref: GripperState | None = None
         self.finger_speed_rad_s = 0.0
 
@@ -58,7 +57,7 @@ class _HandLeaf(GripperLeaf):
     def initialise(self) -> None:
         """Command the hand and start watching its fingers."""
         self.command()
-        self._start_s = self.ctx.events.now_s()
+        self.start_clock()
         self._ref = self.gripper.state()
 
     def settled(self, state: GripperState) -> bool:
@@ -75,9 +74,6 @@ class _HandLeaf(GripperLeaf):
             self._ref = state
             return False
         return window >= p.settle_s
-
-    def elapsed_s(self) -> float:
-        return self.ctx.events.now_s() - self._start_s
 
     def terminate(self, new_status: Status) -> None:
         """Halted while running: keep the fingers where they are (a finished leaf that its

@@ -15,7 +15,6 @@ where it ended up. Ground truth feeds metrics only, never the control.
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any
 
 import numpy as np
@@ -26,8 +25,8 @@ from pydantic import BaseModel, ConfigDict, Field
 from behaviours.control.common import ArmsLeaf, installed_hybrid
 from behaviours.registry import bb_read, bb_write, register_leaf
 from skills.control.hybrid import HybridForceImpedance, StatusLog
-from skills.metrics import force_error_stats
-from skills.planning.human_like import minimum_jerk
+from skills.metrics import force_error_stats, tilt_deg
+from skills.planning.human_like import MinimumJerkPlan
 
 
 class HybridMoveObjectParams(BaseModel):
@@ -54,12 +53,6 @@ class HybridMoveObjectParams(BaseModel):
     )
 
 
-def tilt_deg(R_ref: np.ndarray, R: np.ndarray) -> float:
-    """Angle between the z axes of two orientations (3x3) [deg]."""
-    c = float(np.clip(R_ref[:, 2] @ R[:, 2], -1.0, 1.0))
-    return math.degrees(math.acos(c))
-
-
 @register_leaf("hybrid_move_object", HybridMoveObjectParams, category="control")
 class HybridMoveObject(ArmsLeaf):
     """Translate the squeezed box with every tip's target on a minimum-jerk profile."""
@@ -69,6 +62,7 @@ class HybridMoveObject(ArmsLeaf):
     def __init__(self, name: str, params: HybridMoveObjectParams) -> None:
         super().__init__(name, params)
         self._starts: list[tuple[HybridForceImpedance, np.ndarray]] = []
+        self._plans: list[MinimumJerkPlan] = []
         self._logs: list[StatusLog] = []
         for key, access in (
             (params.object_start_key, py_trees.common.Access.WRITE),
@@ -92,6 +86,11 @@ class HybridMoveObject(ArmsLeaf):
                 log = StatusLog()
                 ctl.monitors.attach(log)
                 self._logs.append(log)
+        self._plans = []
+        for _, T0 in self._starts:
+            T1 = T0.copy()
+            T1[:3, 3] += p.displacement_m
+            self._plans.append(MinimumJerkPlan(T0, T1, p.duration_s))
         self._T_ref = None
         self._max_rise_m = 0.0
         self._max_tilt_deg = 0.0
@@ -121,21 +120,16 @@ class HybridMoveObject(ArmsLeaf):
             self.feedback_message = "not every arm runs a hybrid controller with a target"
             return Status.FAILURE
         t = self.elapsed_s()
-        s = t / p.duration_s
-        d = np.array(p.displacement_m)
-        shift = d * minimum_jerk(s)
-        velocity = d * (30.0 * s**2 * (1.0 - s) ** 2 / p.duration_s if s < 1.0 else 0.0)
-        for ctl, T0 in self._starts:
-            T = T0.copy()
-            T[:3, 3] += shift
-            ctl.set_target(T, velocity)
+        for (ctl, _), plan in zip(self._starts, self._plans, strict=True):
+            T = plan.pose_at(t)
+            ctl.set_target(T, plan.velocity_at(t))
             ctl.set_contact(T[:3, 3])
         self._watch_object()
         if t >= p.duration_s + p.settle_s:
             forces = [round(c.status.contact_force_n, 2) for c, _ in self._starts]
             self.feedback_message = f"moved by {list(p.displacement_m)} m, forces {forces} N"
             return Status.SUCCESS
-        self.feedback_message = f"moving ({min(s, 1.0) * 100:.0f} %)"
+        self.feedback_message = f"moving ({min(t / p.duration_s, 1.0) * 100:.0f} %)"
         return Status.RUNNING
 
     def terminate(self, new_status: Status) -> None:

@@ -11,17 +11,16 @@ acts on it.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
-import py_trees
 from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
 
 from ambidex.errors import BehaviourError
-from behaviours.context import LeafContext, context_from_kwargs
+from behaviours.context import LeafContext
+from behaviours.control.context_leaf import ContextLeaf
 from behaviours.registry import register_leaf
 from drivers.interfaces import World
+from skills.metrics import tilt_deg
 
 
 class LiftMonitorParams(BaseModel):
@@ -34,13 +33,13 @@ class LiftMonitorParams(BaseModel):
 
 
 @register_leaf("lift_monitor", LiftMonitorParams, category="control")
-class LiftMonitor(py_trees.behaviour.Behaviour):
+class LiftMonitor(ContextLeaf):
     """Report the object's lift and whether it was lifted and held (metrics only; RUNNING)."""
 
+    params: LiftMonitorParams
+
     def __init__(self, name: str, params: LiftMonitorParams) -> None:
-        super().__init__(name)
-        self.params = params
-        self._ctx: LeafContext | None = None
+        super().__init__(name, params)
         self._world: World | None = None
         self._z0_m = 0.0
         self._R0 = np.eye(3)
@@ -48,10 +47,9 @@ class LiftMonitor(py_trees.behaviour.Behaviour):
         self._up_since_s: float | None = None
         self._held_s = 0.0
 
-    def setup(self, **kwargs: Any) -> None:
-        """Take the world (its ground truth) and the metrics sink."""
-        self._ctx = context_from_kwargs(kwargs, self.name)
-        self._world = self._ctx.require_world(self.name)
+    def take_drivers(self, ctx: LeafContext) -> None:
+        """Take the world (its ground truth)."""
+        self._world = ctx.require_world(self.name)
 
     def _pose(self) -> np.ndarray:
         if self._world is None:
@@ -91,11 +89,7 @@ class LiftMonitor(py_trees.behaviour.Behaviour):
         m.report(f"{self.name}.max_lift_m", round(self._max_lift_m, 4))
         m.report(f"{self.name}.held_s", round(self._held_s, 3))
         m.report(f"{self.name}.success", self._held_s >= p.hold_s - 1e-9)
-        cos_tilt = float(self._pose()[:3, 2] @ self._R0[:, 2])
-        m.report(
-            f"{self.name}.tilt_deg",
-            round(float(np.degrees(np.arccos(np.clip(cos_tilt, -1, 1)))), 2),
-        )
+        m.report(f"{self.name}.tilt_deg", round(tilt_deg(self._R0, self._pose()[:3, :3]), 2))
 
     def terminate(self, new_status: Status) -> None:
         """Report the final lift."""

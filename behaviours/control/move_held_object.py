@@ -22,10 +22,12 @@ import py_trees
 from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
 
+from ambidex.errors import BehaviourError
 from behaviours.control.common import ArmLeaf, installed_dls, is_reset, pose_from_value
 from behaviours.registry import bb_read, register_leaf
 from skills.control.dls import TaskSpaceDls
-from skills.control.orientation import matrix_from_rotation_vector, orientation_error
+from skills.control.grasp import palm_midpoint_frame
+from skills.control.orientation import matrix_from_rotation_vector, pose_distance
 from skills.control.tracking import SmoothedTargets
 from skills.metrics import force_error_stats, tracking_rmse
 
@@ -63,17 +65,6 @@ class MoveHeldObjectParams(BaseModel):
     max_jerk_m_s3: float = Field(3.0, gt=0, description="smoother jerk limit [m/s^3]")
     max_angular_speed_rad_s: float = Field(0.4, gt=0, description="smoother [rad/s]")
     timeout_s: float = Field(60.0, gt=0, description="fail when not arrived after this long [s]")
-
-
-def palm_frame(poses: list[np.ndarray]) -> np.ndarray:
-    """A box frame at the palms' midpoint: y from the right palm to the left one, z up."""
-    p_l, p_r = poses[0][:3, 3], poses[1][:3, 3]
-    y = (p_l - p_r) / np.linalg.norm(p_l - p_r)
-    z = np.array([0.0, 0.0, 1.0]) - y[2] * y
-    z /= np.linalg.norm(z)
-    T = np.eye(4)
-    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = np.cross(y, z), y, z, 0.5 * (p_l + p_r)
-    return T
 
 
 @register_leaf("move_held_object", MoveHeldObjectParams, category="control")
@@ -122,13 +113,15 @@ class MoveHeldObject(ArmLeaf):
             if key and self._bb.exists(key):
                 T_box = pose_from_value(self._bb.get(key), self.name, key)
             else:
-                T_box = palm_frame(ctl.setpoint_poses())
+                poses = ctl.setpoint_poses()
+                T_box = palm_midpoint_frame(poses[0][:3, 3], poses[1][:3, 3])
             ctl.hold_object(T_box)
         ctl.squeeze.resume()
         p = self.params
         ctl.set_gains(p.position_gain_per_s, p.orientation_gain_per_s)
         start = ctl.object_target
-        assert start is not None
+        if start is None:
+            raise BehaviourError(f"{self.name}: the DLS on '{self.arm.name}' holds no object")
         self._smoother = SmoothedTargets(
             ctl,
             lambda Ts: ctl.set_object_target(Ts[0]),
@@ -153,9 +146,7 @@ class MoveHeldObject(ArmLeaf):
             return Status.RUNNING
         sm.set_goals([goal])
         T_o = ctl.object_pose_estimate()
-        e_p = float(np.linalg.norm(T_o[:3, 3] - goal[:3, 3]))
-        eps, _ = orientation_error(T_o[:3, :3], goal[:3, :3])
-        e_o = 2.0 * math.asin(min(1.0, float(np.linalg.norm(eps))))
+        e_p, e_o = pose_distance(T_o, goal)
         f = ctl.status.squeeze_force_n
         self.ctx.metrics.signal(f"{self.name}.box_target_m", goal[:3, 3].tolist())
         self.ctx.metrics.signal(f"{self.name}.box_m", T_o[:3, 3].tolist())

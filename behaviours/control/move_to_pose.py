@@ -10,7 +10,6 @@ torque-controlled arm the hybrid force/impedance controller tracks it with the f
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Literal
 
@@ -21,10 +20,10 @@ from pydantic import Field
 
 from ambidex.errors import BehaviourError
 from ambidex.servo import CommandMode
-from behaviours.control.common import ArmLeaf, DlsLeafParams, make_dls, pose_from_value
+from behaviours.control.common import ArmLeaf, DlsLeafParams, is_reset, make_dls, pose_from_value
 from behaviours.registry import bb_read, register_leaf
 from skills.control.hybrid import HybridForceImpedance, HybridParams
-from skills.control.orientation import matrix_from_rotation_vector, orientation_error
+from skills.control.orientation import matrix_from_rotation_vector, pose_distance
 from skills.control.tracking import PlannedTargets, SmoothedTargets
 from skills.planning.human_like import HumanLikePlanner
 
@@ -163,26 +162,20 @@ class MoveToPose(ArmLeaf):
     def update(self) -> Status:
         """Succeed when the path has ended and the measured frame is within tolerance."""
         p = self.params
-        T = self._current()
-        e_p = float(np.linalg.norm(T[:3, 3] - self._goal_T[:3, 3]))
-        eps, _ = orientation_error(T[:3, :3], self._goal_T[:3, :3])
-        e_o = 2.0 * math.asin(min(1.0, float(np.linalg.norm(eps))))
-        if (
+        e = pose_distance(self._current(), self._goal_T)
+        arrived = (
             self._tracker.finished
-            and e_p <= p.position_tolerance_m
-            and e_o <= p.orientation_tolerance_rad
-        ):
-            self.feedback_message = f"at pose: {e_p * 1000:.1f} mm, {math.degrees(e_o):.2f} deg"
-            return Status.SUCCESS
-        if self.elapsed_s() > p.timeout_s:
-            self.feedback_message = (
-                f"timeout: {e_p * 1000:.1f} mm, {math.degrees(e_o):.2f} deg from the target"
-            )
-            return Status.FAILURE
-        self.feedback_message = f"moving: {e_p * 1000:.1f} mm, {math.degrees(e_o):.2f} deg"
-        return Status.RUNNING
+            and e.position_m <= p.position_tolerance_m
+            and e.angle_rad <= p.orientation_tolerance_rad
+        )
+        return self.arrival(
+            arrived, e, p.timeout_s, at="at pose", timeout="timeout", moving="moving"
+        )
 
     def terminate(self, new_status: Status) -> None:
-        """Keep the tracking controller at its target on success, else hold the arm."""
+        """Keep the tracking controller at its target on success, else hold the arm (a reset
+        after the leaf finished commands nothing: a later leaf may drive the arm now)."""
+        if is_reset(self, new_status):
+            return
         if self._arm is not None and new_status is not Status.SUCCESS:
             self._arm.hold()

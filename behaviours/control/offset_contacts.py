@@ -21,6 +21,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from ambidex.errors import BehaviourError
 from behaviours.registry import bb_read, bb_write, register_leaf
+from skills.control.grasp_targets import along_face
 
 
 class OffsetContactsParams(BaseModel):
@@ -73,15 +74,14 @@ class OffsetContacts(py_trees.behaviour.Behaviour):
                     f"{self.name}: contact of '{arm}' is not a record: {contact!r}"
                 )
             record: Any = contact
-            n = np.asarray(record.normal_world, dtype=float)
-            along_face = offset - (offset @ n) * n
-            if np.linalg.norm(along_face) > limit:
+            shift = along_face(offset, record.normal_world)
+            if np.linalg.norm(shift) > limit:
                 self.feedback_message = (
-                    f"offset {np.linalg.norm(along_face):.3f} m along the face of '{arm}' "
+                    f"offset {np.linalg.norm(shift):.3f} m along the face of '{arm}' "
                     f"exceeds {limit:.3f} m (half the smallest box edge less the margin)"
                 )
                 return Status.FAILURE
-            point = np.asarray(record.point_world, dtype=float) + along_face
+            point = np.asarray(record.point_world, dtype=float) + shift
             point.setflags(write=False)
             out[arm] = dataclasses.replace(record, point_world=point)
         self._bb.set(p.output_key, out)

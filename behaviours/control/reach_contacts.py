@@ -30,7 +30,7 @@ from behaviours.control.common import (
 from behaviours.registry import register_leaf
 from skills.control.hybrid import HybridForceImpedance, StatusLog
 from skills.control.tracking import PlannedTargets
-from skills.metrics import median_cartesian_jerk
+from skills.metrics import median_cartesian_jerk, rms
 from skills.planning.human_like import HumanLikePlan, HumanLikePlanner
 
 METRIC_DT_S = 1e-3
@@ -161,7 +161,7 @@ class ReachContacts(ArmsLeaf):
             return
         report = self.ctx.metrics.report
         err = np.array(log.position_error_m)
-        report(f"{self.name}.{arm}.tracking_rmse_m", round(float(np.sqrt(np.mean(err**2))), 5))
+        report(f"{self.name}.{arm}.tracking_rmse_m", round(rms(err), 5))
         path = np.array(log.position_m[::METRIC_DECIMATION])
         dt = METRIC_DECIMATION * (log.stamp_s[1] - log.stamp_s[0])
         report(

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 from py_trees.common import Status
 from pydantic import Field
 
@@ -17,6 +16,7 @@ from behaviours.control.common import (
 from behaviours.registry import register_leaf
 from skills.control.dls import TaskSpaceDls
 from skills.control.orientation import rotation_vector
+from skills.control.squeeze import release_targets
 
 
 class ReleaseParams(DlsLeafParams):
@@ -52,16 +52,7 @@ class Release(ArmLeaf):
         else:
             self._ctl = make_dls(self.world, self.arm, self.params, self.name)
             starts = [self.arm.frame_pose(f) for f in grippers]
-        if len(starts) == 2:
-            n = starts[1][:3, 3] - starts[0][:3, 3]
-            n /= np.linalg.norm(n)
-            targets = [T.copy() for T in starts]
-            targets[0][:3, 3] -= self.params.distance_m * n
-            targets[1][:3, 3] += self.params.distance_m * n
-        else:
-            targets = [T.copy() for T in starts]
-            targets[0][:3, 3] -= self.params.distance_m * starts[0][:3, 2]  # back along approach
-        self._ctl.set_targets(targets)
+        self._ctl.set_targets(release_targets(starts, self.params.distance_m))
         self.install(self._ctl)
         if self.params.open_grippers:
             for gripper in self.world.robot.grippers.values():

@@ -24,6 +24,7 @@ from behaviours.control.common import (
 )
 from behaviours.registry import bb_read, register_leaf
 from skills.control.grasp_targets import measured_extents, nearest_face_targets
+from skills.control.orientation import PoseDistance
 from skills.control.potentials import KeepInView
 
 
@@ -135,17 +136,18 @@ class ServoToTarget(ArmLeaf):
         st = self._ctl.status
         if not st.position_error_m or not st.stamp_s > self._start_s:
             return Status.RUNNING
-        e_p, e_o = max(st.position_error_m), max(st.orientation_error_rad)
-        if e_p <= p.position_tolerance_m and e_o <= p.orientation_tolerance_rad:
-            self.feedback_message = f"at pre-grasp: {e_p * 1000:.1f} mm, {np.rad2deg(e_o):.2f} deg"
-            return Status.SUCCESS
-        if self.elapsed_s() > p.timeout_s:
-            self.feedback_message = (
-                f"timeout after {p.timeout_s:.1f} s: {e_p * 1000:.1f} mm, {np.rad2deg(e_o):.2f} deg"
-            )
-            return Status.FAILURE
-        self.feedback_message = f"servoing: {e_p * 1000:.1f} mm, {np.rad2deg(e_o):.2f} deg"
-        return Status.RUNNING
+        e = PoseDistance(max(st.position_error_m), max(st.orientation_error_rad))
+        arrived = (
+            e.position_m <= p.position_tolerance_m and e.angle_rad <= p.orientation_tolerance_rad
+        )
+        return self.arrival(
+            arrived,
+            e,
+            p.timeout_s,
+            at="at pre-grasp",
+            timeout=f"timeout after {p.timeout_s:.1f} s",
+            moving="servoing",
+        )
 
     def terminate(self, new_status: Status) -> None:
         """Stop where the set point is (the DLS stays installed, holding its targets)."""

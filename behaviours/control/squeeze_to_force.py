@@ -14,6 +14,7 @@ import math
 from py_trees.common import Status
 from pydantic import Field
 
+from ambidex.errors import BehaviourError
 from behaviours.control.common import (
     ArmLeaf,
     DlsLeafParams,
@@ -84,7 +85,8 @@ class SqueezeToForce(ArmLeaf):
         """Install (or retarget) the squeezing DLS at the current set points."""
         self._ctl = squeezing_dls(self, self.params)
         squeeze = self._ctl.squeeze
-        assert squeeze is not None
+        if squeeze is None:
+            raise BehaviourError(f"{self.name}: the DLS on '{self.arm.name}' has no squeeze")
         squeeze.set_force(self.params.force_n)
         self.install(self._ctl)
         self._in_band_since: float | None = None

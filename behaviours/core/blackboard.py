@@ -8,21 +8,12 @@ import py_trees
 from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
 
-from behaviours.core.compare import CompareOp, compare
+from behaviours.core.compare import BlackboardCondition, compare
 from behaviours.registry import BLACKBOARD_EXTRA, register_leaf
 
 
-class CheckBlackboardParams(BaseModel):
-    """Parameters of ``check_blackboard``."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-    key: str = Field(
-        ...,
-        description="blackboard key to check, e.g. /box/grasped (key.attr reads a field)",
-        json_schema_extra={BLACKBOARD_EXTRA: "read"},
-    )
-    op: CompareOp = Field(CompareOp.EQ, description="comparison: eq ne lt le gt ge exists")
-    value: Any = Field(True, description="value the key is compared with (same unit as the key)")
+class CheckBlackboardParams(BlackboardCondition):
+    """Parameters of ``check_blackboard``: the condition that makes it succeed."""
 
 
 @register_leaf("check_blackboard", CheckBlackboardParams, category="core")

@@ -1,5 +1,7 @@
-"""Fixed-status leaves: ``success``, ``failure``, ``running`` and ``scripted`` (a status list),
-for stubbing branches, tests and demos."""
+"""Fixed-status leaves: ``success``, ``failure``, ``running`` and ``scripted`` (a status list).
+
+For stubbing branches, tests and demos.
+"""
 
 from __future__ import annotations
 
@@ -8,13 +10,8 @@ from enum import StrEnum
 import py_trees
 from pydantic import BaseModel, ConfigDict, Field
 
+from behaviours.core.noparams import NoParams
 from behaviours.registry import register_leaf
-
-
-class NoParams(BaseModel):
-    """A leaf without parameters."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 class _Constant(py_trees.behaviour.Behaviour):

@@ -1,9 +1,11 @@
-"""Decorator node types (exactly one child): retry, timeout, inverter, repeat, oneshot,
-status conversions and the eternal guard, over py_trees' own classes."""
+"""Decorator node types (exactly one child), over py_trees' own classes.
+
+retry, timeout, inverter, repeat, oneshot, the status conversions and the eternal guard.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from enum import StrEnum
 from typing import Any, cast
 
@@ -11,18 +13,13 @@ import py_trees
 from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
-from ambidex.errors import BehaviourError
-from behaviours.context import context_from_kwargs
-from behaviours.core.compare import CompareOp, compare
-from behaviours.registry import BLACKBOARD_EXTRA, NodeKind, NodeSpec, register
+from behaviours.context import EventView, context_from_kwargs
+from behaviours.core.compare import BlackboardCondition
+from behaviours.core.events import view_after_setup
+from behaviours.core.noparams import NoParams
+from behaviours.registry import BuildFn, NodeKind, NodeSpec, register
 
 Behaviour = py_trees.behaviour.Behaviour
-
-
-class NoParams(BaseModel):
-    """A node type without parameters."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 class RetryParams(BaseModel):
@@ -71,17 +68,8 @@ class OneShotParams(BaseModel):
     )
 
 
-class GuardParams(BaseModel):
-    """Parameters of ``eternal_guard``."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-    key: str = Field(
-        ...,
-        description="blackboard key the condition reads, e.g. /operator/deadman",
-        json_schema_extra={BLACKBOARD_EXTRA: "read"},
-    )
-    op: CompareOp = Field(CompareOp.EQ, description="comparison: eq ne lt le gt ge exists")
-    value: Any = Field(True, description="value the key is compared with (same unit as the key)")
+class GuardParams(BlackboardCondition):
+    """Parameters of ``eternal_guard``: the condition checked before every tick of the child."""
 
 
 class SimTimeout(py_trees.decorators.Timeout):
@@ -89,16 +77,14 @@ class SimTimeout(py_trees.decorators.Timeout):
 
     def __init__(self, name: str, child: Behaviour, duration: float) -> None:
         super().__init__(name=name, child=child, duration=duration)
-        self._now_s: Callable[[], float] | None = None
+        self._events: EventView | None = None
 
     def setup(self, **kwargs: Any) -> None:
         """Take the run's clock from the executive's context."""
-        self._now_s = context_from_kwargs(kwargs, self.name).events.now_s
+        self._events = context_from_kwargs(kwargs, self.name).events
 
     def _clock(self) -> float:
-        if self._now_s is None:
-            raise BehaviourError(f"{self.name}: ticked before setup()")
-        return self._now_s()
+        return view_after_setup(self, self._events).now_s()
 
     def initialise(self) -> None:
         """Start the countdown on the run's clock."""
@@ -153,25 +139,21 @@ def _eternal_guard(name: str, params: BaseModel, children: Sequence[Behaviour]) 
     variable = p.key.split(".", 1)[0]
 
     def condition(blackboard: py_trees.blackboard.Client) -> bool:
-        try:
-            actual = blackboard.get(p.key)
-        except KeyError:
-            return False
-        return compare(p.op, actual, p.value)
+        return p.holds(blackboard.get)
 
     return py_trees.decorators.EternalGuard(
         name, _one(children), condition=condition, blackboard_keys=[variable]
     )
 
 
-def _wrap(cls: type[py_trees.decorators.Decorator]) -> Callable[..., Behaviour]:
+def _wrap(cls: type[py_trees.decorators.Decorator]) -> BuildFn:
     def build(name: str, params: BaseModel, children: Sequence[Behaviour]) -> Behaviour:
         return cls(name=name, child=_one(children))
 
     return build
 
 
-def _decorator(type_name: str, params: type[BaseModel], build: Any, summary: str) -> None:
+def _decorator(type_name: str, params: type[BaseModel], build: BuildFn, summary: str) -> None:
     register(NodeSpec(type_name, NodeKind.DECORATOR, params, build, summary, "core"))
 
 

@@ -1,5 +1,8 @@
-"""Event leaves: ``wait_for_event`` (runs until an operator event arrives) and
-``event_received`` (a condition on events delivered since its previous tick)."""
+"""Event leaves: ``wait_for_event`` and ``event_received``.
+
+``wait_for_event`` runs until an operator event arrives; ``event_received`` is a condition on
+the events delivered since its previous tick.
+"""
 
 from __future__ import annotations
 
@@ -30,7 +33,8 @@ class WaitForEventParams(BaseModel):
     )
 
 
-def _events(node: py_trees.behaviour.Behaviour, view: EventView | None) -> EventView:
+def view_after_setup(node: py_trees.behaviour.Behaviour, view: EventView | None) -> EventView:
+    """The event view ``node`` took in ``setup``; an error naming the node if it was not set up."""
     if view is None:
         raise BehaviourError(f"{node.name}: ticked before setup()")
     return view
@@ -57,13 +61,13 @@ class WaitForEvent(py_trees.behaviour.Behaviour):
 
     def initialise(self) -> None:
         """Only events delivered from now on count."""
-        view = _events(self, self._view)
+        view = view_after_setup(self, self._view)
         self._cursor = view.tick_cursor()
         self._start_s = view.now_s()
 
     def update(self) -> Status:
         """Succeed on the event, fail on the timeout, run otherwise."""
-        view = _events(self, self._view)
+        view = view_after_setup(self, self._view)
         for event in view.events_after(self._cursor, self._names):
             if self.params.sources and event.source not in self.params.sources:
                 continue
@@ -112,11 +116,11 @@ class EventReceived(py_trees.behaviour.Behaviour):
     def initialise(self) -> None:
         """After a reset (status INVALID), count only events delivered for this tick."""
         if self.status is Status.INVALID:
-            self._cursor = _events(self, self._view).tick_cursor()
+            self._cursor = view_after_setup(self, self._view).tick_cursor()
 
     def update(self) -> Status:
         """Success on a new event of the name (or when latched), failure otherwise."""
-        view = _events(self, self._view)
+        view = view_after_setup(self, self._view)
         fresh = view.events_after(self._cursor, self._names)
         self._cursor = view.cursor()
         if fresh:

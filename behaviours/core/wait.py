@@ -8,8 +8,8 @@ import py_trees
 from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
 
-from ambidex.errors import BehaviourError
 from behaviours.context import EventView, context_from_kwargs
+from behaviours.core.events import view_after_setup
 from behaviours.registry import register_leaf
 
 
@@ -35,9 +35,7 @@ class Wait(py_trees.behaviour.Behaviour):
         self._events = context_from_kwargs(kwargs, self.name).events
 
     def _view(self) -> EventView:
-        if self._events is None:
-            raise BehaviourError(f"{self.name}: ticked before setup()")
-        return self._events
+        return view_after_setup(self, self._events)
 
     def initialise(self) -> None:
         """Start the countdown."""

@@ -11,21 +11,20 @@ from __future__ import annotations
 
 from typing import Any
 
-import py_trees
 from py_trees.common import Status
 
-from behaviours.context import LeafContext, context_from_kwargs
+from ambidex.errors import BehaviourError
+from behaviours.context import LeafContext
+from behaviours.control.context_leaf import ContextLeaf
 from drivers.interfaces import Arm
 from skills.control.monitor import Latch, MonitorList
 
 
-class GuardLeaf(py_trees.behaviour.Behaviour):
+class GuardLeaf(ContextLeaf):
     """RUNNING while the latch is clear; FAILURE once it tripped."""
 
     def __init__(self, name: str, params: Any) -> None:
-        super().__init__(name)
-        self.params = params
-        self._ctx: LeafContext | None = None
+        super().__init__(name, params)
         self._arm: Arm | None = None
         self._monitors: MonitorList | None = None
         self.latch: Latch = self.make_latch()
@@ -33,15 +32,19 @@ class GuardLeaf(py_trees.behaviour.Behaviour):
     def make_latch(self) -> Latch:
         raise NotImplementedError
 
-    def setup(self, **kwargs: Any) -> None:
-        """Take the arm from the context."""
-        self._ctx = context_from_kwargs(kwargs, self.name)
-        self._arm = self._ctx.arm(self.params.arm, self.name)
+    def take_drivers(self, ctx: LeafContext) -> None:
+        """Take the arm named by ``params.arm``."""
+        self._arm = ctx.arm(self.params.arm, self.name)
+
+    @property
+    def arm(self) -> Arm:
+        if self._arm is None:
+            raise BehaviourError(f"{self.name}: ticked before setup()")
+        return self._arm
 
     def _attach(self) -> bool:
         """Attach the latch to the installed controller; False when none takes monitors."""
-        assert self._arm is not None
-        monitors = getattr(self._arm.controller, "monitors", None)
+        monitors = getattr(self.arm.controller, "monitors", None)
         if not isinstance(monitors, MonitorList):
             return False
         if monitors is not self._monitors:

@@ -45,11 +45,10 @@ class LimitGuard(GuardLeaf):
     def setup(self, **kwargs: object) -> None:
         """Take the arm and build the latch from its limits."""
         super().setup(**kwargs)
-        assert self._arm is not None
         p = self.params
-        lim = self._arm.limits
+        lim = self.arm.limits
         self.latch = LimitLatch(
-            self._arm.joint_names,
+            self.arm.joint_names,
             lim.q_min,
             lim.q_max,
             p.joint_margin_rad,

@@ -9,7 +9,6 @@ Optionally (``box_pose_key`` set) the box estimate moving more than ``max_object
 
 from __future__ import annotations
 
-import numpy as np
 import py_trees
 from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
@@ -17,7 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from behaviours.control.common import frames_by_role, pose_from_value
 from behaviours.guards.common import GuardLeaf
 from behaviours.registry import bb_read, register_leaf
-from skills.control.monitor import GuardTrip, Latch, SlipLatch
+from skills.control.monitor import Latch, SlipLatch
 
 
 class SlipGuardParams(BaseModel):
@@ -43,39 +42,30 @@ class SlipGuard(GuardLeaf):
         self._bb = self.attach_blackboard_client(name=name)
         if params.box_pose_key:
             self._bb.register_key(params.box_pose_key, access=py_trees.common.Access.READ)
-        self._T_gripper_box: np.ndarray | None = None
 
     def make_latch(self) -> Latch:
-        return SlipLatch(self.params.min_force_n)
+        return SlipLatch(
+            self.params.min_force_n,
+            self.params.max_object_motion_m if self.params.box_pose_key else None,
+        )
 
-    def _box_in_gripper(self) -> np.ndarray | None:
+    def _watch_box(self) -> None:
+        """Show the latch the box estimate and the first gripper's pose (tick rate)."""
         key = self.params.box_pose_key
-        if not key or not self._bb.exists(key) or self._arm is None:
-            return None
+        if not key or not self._bb.exists(key) or self._arm is None or self._ctx is None:
+            return
         T_box = pose_from_value(self._bb.get(key), self.name, key)
         T_g = self._arm.frame_pose(frames_by_role(self._arm, "gripper", self.name)[0])
-        return np.linalg.inv(T_g) @ T_box
+        latch = self.latch
+        if isinstance(latch, SlipLatch):
+            latch.observe_object(self._ctx.events.now_s(), T_g, T_box)
 
     def initialise(self) -> None:
         """Clear the latch, attach it, remember the box relative to the gripper."""
         super().initialise()
-        self._T_gripper_box = self._box_in_gripper()
+        self._watch_box()
 
     def update(self) -> Status:
         """Fail on a force trip or when the box moved relative to the gripper."""
-        T = self._box_in_gripper()
-        if T is not None:
-            if self._T_gripper_box is None:
-                self._T_gripper_box = T
-            moved = float(np.linalg.norm(T[:3, 3] - self._T_gripper_box[:3, 3]))
-            if moved > self.params.max_object_motion_m and self.latch.trip is None:
-                now = self._ctx.events.now_s() if self._ctx is not None else 0.0
-                self.latch.trip = GuardTrip(
-                    "slip",
-                    now,
-                    moved,
-                    self.params.max_object_motion_m,
-                    f"box moved {moved * 1000:.1f} mm relative to the gripper "
-                    f"(threshold {self.params.max_object_motion_m * 1000:.1f} mm)",
-                )
+        self._watch_box()
         return super().update()

@@ -1,4 +1,9 @@
-"""Bases of the operator leaves: the context they take in ``setup``, and waiting for an event."""
+"""Bases of the operator leaves: the context they take in ``setup``, and waiting for an event.
+
+``EventWaitParams`` holds the parameters every event-waiting leaf shares (sources, least
+confidence, timeout, where the payload goes); ``EventWaitLeaf`` applies the source and confidence
+filters before asking the leaf whether an event is the awaited one.
+"""
 
 from __future__ import annotations
 
@@ -6,10 +11,35 @@ from typing import Any
 
 import py_trees
 from py_trees.common import Status
+from pydantic import BaseModel, ConfigDict, Field
 
 from ambidex.errors import BehaviourError
 from ambidex.events import Event
 from behaviours.context import EventView, MetricsSink, context_from_kwargs
+from behaviours.registry import bb_write
+
+
+class EventWaitParams(BaseModel):
+    """Parameters shared by the leaves that wait for an operator event."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    sources: tuple[str, ...] = Field(
+        (), description="accept only events from these sources (empty: any, e.g. keyboard too)"
+    )
+    min_confidence: float = Field(
+        0.0, ge=0, le=1, description="least event confidence [0-1]; events without one pass"
+    )
+    timeout_s: float | None = Field(
+        None, gt=0, description="fail after this long without the event [s]; none: wait forever"
+    )
+    payload_to: str = bb_write("", "blackboard key receiving the event's payload (empty: none)")
+
+    def passes(self, event: Event) -> bool:
+        """Whether ``event`` comes from an accepted source with enough confidence."""
+        if self.sources and event.source not in self.sources:
+            return False
+        confidence = event.payload.get("confidence")
+        return not (isinstance(confidence, int | float) and confidence < self.min_confidence)
 
 
 class OperatorLeaf(py_trees.behaviour.Behaviour):
@@ -37,33 +67,26 @@ class EventWaitLeaf(OperatorLeaf):
 
     Args:
         name: node name.
+        params: the shared filters, timeout and payload key.
         names: event names to look at.
         wanted: what is awaited, for messages ("a gesture meaning 'start'").
-        timeout_s: fail after this long [s]; None waits forever.
-        payload_to: blackboard key receiving the accepted event's payload ("" for none).
     """
 
     def __init__(
-        self,
-        name: str,
-        names: tuple[str, ...],
-        wanted: str,
-        timeout_s: float | None,
-        payload_to: str,
+        self, name: str, params: EventWaitParams, names: tuple[str, ...], wanted: str
     ) -> None:
         super().__init__(name)
+        self._wait = params
         self._names = names
         self._wanted = wanted
-        self._timeout_s = timeout_s
-        self._payload_to = payload_to
         self._cursor = 0
         self._start_s = 0.0
-        if payload_to:
+        if params.payload_to:
             self._bb = self.attach_blackboard_client(name=name)
-            self._bb.register_key(payload_to, access=py_trees.common.Access.WRITE)
+            self._bb.register_key(params.payload_to, access=py_trees.common.Access.WRITE)
 
     def accept(self, event: Event) -> dict[str, Any] | None:
-        """The payload to keep if ``event`` is the awaited one, else None."""
+        """The payload to keep if ``event`` (which passed the filters) is the awaited one."""
         raise NotImplementedError
 
     def initialise(self) -> None:
@@ -76,19 +99,20 @@ class EventWaitLeaf(OperatorLeaf):
         """Succeed on an accepted event, fail on the timeout, run otherwise."""
         view = self.events()
         for event in view.events_after(self._cursor, self._names):
-            payload = self.accept(event)
+            payload = self.accept(event) if self._wait.passes(event) else None
             if payload is None:
                 continue
-            if self._payload_to:
-                self._bb.set(self._payload_to, payload)
+            if self._wait.payload_to:
+                self._bb.set(self._wait.payload_to, payload)
             self.feedback_message = (
                 f"{self._wanted}: '{event.name}' from {event.source} at {event.stamp_s:.3f} s"
             )
             return Status.SUCCESS
         self._cursor = view.cursor()
         waited = view.now_s() - self._start_s
-        if self._timeout_s is not None and waited >= self._timeout_s:
-            self.feedback_message = f"no {self._wanted} within {self._timeout_s} s"
+        timeout_s = self._wait.timeout_s
+        if timeout_s is not None and waited >= timeout_s:
+            self.feedback_message = f"no {self._wanted} within {timeout_s} s"
             return Status.FAILURE
         self.feedback_message = f"waiting for {self._wanted} ({waited:.2f} s)"
         return Status.RUNNING

@@ -15,11 +15,15 @@ import py_trees
 from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from ambidex.errors import BehaviourError
+from ambidex.errors import BehaviourError, SkillError
 from behaviours.operator.base import OperatorLeaf
 from behaviours.registry import bb_read, bb_write, register_leaf
 from skills.operator.emg_classes import ADJUST_DIRECTION, EmgClass, class_of_event
-from skills.operator.emg_correction import ApproachCorrection, CorrectionParams
+from skills.operator.emg_correction import (
+    ApproachCorrection,
+    CorrectionParams,
+    offset_along_axis,
+)
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 
@@ -47,11 +51,17 @@ class EmgAdjustParams(BaseModel):
 
     @model_validator(mode="after")
     def _steps(self) -> EmgAdjustParams:
-        if self.min_step_m > self.initial_step_m:
-            raise ValueError(
-                f"min_step_m {self.min_step_m} exceeds initial_step_m {self.initial_step_m}"
-            )
+        try:
+            self.correction()
+        except SkillError as e:
+            raise ValueError(str(e)) from e
         return self
+
+    def correction(self) -> CorrectionParams:
+        """The step-halving settings of the skill."""
+        return CorrectionParams(
+            self.initial_step_m, self.min_step_m, self.min_offset_m, self.max_offset_m
+        )
 
 
 @register_leaf("emg_adjust", EmgAdjustParams, category="operator")
@@ -61,11 +71,7 @@ class EmgAdjust(OperatorLeaf):
     def __init__(self, name: str, params: EmgAdjustParams) -> None:
         super().__init__(name)
         self.params = params
-        self._correction = ApproachCorrection(
-            CorrectionParams(
-                params.initial_step_m, params.min_step_m, params.min_offset_m, params.max_offset_m
-            )
-        )
+        self._correction = ApproachCorrection(params.correction())
         self._cursor = 0
         self._start_s = 0.0
         self._steps = 0
@@ -96,15 +102,11 @@ class EmgAdjust(OperatorLeaf):
         self._T_start = T
         self._write(0.0)
 
-    def _write(self, offset_m: float) -> np.ndarray:
-        T = self._T_start.copy()
-        axis = self._T_start[:3, _AXES[self.params.approach_axis]]
-        T[:3, 3] = self._T_start[:3, 3] + offset_m * axis
-        T.setflags(write=False)
-        self._bb.set(self.params.target_key, T)
+    def _write(self, offset_m: float) -> None:
+        axis = _AXES[self.params.approach_axis]
+        self._bb.set(self.params.target_key, offset_along_axis(self._T_start, axis, offset_m))
         if self.params.offset_key:
             self._bb.set(self.params.offset_key, offset_m)
-        return T
 
     def update(self) -> Status:
         """Apply each new adjust command; succeed on grasp; fail on the timeout."""

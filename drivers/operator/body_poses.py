@@ -13,15 +13,27 @@ import numpy as np
 
 from ambidex.errors import DriverError
 
+Vec3 = tuple[float, float, float]
 
-def _mirror(
-    left: Mapping[str, tuple[float, float, float]],
-) -> dict[str, tuple[float, float, float]]:
-    out = dict(left)
-    for name, (x, y, z) in left.items():
-        if name.startswith("left_"):
-            out["right_" + name[5:]] = (x, -y, z)
+
+def _swap_sides(pose: Mapping[str, Vec3]) -> dict[str, Vec3]:
+    """The pose with its left and right joints exchanged (mirrored in the sagittal plane)."""
+    out = dict(pose)
+    for name, (x, y, z) in pose.items():
+        for side, other in (("left_", "right_"), ("right_", "left_")):
+            if name.startswith(side):
+                out[other + name.removeprefix(side)] = (x, -y, z)
     return out
+
+
+def _mirror(left: Mapping[str, Vec3]) -> dict[str, Vec3]:
+    """Left-side joints completed with their mirror images on the right."""
+    right = {k: v for k, v in _swap_sides(left).items() if k.startswith("right_")}
+    return {**left, **right}
+
+
+def _vec(v: np.ndarray) -> Vec3:
+    return (float(v[0]), float(v[1]), float(v[2]))
 
 
 _TRUNK = {"head": (0.0, 0.0, 1.62), "neck": (0.0, 0.0, 1.45), "pelvis": (0.0, 0.0, 0.95)}
@@ -38,42 +50,32 @@ _ARMS_DOWN = {
     "left_hand": (0.0, 0.20, 0.80),
 }
 
-STANDING: dict[str, tuple[float, float, float]] = _mirror({**_TRUNK, **_LEGS, **_ARMS_DOWN})
+STANDING: dict[str, Vec3] = _mirror({**_TRUNK, **_LEGS, **_ARMS_DOWN})
 
 
-def _kick() -> dict[str, tuple[float, float, float]]:
+def _kick() -> dict[str, Vec3]:
+    """Left leg swung 50 deg forward with the knee straight."""
     pose = dict(STANDING)
     hip = np.array(pose["left_hip"])
     d = np.array([np.sin(np.radians(50.0)), 0.0, -np.cos(np.radians(50.0))])
-    pose["left_knee"] = tuple(hip + 0.42 * d)  # type: ignore[assignment]
-    pose["left_ankle"] = tuple(hip + 0.84 * d)  # type: ignore[assignment]
-    pose["left_foot"] = tuple(hip + 0.84 * d + np.array([0.06, 0.0, 0.06]))  # type: ignore[assignment]
+    pose["left_knee"] = _vec(hip + 0.42 * d)
+    pose["left_ankle"] = _vec(hip + 0.84 * d)
+    pose["left_foot"] = _vec(hip + 0.84 * d + np.array([0.06, 0.0, 0.06]))
     return pose
 
 
-def _march() -> dict[str, tuple[float, float, float]]:
+def _march() -> dict[str, Vec3]:
+    """Left thigh raised 60 deg with the shank hanging (walking in place)."""
     pose = dict(STANDING)
     hip = np.array(pose["left_hip"])
     knee = hip + 0.42 * np.array([np.sin(np.radians(60.0)), 0.0, -np.cos(np.radians(60.0))])
-    pose["left_knee"] = tuple(knee)  # type: ignore[assignment]
-    pose["left_ankle"] = tuple(knee + np.array([0.0, 0.0, -0.42]))  # type: ignore[assignment]
-    pose["left_foot"] = tuple(knee + np.array([0.12, 0.0, -0.48]))  # type: ignore[assignment]
+    pose["left_knee"] = _vec(knee)
+    pose["left_ankle"] = _vec(knee + np.array([0.0, 0.0, -0.42]))
+    pose["left_foot"] = _vec(knee + np.array([0.12, 0.0, -0.48]))
     return pose
 
 
-def _swap_sides(
-    p: Mapping[str, tuple[float, float, float]],
-) -> dict[str, tuple[float, float, float]]:
-    out = dict(p)
-    for name, (x, y, z) in p.items():
-        if name.startswith("left_"):
-            out["right_" + name[5:]] = (x, -y, z)
-        elif name.startswith("right_"):
-            out["left_" + name[6:]] = (x, -y, z)
-    return out
-
-
-POSES: Mapping[str, Mapping[str, tuple[float, float, float]]] = {
+POSES: Mapping[str, Mapping[str, Vec3]] = {
     "standing": STANDING,
     "kick": _kick(),
     "kick_right": _swap_sides(_kick()),

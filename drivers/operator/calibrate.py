@@ -16,7 +16,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from ambidex.errors import AmbidexError
+from ambidex.errors import AmbidexError, DriverError
 from drivers.operator.emg_file import read_emg_file
 from skills.operator.emg_calibration import CALIBRATION_SEGMENTS, calibrate_thresholds
 from skills.operator.emg_envelope import EmgEnvelope, EmgEnvelopeParams
@@ -45,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         rec = read_emg_file(args.recording)
         if rec.samples.shape[1] < 2:
-            raise AmbidexError(f"{args.recording}: needs two channels, has {rec.channels}")
+            raise DriverError(f"{args.recording}: needs two channels, has {rec.channels}")
         env = EmgEnvelope(2, replace(EmgEnvelopeParams(), rate_hz=rec.rate_hz))
         thresholds = calibrate_thresholds(
             env.process(rec.samples[:, :2]),
@@ -57,7 +57,11 @@ def main(argv: list[str] | None = None) -> int:
     except AmbidexError as e:
         print(f"error: {e} (segments needed: {', '.join(CALIBRATION_SEGMENTS)})", file=sys.stderr)
         return 2
-    thresholds.save(args.output)
+    try:
+        thresholds.save(args.output)
+    except OSError as e:
+        print(f"error: cannot write {args.output}: {e}", file=sys.stderr)
+        return 2
     print(f"{args.output}: thresholds for '{args.operator}' from {args.recording}")
     return 0
 

@@ -22,7 +22,9 @@ from ambidex.errors import DriverError
 from drivers.interfaces import EmgChunk
 
 PLUX_VCC_V = 3.0
+"""Supply voltage of PLUX (biosignalsplux / BITalino) EMG sensors [V], from their datasheet."""
 PLUX_EMG_GAIN = 1000.0
+"""Gain of the PLUX EMG sensor, from its datasheet."""
 
 
 @dataclass(frozen=True)
@@ -45,6 +47,15 @@ class EmgRecording:
         return self.samples.shape[0] / self.rate_hz
 
 
+def _rate_of(text: str, path: Path) -> float:
+    try:
+        return float(text)
+    except ValueError as e:
+        raise DriverError(
+            f"{path}: '# rate_hz:' must be a number [Hz], got '{text.strip()}'"
+        ) from e
+
+
 def read_emg_csv(path: Path, rate_hz: float | None = None) -> EmgRecording:
     """Read a CSV EMG file (format in the module docstring)."""
     try:
@@ -57,7 +68,7 @@ def read_emg_csv(path: Path, rate_hz: float | None = None) -> EmgRecording:
         if line.startswith("#"):
             key, _, value = line[1:].partition(":")
             if key.strip() == "rate_hz" and rate is None:
-                rate = float(value)
+                rate = _rate_of(value, path)
         elif line.strip():
             body.append(line)
     rows = list(csv.reader(body))
@@ -105,6 +116,8 @@ def read_opensignals_h5(path: Path, sensor: str | None = "EMG") -> EmgRecording:
         if not devices:
             raise DriverError(f"{path}: no OpenSignals device group with 'raw' data")
         dev = h5[devices[0]]
+        if "sampling rate" not in dev.attrs:
+            raise DriverError(f"{path}: device '{devices[0]}' has no 'sampling rate' attribute")
         rate = float(np.asarray(dev.attrs["sampling rate"]).reshape(-1)[0])
         resolution = np.asarray(dev.attrs.get("resolution", [16])).reshape(-1)
         columns: list[np.ndarray] = []

@@ -5,6 +5,21 @@ by the gesture (``kick``, ``hands_together``, ``hands_apart``; payload ``gesture
 e.g. ``["start", "exit"]`` for a kick --, ``confidence``, ``occurrence``), and the newest
 fresh ``box_pose`` ``Command`` (a 4x4 ``T_world_box`` [m]). When the hands are not tracked no
 command is published, so the command's stamp ages and the dead-man guard can fail.
+
+Contract of the ``SkeletonSource`` it reads, which a source fed from another process (the live
+pipe ``SkeletonStreamSource`` today, a zenoh subscriber later) must meet as the scripted and
+recorded ones do:
+
+- ``read(now_s)`` does not block: it returns the frames received since the last call, oldest
+  first, buffered by the receiving thread (``drivers.operator.inbox.Inbox``).
+- Frames carry canonical joint names (``skills.operator.skeleton``; map a tracker's own names
+  when decoding the message) and are stamped on the run's clock, not later than ``now_s``, at
+  their capture time: a remote source maps the sender's capture stamps with
+  ``drivers.operator.stream_clock.StreamClock`` rather than stamping on arrival, so that the
+  gesture hold times and the box-pose rate limit see the tracker's real frame spacing.
+- Stamps increase. A frame not newer than the previous one (a duplicate or a reordered message)
+  is dropped and counted in ``dropped_frames``; a gap longer than
+  ``GestureParams.max_frame_gap_s`` counts as lost tracking.
 """
 
 from __future__ import annotations
@@ -16,6 +31,9 @@ from skills.operator.gestures import GestureParams, GestureRecogniser
 from skills.operator.skeleton import Skeleton
 
 BOX_POSE_COMMAND = "box_pose"
+"""The command channel of the desired box pose."""
+
+_HANDS = ("left_hand", "right_hand")
 
 
 def to_skeleton(frame: SkeletonFrame) -> Skeleton:
@@ -24,7 +42,7 @@ def to_skeleton(frame: SkeletonFrame) -> Skeleton:
 
 
 class GestureEventSource:
-    """An ``EventSource`` over a ``SkeletonSource``.
+    """An ``EventSource`` over a ``SkeletonSource`` (contract in the module docstring).
 
     Args:
         skeleton: the frame stream.
@@ -46,11 +64,17 @@ class GestureEventSource:
         self.commander = BoxPoseCommander(box_pose) if box_pose is not None else None
         self.source_name = source_name
         self.occurrences = 0
+        self.dropped_frames = 0
+        self._last_stamp_s = float("-inf")
 
     def poll(self, now_s: float, sink: EventSink) -> None:
         """Decode every frame due up to ``now_s`` and publish what it produced."""
         latest: Command | None = None
         for frame in self.skeleton.read(now_s):
+            if frame.stamp_s <= self._last_stamp_s:
+                self.dropped_frames += 1
+                continue
+            self._last_stamp_s = frame.stamp_s
             sk = to_skeleton(frame)
             for det in self.recogniser.update(sk):
                 self.occurrences += 1
@@ -63,13 +87,12 @@ class GestureEventSource:
                 sink.publish_event(Event(det.gesture, self.source_name, det.stamp_s, payload))
             if self.commander is None:
                 continue
-            hands = ("left_hand", "right_hand")
-            tracked = all(h in sk.joints_m for h in hands)
+            tracked = all(h in sk.joints_m for h in _HANDS)
             cmd = self.commander.update(
                 sk.stamp_s,
                 sk.joints_m["left_hand"] if tracked else None,
                 sk.joints_m["right_hand"] if tracked else None,
-                sk.min_confidence(hands),
+                sk.min_confidence(_HANDS),
             )
             if cmd is not None and cmd.fresh:
                 latest = Command(BOX_POSE_COMMAND, self.source_name, cmd.stamp_s, cmd.T_world_box)

@@ -4,19 +4,18 @@ A line is an event name followed by optional ``key=value`` payload entries (valu
 where they can be, else kept as text), e.g. ``start``, ``adjust direction=-1``,
 ``grasp confidence=0.9``. Shorthands: ``+`` and ``-`` alone are ``adjust`` with direction +1 / -1,
 and a ``+`` or ``-`` token after a name sets its direction. Lines are read in a daemon thread so
-the tick loop never blocks; ``poll`` publishes them stamped with the run's clock.
+the tick loop never blocks; ``poll`` publishes them stamped with the run's clock on arrival.
 """
 
 from __future__ import annotations
 
 import json
 import sys
-import threading
 from typing import IO, Any
 
 from ambidex.errors import DriverError
 from ambidex.events import Event, EventSink
-from drivers.operator.line_reader import LineReader
+from drivers.operator.line_reader import LineFedSource
 
 
 def parse_line(line: str) -> tuple[str, dict[str, Any]] | None:
@@ -42,8 +41,11 @@ def parse_line(line: str) -> tuple[str, dict[str, Any]] | None:
     return name, payload
 
 
-class KeyboardEventSource:
+class KeyboardEventSource(LineFedSource[tuple[str, dict[str, Any]]]):
     """An ``EventSource`` reading event lines from a text stream (stdin by default).
+
+    A context manager: leaving it stops the reader (``LineFedSource``). On stdin the reader
+    thread is not joined, since an interactive terminal never ends its stream.
 
     Args:
         stream: where lines come from; a pipe or file in tests.
@@ -52,31 +54,22 @@ class KeyboardEventSource:
 
     def __init__(self, stream: IO[str] | None = None, source_name: str = "keyboard") -> None:
         self.source_name = source_name
-        self._lock = threading.Lock()
-        self._pending: list[tuple[str, dict[str, Any]]] = []
-        self.errors: list[str] = []
-        self.reader = LineReader(
-            stream if stream is not None else sys.stdin, self._handle, "keyboard-events"
-        )
+        if stream is None:
+            super().__init__(sys.stdin, "keyboard-events", join_timeout_s=0.0)
+        else:
+            super().__init__(stream, "keyboard-events")
 
-    def _handle(self, number: int, line: str) -> None:
+    def parse(self, number: int, line: str) -> tuple[str, dict[str, Any]] | None:
+        """Event name and payload of line ``number``; DriverError naming the line if bad."""
         try:
-            parsed = parse_line(line)
+            return parse_line(line)
         except DriverError as e:
-            with self._lock:
-                self.errors.append(f"line {number}: {e}")
-            return
-        if parsed is not None:
-            with self._lock:
-                self._pending.append(parsed)
-
-    def wait_for_lines(self, count: int, timeout_s: float) -> bool:
-        """Block until ``count`` lines were read in all (or the stream ended); True if they were."""
-        return self.reader.wait_for_lines(count, timeout_s)
+            raise DriverError(f"line {number}: {e}") from e
 
     def poll(self, now_s: float, sink: EventSink) -> None:
-        """Publish every line read since the last poll as an event stamped ``now_s``."""
-        with self._lock:
-            pending, self._pending = self._pending, []
-        for name, payload in pending:
+        """Publish every line read since the last poll as an event stamped ``now_s``.
+
+        Keys are pressed by a person watching the run, so the arrival time is the event's time.
+        """
+        for name, payload in self.inbox.drain():
             sink.publish_event(Event(name, self.source_name, now_s, payload))

@@ -45,6 +45,7 @@ R_OPERATOR_MEDIAPIPE = np.array([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 
 person facing the camera: forward = -z, left = +x (their left is the image's right), up = -y."""
 
 ANKLE_HEIGHT_M = 0.08
+"""Height of the lower ankle above the floor [m], as in the scripted poses (``body_poses``)."""
 
 
 def to_operator_frame(points: np.ndarray) -> np.ndarray:

@@ -57,6 +57,19 @@ def frame_from_record(record: Mapping[str, Any], tracker: str, where: str) -> Sk
     return SkeletonFrame(sk.stamp_s, sk.joints_m, sk.confidence)
 
 
+def record_of_line(line: str, where: str) -> dict[str, Any] | None:
+    """The JSON object of one line (a header or a frame), None for a blank line."""
+    if not line.strip():
+        return None
+    try:
+        record = json.loads(line)
+    except json.JSONDecodeError as e:
+        raise DriverError(f"{where}: not JSON: {e.msg}") from e
+    if not isinstance(record, dict):
+        raise DriverError(f"{where}: each line must be a JSON object")
+    return record
+
+
 def read_skeleton_jsonl(path: Path, tracker: str | None = None) -> list[SkeletonFrame]:
     """Frames of a JSON-lines file (lost-tracking frames left out), in file order."""
     frames: list[SkeletonFrame] = []
@@ -66,15 +79,10 @@ def read_skeleton_jsonl(path: Path, tracker: str | None = None) -> list[Skeleton
     except OSError as e:
         raise DriverError(f"cannot read skeleton file {path}: {e}") from e
     for number, line in enumerate(lines, start=1):
-        if not line.strip():
-            continue
         where = f"{path}:{number}"
-        try:
-            record = json.loads(line)
-        except json.JSONDecodeError as e:
-            raise DriverError(f"{where}: not JSON: {e.msg}") from e
-        if not isinstance(record, dict):
-            raise DriverError(f"{where}: each line must be a JSON object")
+        record = record_of_line(line, where)
+        if record is None:
+            continue
         if record.get("format") == FORMAT_NAME:
             table = tracker or str(record.get("tracker", "canonical"))
             continue

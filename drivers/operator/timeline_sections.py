@@ -37,8 +37,11 @@ Paths are relative to the timeline file.
 
 from __future__ import annotations
 
+import difflib
+from collections.abc import Callable
+from dataclasses import fields
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
@@ -60,10 +63,14 @@ from skills.operator.emg_synthesis import CLASS_ACTIVATION, ActivationProfile, E
 from skills.operator.gestures import GestureParams
 
 Vec3 = tuple[float, float, float]
+P = TypeVar("P", GestureParams, EmgSynthesisParams)
 
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+S = TypeVar("S", bound=_Strict)
 
 
 class KeyframeSpec(_Strict):
@@ -179,7 +186,20 @@ class KeyboardSection(_Strict):
     source: str = Field("keyboard", min_length=1, description="source name stamped on events")
 
 
-def _parse(model: type[_Strict], data: Any, path: Path, key: str) -> Any:
+def _dataclass_params(cls: type[P], values: dict[str, Any], where: str) -> P:
+    """``cls(**values)`` with unknown names refused, naming the valid ones."""
+    known = [f.name for f in fields(cls)]
+    unknown = sorted(set(values) - set(known))
+    if unknown:
+        hint = difflib.get_close_matches(unknown[0], known, n=1)
+        suggestion = f" (did you mean '{hint[0]}'?)" if hint else ""
+        raise ConfigError(
+            f"{where}: unknown parameter '{unknown[0]}'{suggestion}; known: {', '.join(known)}"
+        )
+    return cls(**values)
+
+
+def _parse(model: type[S], data: Any, path: Path, key: str) -> S:
     try:
         return model.model_validate(data if data is not None else {})
     except ValidationError as e:
@@ -189,25 +209,39 @@ def _parse(model: type[_Strict], data: Any, path: Path, key: str) -> Any:
         raise ConfigError(f"{path}: section '{key}': {problems}") from e
 
 
+def _build(
+    key: str,
+    model: type[S],
+    build: Callable[[S, Path, int], EventSource],
+    data: Any,
+    path: Path,
+    seed: int,
+) -> EventSource:
+    """Validate a section and build its source; every error is a ConfigError naming both."""
+    spec = _parse(model, data, path, key)
+    try:
+        return build(spec, path, seed)
+    except AmbidexError as e:
+        raise ConfigError(f"{path}: section '{key}': {e}") from e
+
+
+def _skeleton_source(spec: SkeletonSection, path: Path, seed: int) -> EventSource:
+    skeleton: SkeletonSource
+    if spec.file is not None:
+        skeleton = RecordedSkeletonSource.from_file(
+            path.parent / spec.file, spec.start_s, spec.tracker
+        )
+    else:
+        frames = [keyframe(k.t, k.pose, k.joints, k.confidence, k.lost) for k in spec.keyframes]
+        skeleton = ScriptedSkeletonSource(frames, spec.rate_hz, spec.noise_m, seed)
+    gestures = _dataclass_params(GestureParams, spec.gestures, "gestures")
+    box = spec.box_pose.to_params() if spec.box_pose is not None else None
+    return GestureEventSource(skeleton, gestures, box)
+
+
 def build_skeleton_source(data: Any, path: Path, seed: int) -> EventSource:
     """Factory of the ``skeleton`` section."""
-    spec: SkeletonSection = _parse(SkeletonSection, data, path, "skeleton")
-    try:
-        skeleton: SkeletonSource
-        if spec.file is not None:
-            skeleton = RecordedSkeletonSource.from_file(
-                path.parent / spec.file, spec.start_s, spec.tracker
-            )
-        else:
-            frames = [keyframe(k.t, k.pose, k.joints, k.confidence, k.lost) for k in spec.keyframes]
-            skeleton = ScriptedSkeletonSource(frames, spec.rate_hz, spec.noise_m, seed)
-        gestures = GestureParams(**spec.gestures)
-        box = spec.box_pose.to_params() if spec.box_pose is not None else None
-    except TypeError as e:
-        raise ConfigError(f"{path}: section 'skeleton': gestures: {e}") from e
-    except AmbidexError as e:
-        raise ConfigError(f"{path}: section 'skeleton': {e}") from e
-    return GestureEventSource(skeleton, gestures, box)
+    return _build("skeleton", SkeletonSection, _skeleton_source, data, path, seed)
 
 
 def _profile(spec: EmgSection) -> ActivationProfile:
@@ -224,41 +258,33 @@ def _profile(spec: EmgSection) -> ActivationProfile:
     return ActivationProfile([t for t, _ in edges], [a for _, a in edges])
 
 
+def _emg_source(spec: EmgSection, path: Path, seed: int) -> EventSource:
+    signal_seed = spec.seed if spec.seed is not None else seed
+    synthesis = _dataclass_params(EmgSynthesisParams, spec.synthesis, "synthesis")
+    emg: EmgSource
+    if spec.file is not None:
+        emg = RecordedEmgSource(read_emg_file(path.parent / spec.file), spec.start_s, spec.channels)
+    else:
+        emg = SyntheticEmgSource(
+            _profile(spec), synthesis, signal_seed, spec.channels, spec.start_s
+        )
+    if spec.calibration is not None:
+        thresholds = EmgThresholds.load(path.parent / spec.calibration)
+    elif spec.thresholds is not None:
+        thresholds = EmgThresholds.from_mapping(spec.thresholds, "thresholds")
+    elif spec.file is None:
+        thresholds = calibrate_synthetic(synthesis, signal_seed + 1)
+    else:
+        raise ConfigError("a recorded file needs 'calibration' or 'thresholds'")
+    return EmgEventSource(emg, thresholds)
+
+
 def build_emg_source(data: Any, path: Path, seed: int) -> EventSource:
     """Factory of the ``emg`` section."""
-    spec: EmgSection = _parse(EmgSection, data, path, "emg")
-    signal_seed = spec.seed if spec.seed is not None else seed
-    try:
-        synthesis = EmgSynthesisParams(**spec.synthesis)
-        emg: EmgSource
-        if spec.file is not None:
-            emg = RecordedEmgSource(
-                read_emg_file(path.parent / spec.file), spec.start_s, spec.channels
-            )
-        else:
-            emg = SyntheticEmgSource(
-                _profile(spec), synthesis, signal_seed, spec.channels, spec.start_s
-            )
-        if spec.calibration is not None:
-            thresholds = EmgThresholds.load(path.parent / spec.calibration)
-        elif spec.thresholds is not None:
-            thresholds = EmgThresholds.from_mapping(spec.thresholds, f"{path}: emg.thresholds")
-        elif spec.file is None:
-            thresholds = calibrate_synthetic(synthesis, signal_seed + 1)
-        else:
-            raise ConfigError(
-                f"{path}: section 'emg': a recorded file needs 'calibration' or 'thresholds'"
-            )
-    except TypeError as e:
-        raise ConfigError(f"{path}: section 'emg': synthesis: {e}") from e
-    except ConfigError:
-        raise
-    except AmbidexError as e:
-        raise ConfigError(f"{path}: section 'emg': {e}") from e
-    return EmgEventSource(emg, thresholds)
+    return _build("emg", EmgSection, _emg_source, data, path, seed)
 
 
 def build_keyboard_source(data: Any, path: Path, seed: int) -> EventSource:
     """Factory of the ``keyboard`` section: reads stdin in a background thread."""
-    spec: KeyboardSection = _parse(KeyboardSection, data, path, "keyboard")
+    spec = _parse(KeyboardSection, data, path, "keyboard")
     return KeyboardEventSource(source_name=spec.source)

@@ -20,8 +20,8 @@ representation Jacobian (:mod:`skills.control.orientation`). Two optional extens
 
 :class:`TaskSpaceDls` is a ``ServoController`` in POSITION mode: it integrates ``q_dot`` into a
 joint set point. On a position interface with dead time (system A, 100-150 ms) the kinematics
-are evaluated at that set point (``kinematics="command"``, closed-loop inverse kinematics),
-which keeps the loop free of the interface delay; ``"measured"`` closes it on measured joints.
+are evaluated at that set point (closed-loop inverse kinematics), which keeps the loop free of
+the interface delay; the measured joints only seed the set point when the controller starts.
 """
 
 from __future__ import annotations
@@ -29,9 +29,10 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal, Protocol
+from typing import Protocol
 
 import numpy as np
+from scipy.linalg.lapack import dposv as _posv
 
 from ambidex.errors import SkillError
 from ambidex.servo import CommandMode, ServoInput
@@ -68,8 +69,6 @@ class DlsParams:
         damping: beta, the damping of the least-squares inverse [m^2].
         max_position_error_m: clamp on each frame's position error norm [m].
         max_joint_speed_rad_s: clamp on each joint rate [rad/s].
-        kinematics: evaluate the Jacobian at the integrated set point (``"command"``) or at the
-            measured joints (``"measured"``).
     """
 
     position_gain_per_s: float = 2.0
@@ -77,7 +76,6 @@ class DlsParams:
     damping: float = 1e-3
     max_position_error_m: float = 0.05
     max_joint_speed_rad_s: float = 0.5
-    kinematics: Literal["command", "measured"] = "command"
 
     def __post_init__(self) -> None:
         for name in ("position_gain_per_s", "orientation_gain_per_s", "max_position_error_m"):
@@ -85,10 +83,6 @@ class DlsParams:
                 raise SkillError(f"DLS: {name} must be > 0, got {getattr(self, name)}")
         if self.damping < 0 or self.max_joint_speed_rad_s <= 0:
             raise SkillError(f"DLS: invalid damping or speed limit in {self}")
-        if self.kinematics not in ("command", "measured"):
-            raise SkillError(
-                f"DLS: kinematics must be 'command' or 'measured', got {self.kinematics}"
-            )
 
 
 def saturate_norm(v: np.ndarray, max_norm: float) -> np.ndarray:
@@ -98,10 +92,21 @@ def saturate_norm(v: np.ndarray, max_norm: float) -> np.ndarray:
 
 
 def dls_rates(J: np.ndarray, e: np.ndarray, K: np.ndarray, damping: float) -> np.ndarray:
-    """``-J^T (J J^T + beta I)^-1 K e`` (eq. 3); ``K`` a vector of per-row gains [1/s]."""
+    """``-J^T (J J^T + beta I)^-1 K e`` (eq. 3); ``K`` a vector of per-row gains [1/s].
+
+    ``J J^T + beta I`` is symmetric positive definite for ``beta > 0``: a Cholesky solve
+    (LAPACK ``posv``, a quarter of ``numpy.linalg.solve``'s call overhead at servo rate); a
+    general solve where it is only semi-definite (``beta = 0`` at a singularity).
+    """
     A = J @ J.T
     A.flat[:: A.shape[0] + 1] += damping
-    return -J.T @ np.linalg.solve(A, K * e)
+    b = K * e
+    _, x, info = _posv(A, b, overwrite_a=True)
+    if info != 0:
+        A = J @ J.T
+        A.flat[:: A.shape[0] + 1] += damping
+        x = np.linalg.solve(A, b)
+    return -J.T @ x
 
 
 def pose_error(
@@ -218,6 +223,12 @@ class TaskSpaceDls:
         self._model = model
         self._joint_names = tuple(joint_names)
         self._idx = model.joint_index(self._joint_names)
+        n = len(self._idx)
+        contiguous = n > 0 and np.array_equal(self._idx, np.arange(self._idx[0], self._idx[0] + n))
+        # the group's columns of the model: a slice (a view, no copy per step) where contiguous
+        self._cols: slice | np.ndarray = (
+            slice(int(self._idx[0]), int(self._idx[0]) + n) if contiguous else self._idx
+        )
         self._frames = tuple(frames)
         self._potentials = tuple(potentials)
         self._squeeze = squeeze
@@ -389,12 +400,12 @@ class TaskSpaceDls:
         if self._targets is None:
             raise SkillError("DLS: no targets set")
         qf = self._q_full
-        qf[self._idx] = q
+        qf[self._cols] = q
         kin = self._kin
         kin.update(qf)
         k = len(self._frames)
         poses = kin.poses[:k]
-        J = kin.J[: 6 * k, self._idx]
+        J = kin.J[: 6 * k, self._cols]
         targets = self._targets
         offsets = self._squeeze_offsets(qf, inp)
         if offsets is not None:
@@ -415,7 +426,7 @@ class TaskSpaceDls:
         for pot in self._potentials:
             term = pot.compute(qf, kin)
             if term.value > 0.0:
-                dq -= pot.gain * term.gradient[self._idx]
+                dq -= pot.gain * term.gradient[self._cols]
         self.status.frame_positions_m = tuple(T[:3, 3].copy() for T in poses)
         self.status.position_error_m = tuple(pos_err)
         self.status.orientation_error_rad = tuple(ang_err)
@@ -426,9 +437,8 @@ class TaskSpaceDls:
         """One servo period: integrate the rates into the joint set point [rad]."""
         if self._q_cmd is None:
             self._q_cmd = np.array(inp.q, dtype=float)
-        q_kin = self._q_cmd if self.params.kinematics == "command" else np.asarray(inp.q)
         self.status.stamp_s = inp.stamp_s
-        dq = self.compute_rates(q_kin, inp)
+        dq = self.compute_rates(self._q_cmd, inp)
         self._q_cmd = np.minimum(np.maximum(self._q_cmd + dq * inp.dt_s, self._q_min), self._q_max)
         self.monitors.observe(inp, self.status)
         return self._q_cmd.copy()

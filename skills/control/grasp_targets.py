@@ -113,3 +113,18 @@ def measured_extents(
     out = np.array(extents_m, dtype=float)
     out[axis] = abs(float((np.asarray(p_world_a) - np.asarray(p_world_b)) @ n_world))
     return out
+
+
+def along_face(offset_m: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """The part of a world offset (3,) [m] that lies in a face's plane (normal (3,), any length).
+
+    Raises:
+        SkillError: the normal is zero or not finite.
+    """
+    n = np.asarray(normal, dtype=float)
+    norm = float(np.linalg.norm(n))
+    if not np.isfinite(norm) or norm < 1e-9:
+        raise SkillError(f"face normal must be nonzero and finite, got {n.tolist()}")
+    n = n / norm
+    d = np.asarray(offset_m, dtype=float)
+    return d - float(d @ n) * n

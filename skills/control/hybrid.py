@@ -37,6 +37,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+from scipy.linalg.lapack import dposv as _posv
 
 from ambidex.errors import SkillError
 from ambidex.servo import CommandMode, ServoInput
@@ -119,7 +120,7 @@ class HybridParams:
 def cosine_step(s: float) -> float:
     """0 for s <= 0, 1 for s >= 1, ``1/2 (1 - cos(pi s))`` between."""
     s = min(1.0, max(0.0, s))
-    return 0.5 * (1.0 - float(np.cos(np.pi * s)))
+    return 0.5 * (1.0 - math.cos(math.pi * s))
 
 
 def rho_imp(distance_to_target_along_z_m: float, delta_imp_m: float) -> float:
@@ -143,9 +144,47 @@ _I6 = np.eye(6)
 _I3 = np.eye(3)
 
 
-def _sqrt_spd(A: np.ndarray) -> np.ndarray:
-    w, V = np.linalg.eigh(0.5 * (A + A.T))
-    return (V * np.sqrt(np.maximum(w, 0.0))) @ V.T
+@dataclass(frozen=True)
+class TaskInertia:
+    """Task-space quantities of one configuration (slowly varying; refreshed every few steps).
+
+    Attributes:
+        inertia: Cartesian inertia ``Lambda = (J M^-1 J^T + mu I)^-1`` (6, 6) [kg, kg m^2].
+        inertia_sqrt: ``Lambda^1/2`` (6, 6), for the damping design.
+        nullspace: dynamically consistent projector ``N = I - J^T Lambda J M^-1`` (n, n).
+        jacobian_pinv_t: ``(J^T)^+ = (J J^T)^-1 J`` (6, n), joint torques to a tip wrench.
+    """
+
+    inertia: np.ndarray
+    inertia_sqrt: np.ndarray
+    nullspace: np.ndarray
+    jacobian_pinv_t: np.ndarray
+
+
+def task_inertia(M: np.ndarray, J: np.ndarray, regularisation: float = 1e-6) -> TaskInertia:
+    """Cartesian inertia, its square root, the null-space projector and ``(J^T)^+``.
+
+    Args:
+        M: joint-space mass matrix (n, n), symmetric positive definite.
+        J: task Jacobian (6, n) (``J_cr``, eq. 1).
+        regularisation: ``mu`` added to ``J M^-1 J^T`` so a singular J keeps Lambda finite.
+
+    One eigendecomposition of ``Lambda^-1`` gives both ``Lambda`` and ``Lambda^1/2``; the two
+    SPD solves go through Cholesky (LAPACK ``posv``).
+    """
+    _, Minv_Jt, info = _posv(M, J.T)
+    if info != 0:
+        raise SkillError(f"hybrid: the mass matrix is not positive definite (LAPACK info {info})")
+    w, V = np.linalg.eigh(J @ Minv_Jt + regularisation * _I6)
+    Lam = (V / w) @ V.T
+    Lam_sqrt = (V / np.sqrt(w)) @ V.T
+    N = np.eye(M.shape[0]) - J.T @ (Lam @ Minv_Jt.T)
+    JJt = J @ J.T
+    JJt.flat[::7] += 1e-8
+    _, J_pinv_t, info = _posv(JJt, J)
+    if info != 0:
+        J_pinv_t = np.linalg.solve(JJt, J)
+    return TaskInertia(Lam, Lam_sqrt, N, J_pinv_t)
 
 
 @dataclass
@@ -213,9 +252,8 @@ class HybridForceImpedance:
         self._last_ef: float | None = None
         self._q_null: np.ndarray | None = None
         self._steps = 0
-        self._Lam_sqrt = np.eye(6)
-        self._N = np.eye(self._n)
-        self._J_pinv_T = np.zeros((6, self._n))
+        self._inertia = TaskInertia(np.eye(6), np.eye(6), np.eye(self._n), np.zeros((6, self._n)))
+        self._K_sqrt = math.sqrt(self.params.rotational_stiffness_nm_rad) * np.eye(6)
         self.observer = MomentumObserver(self._n, ObserverParams(self.params.observer_gain_per_s))
         self.status = HybridStatus()
         self.monitors = MonitorList()
@@ -321,26 +359,18 @@ class HybridForceImpedance:
         r_frc = rho_frc(d_contact, p.delta_frc_m) if self._force_enabled else 0.0
         k_t, k_r = p.translational_stiffness_n_m, p.rotational_stiffness_nm_rad
         Kt = np.array([k_t, k_t, r_imp * k_t])
-        sKt = np.sqrt(Kt)
-        sk_r = math.sqrt(k_r)
         if self._steps % p.inertia_update_steps == 0:
-            Minv_Jt = np.linalg.solve(M, J.T)
-            Lam = np.linalg.inv(J @ Minv_Jt + 1e-6 * _I6)
-            self._Lam_sqrt = _sqrt_spd(Lam)
-            self._N = np.eye(self._n) - J.T @ (Lam @ Minv_Jt.T)
-            JJt = J @ J.T
-            JJt.flat[::7] += 1e-8
-            self._J_pinv_T = np.linalg.solve(JJt, J)  # (J^T)^+ = (J J^T)^-1 J
+            self._inertia = task_inertia(M, J)
         self._steps += 1
-        wrench = self._J_pinv_T @ r  # the observer's contact wrench, eq. 10
-        A = self._Lam_sqrt
+        inertia = self._inertia
+        wrench = inertia.jacobian_pinv_t @ r  # the observer's contact wrench, eq. 10
         v = J @ dq - self._target_velocity
-        # D v = zeta (A K^1/2 + K^1/2 A) v, with K^1/2 applied blockwise in the tip axes
-        Av = A @ v
-        K1v = np.concatenate([R @ (sKt * (R.T @ v[:3])), sk_r * v[3:]])
-        K1Av = np.concatenate([R @ (sKt * (R.T @ Av[:3])), sk_r * Av[3:]])
-        F = -p.damping_ratio * (A @ K1v + K1Av)
-        F[:3] -= R @ (Kt * (R.T @ e_p))
+        # D = zeta (A K^1/2 + K^1/2 A) with A = Lambda^1/2; both symmetric, so K^1/2 A = (A K^1/2)^T
+        K_sqrt = self._K_sqrt
+        K_sqrt[:3, :3] = (R * np.sqrt(Kt)) @ R.T  # R diag(sqrt K_t) R^T, world axes
+        AK = inertia.inertia_sqrt @ K_sqrt
+        F = -p.damping_ratio * ((AK + AK.T) @ v)
+        F[:3] -= ((R * Kt) @ R.T) @ e_p
         F[3:] -= k_r * e_o
         f_contact = -float(wrench[:3] @ z)
         f_cmd = 0.0
@@ -354,7 +384,7 @@ class HybridForceImpedance:
         else:
             self._last_ef = None
         F[:3] += f_cmd * z
-        tau = J.T @ F + self._N @ (
+        tau = J.T @ F + inertia.nullspace @ (
             -p.nullspace_stiffness_nm_rad * (q - self._q_null) - p.nullspace_damping_nms_rad * dq
         )
         if p.gravity_compensation:

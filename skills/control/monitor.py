@@ -104,21 +104,59 @@ class SlipLatch(Latch):
     """Trips when the squeeze force falls below ``min_force_n`` once it has been above it.
 
     A lost force reading (NaN) after the grasp is established trips too: the grasp can no longer
-    be confirmed.
+    be confirmed. With ``max_object_motion_m`` set, :meth:`observe_object` also trips when the
+    object moves that far relative to a gripper since the first pose it was shown.
     """
 
     guard = "slip"
 
-    def __init__(self, min_force_n: float) -> None:
+    def __init__(self, min_force_n: float, max_object_motion_m: float | None = None) -> None:
+        """Args:
+        min_force_n: slip threshold on the squeeze force [N] (> 0).
+        max_object_motion_m: slip threshold on the object's motion in the gripper frame [m]
+            (> 0); None: force only.
+        """
         super().__init__()
         if min_force_n <= 0:
             raise SkillError(f"slip threshold must be > 0, got {min_force_n}")
+        if max_object_motion_m is not None and max_object_motion_m <= 0:
+            raise SkillError(f"slip object motion must be > 0 m, got {max_object_motion_m}")
         self.min_force_n = float(min_force_n)
+        self.max_object_motion_m = max_object_motion_m
         self.armed = False
+        self.p_gripper_object_ref_m: np.ndarray | None = None
 
     def reset(self) -> None:
         super().reset()
         self.armed = False
+        self.p_gripper_object_ref_m = None
+
+    def observe_object(
+        self, stamp_s: float, T_world_gripper: np.ndarray, T_world_object: np.ndarray
+    ) -> None:
+        """Check the object's position in the gripper frame against the first one seen.
+
+        Args:
+            stamp_s: time of the estimate [s].
+            T_world_gripper: gripper pose (4x4) [m].
+            T_world_object: object pose estimate (4x4) [m].
+        """
+        if self.max_object_motion_m is None:
+            return
+        R_wg, p_wg = T_world_gripper[:3, :3], T_world_gripper[:3, 3]
+        p_go = R_wg.T @ (np.asarray(T_world_object)[:3, 3] - p_wg)
+        if self.p_gripper_object_ref_m is None:
+            self.p_gripper_object_ref_m = p_go
+            return
+        moved = float(np.linalg.norm(p_go - self.p_gripper_object_ref_m))
+        if moved > self.max_object_motion_m:
+            self._latch(
+                stamp_s,
+                moved,
+                self.max_object_motion_m,
+                f"box moved {moved * 1000:.1f} mm relative to the gripper "
+                f"(threshold {self.max_object_motion_m * 1000:.1f} mm)",
+            )
 
     def observe(self, inp: ServoInput, status: object) -> None:
         f = squeeze_force(status)

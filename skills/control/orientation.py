@@ -12,10 +12,33 @@ so the analytic Jacobian of the task ``[p; eps]`` is ``[J_v; J_rep J_omega]``.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from ambidex.errors import SkillError
+
+
+def _quaternion_wxyz(r: list[list[float]]) -> tuple[float, float, float, float]:
+    """Shepperd's method on a nested-list rotation (plain floats: this runs every servo step)."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r
+    tr = r00 + r11 + r22
+    if tr > 0.0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        w, x, y, z = 0.25 * s, (r21 - r12) / s, (r02 - r20) / s, (r10 - r01) / s
+    elif r00 > r11 and r00 > r22:
+        s = 2.0 * math.sqrt(1.0 + r00 - r11 - r22)
+        w, x, y, z = (r21 - r12) / s, 0.25 * s, (r01 + r10) / s, (r02 + r20) / s
+    elif r11 > r22:
+        s = 2.0 * math.sqrt(1.0 + r11 - r00 - r22)
+        w, x, y, z = (r02 - r20) / s, (r01 + r10) / s, 0.25 * s, (r12 + r21) / s
+    else:
+        s = 2.0 * math.sqrt(1.0 + r22 - r00 - r11)
+        w, x, y, z = (r10 - r01) / s, (r02 + r20) / s, (r12 + r21) / s, 0.25 * s
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    if w < 0.0:
+        n = -n
+    return w / n, x / n, y / n, z / n
 
 
 def quaternion_from_matrix(R: np.ndarray) -> np.ndarray:
@@ -30,29 +53,7 @@ def quaternion_from_matrix(R: np.ndarray) -> np.ndarray:
     R = np.asarray(R, dtype=float)
     if R.shape != (3, 3):
         raise SkillError(f"rotation must be 3x3, got shape {R.shape}")
-    tr = R[0, 0] + R[1, 1] + R[2, 2]
-    if tr > 0.0:
-        s = 2.0 * math.sqrt(tr + 1.0)
-        q = np.array(
-            [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
-        )
-    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
-        q = np.array(
-            [(R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s]
-        )
-    elif R[1, 1] > R[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
-        q = np.array(
-            [(R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s]
-        )
-    else:
-        s = 2.0 * np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
-        q = np.array(
-            [(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s]
-        )
-    q /= math.sqrt(float(q @ q))
-    return q if q[0] >= 0.0 else -q
+    return np.array(_quaternion_wxyz(R.tolist()))
 
 
 def matrix_from_quaternion(q: np.ndarray) -> np.ndarray:
@@ -67,12 +68,10 @@ def matrix_from_quaternion(q: np.ndarray) -> np.ndarray:
     )
 
 
-_I3 = np.eye(3)
-
-
 def skew(v: np.ndarray) -> np.ndarray:
     """The cross-product matrix ``[v]x`` of a 3-vector."""
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    x, y, z = np.asarray(v, dtype=float).tolist()
+    return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
 def orientation_error(R: np.ndarray, R_desired: np.ndarray) -> tuple[np.ndarray, float]:
@@ -83,13 +82,18 @@ def orientation_error(R: np.ndarray, R_desired: np.ndarray) -> tuple[np.ndarray,
     Returns:
         ``(eps, eta)``: eps shape (3,) in world axes, eta a float.
     """
-    q = quaternion_from_matrix(np.asarray(R) @ np.asarray(R_desired).T)
-    return q[1:].copy(), float(q[0])
+    Re = np.asarray(R, dtype=float) @ np.asarray(R_desired, dtype=float).T
+    if Re.shape != (3, 3):
+        raise SkillError(f"rotations must be 3x3, got shapes {np.shape(R)}, {np.shape(R_desired)}")
+    w, x, y, z = _quaternion_wxyz(Re.tolist())
+    return np.array([x, y, z]), w
 
 
 def representation_jacobian(eps: np.ndarray, eta: float) -> np.ndarray:
-    """``J_rep`` (3x3) with ``d eps/dt = J_rep omega`` for world-frame angular velocity omega."""
-    return 0.5 * (eta * _I3 - skew(eps))
+    """``J_rep = 1/2 (eta I - [eps]x)`` (3x3): ``d eps/dt = J_rep omega`` for world-frame omega."""
+    x, y, z = 0.5 * float(eps[0]), 0.5 * float(eps[1]), 0.5 * float(eps[2])
+    h = 0.5 * eta
+    return np.array([[h, z, -y], [-z, h, x], [y, -x, h]])
 
 
 def rotation_vector(R: np.ndarray) -> np.ndarray:
@@ -109,3 +113,20 @@ def matrix_from_rotation_vector(r: np.ndarray) -> np.ndarray:
         return np.eye(3) + skew(r)
     K = skew(r / angle)
     return np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * (K @ K)
+
+
+class PoseDistance(NamedTuple):
+    """How far a pose is from another: position distance [m] and rotation angle [rad]."""
+
+    position_m: float
+    angle_rad: float
+
+
+def pose_distance(T: np.ndarray, T_desired: np.ndarray) -> PoseDistance:
+    """Distance of the origins [m] and angle of ``R R_desired^T`` [rad] (from ``|eps| =
+    sin(angle / 2)``), for arrival checks against a position and an angle tolerance."""
+    d = np.asarray(T)[:3, 3] - np.asarray(T_desired)[:3, 3]
+    eps, _ = orientation_error(np.asarray(T)[:3, :3], np.asarray(T_desired)[:3, :3])
+    return PoseDistance(
+        math.sqrt(float(d @ d)), 2.0 * math.asin(min(1.0, math.sqrt(float(eps @ eps))))
+    )

@@ -174,7 +174,7 @@ class VirtualWall:
         p = model.frame_pose(q, self.frame)[:3, 3]
         value, grad_p = wall_potential(p, self._centre, self._normal, self._margin)
         if value == 0.0:
-            return PotentialTerm(0.0, np.zeros_like(q))
+            return PotentialTerm(0.0, np.zeros(q.shape[0]))
         J = model.frame_jacobian(q, self.frame)
         return PotentialTerm(value, J[:3].T @ grad_p)
 
@@ -214,6 +214,6 @@ class KeepInView:
         T = model.frame_pose(q, self.frame)
         value, grad_twist = view_potential(T, self._target, self._cos_max)
         if value == 0.0:
-            return PotentialTerm(0.0, np.zeros_like(q))
+            return PotentialTerm(0.0, np.zeros(q.shape[0]))
         J = model.frame_jacobian(q, self.frame)
         return PotentialTerm(value, J.T @ grad_twist)

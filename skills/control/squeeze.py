@@ -15,6 +15,7 @@ grasp from opening abruptly when the force overshoots (the paper's asymmetry).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -63,6 +64,29 @@ def squeeze_axis(p_left: np.ndarray, p_right: np.ndarray) -> np.ndarray:
     if n < 1e-9:
         raise SkillError("squeeze: the two F/T sensors coincide; the squeeze line is undefined")
     return d / n
+
+
+def release_targets(T_world_palms: Sequence[np.ndarray], distance_m: float) -> list[np.ndarray]:
+    """Palm targets (4x4 each) backed off a squeeze by ``distance_m`` [m] each.
+
+    Two palms move apart along the line between them (the first away from the second); a single
+    palm backs off along its approach axis (its z). Orientations are kept.
+
+    Raises:
+        SkillError: no palm, more than two, the two coincide, or a negative distance.
+    """
+    if distance_m < 0:
+        raise SkillError(f"release: distance must be >= 0 m, got {distance_m}")
+    targets = [np.array(T, dtype=float) for T in T_world_palms]
+    if len(targets) == 2:
+        n = squeeze_axis(targets[0][:3, 3], targets[1][:3, 3])
+        targets[0][:3, 3] -= distance_m * n
+        targets[1][:3, 3] += distance_m * n
+    elif len(targets) == 1:
+        targets[0][:3, 3] -= distance_m * targets[0][:3, 2]
+    else:
+        raise SkillError(f"release: needs one or two palms, got {len(targets)}")
+    return targets
 
 
 def projected_squeeze_force(

@@ -33,7 +33,27 @@ class Inner(Protocol):
     def step(self, inp: ServoInput) -> np.ndarray: ...
 
 
-class SmoothedTargets:
+class _TargetFeed:
+    """Base of the wrappers: ``inner`` does the work; its mode, status and monitors show."""
+
+    def __init__(self, inner: Inner, setter: TargetSetter) -> None:
+        self.inner = inner
+        self._setter = setter
+
+    @property
+    def mode(self) -> CommandMode:
+        return self.inner.mode
+
+    @property
+    def status(self) -> object:
+        return getattr(self.inner, "status", None)
+
+    @property
+    def monitors(self) -> object:
+        return getattr(self.inner, "monitors", None)
+
+
+class SmoothedTargets(_TargetFeed):
     """Jerk-limited smoothing of k pose targets in front of ``inner``."""
 
     def __init__(
@@ -51,24 +71,11 @@ class SmoothedTargets:
         linear: (velocity [m/s], acceleration [m/s^2], jerk [m/s^3]) limits.
         angular: (velocity [rad/s], acceleration [rad/s^2], jerk [rad/s^3]) limits.
         """
-        self.inner = inner
-        self._setter = setter
+        super().__init__(inner, setter)
         self._start = [np.array(T, dtype=float) for T in start_poses]
         self._goals = [T.copy() for T in self._start]
         self._linear, self._angular = linear, angular
         self._smoothers: list[CartesianJerkLimited] | None = None
-
-    @property
-    def mode(self) -> CommandMode:
-        return self.inner.mode
-
-    @property
-    def status(self) -> object:
-        return getattr(self.inner, "status", None)
-
-    @property
-    def monitors(self) -> object:
-        return getattr(self.inner, "monitors", None)
 
     @property
     def finished(self) -> bool:
@@ -95,7 +102,7 @@ class SmoothedTargets:
         return self.inner.step(inp)
 
 
-class PlannedTargets:
+class PlannedTargets(_TargetFeed):
     """Targets from time-parameterised plans (``pose_at(t_s) -> 4x4``), started on first step."""
 
     def __init__(
@@ -105,24 +112,11 @@ class PlannedTargets:
         plans: Sequence[Callable[[float], np.ndarray]],
         duration_s: float,
     ) -> None:
-        self.inner = inner
-        self._setter = setter
+        super().__init__(inner, setter)
         self._plans = tuple(plans)
         self.duration_s = float(duration_s)
         self._t0: float | None = None
         self.elapsed_s = 0.0
-
-    @property
-    def mode(self) -> CommandMode:
-        return self.inner.mode
-
-    @property
-    def status(self) -> object:
-        return getattr(self.inner, "status", None)
-
-    @property
-    def monitors(self) -> object:
-        return getattr(self.inner, "monitors", None)
 
     @property
     def finished(self) -> bool:

@@ -8,6 +8,7 @@ no-detection (for a rest trial, any command is an error and none is correct).
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -130,17 +131,25 @@ def score_session(
         grace_s: a command up to this long after a trial's end still counts for it [s]
             (one decision window).
     """
-    counts: dict[EmgClass, list[int]] = {}
+    outcomes: dict[EmgClass, Counter[str]] = {}
     for trial in trials:
-        c = counts.setdefault(trial.emg_class, [0, 0, 0, 0])
-        c[0] += 1
         seen = [k for t, k in commands if trial.start_s <= t < trial.end_s + grace_s]
         if trial.emg_class == EmgClass.REST:
-            c[1 if not seen else 2] += 1
+            outcome = "errors" if seen else "correct"
         elif not seen:
-            c[3] += 1
+            outcome = "no_detections"
         else:
-            c[1 if seen[0] == trial.emg_class else 2] += 1
-    order = list(EmgClass)
-    rows = tuple(AccuracyRow(k, *counts[k]) for k in sorted(counts, key=order.index))
+            outcome = "correct" if seen[0] == trial.emg_class else "errors"
+        outcomes.setdefault(trial.emg_class, Counter())[outcome] += 1
+    rows = tuple(
+        AccuracyRow(
+            k,
+            trials=sum(outcomes[k].values()),
+            correct=outcomes[k]["correct"],
+            errors=outcomes[k]["errors"],
+            no_detections=outcomes[k]["no_detections"],
+        )
+        for k in EmgClass
+        if k in outcomes
+    )
     return AccuracyReport(rows)

@@ -4,11 +4,20 @@ Windows are aligned to the stream's first sample and the classifier is streaming
 gives the same windows. Each window is split into ``n_subwindows`` parts classified from their mean
 envelope; the window takes their common class, or is undecided (a transition) when they differ.
 This keeps a contraction's onset, which half-fills a window, from reading as a weaker class.
+
+Waiting for the next window after an undecided one costs a whole window of latency. With
+``confirm_s`` set, an undecided window is settled early instead: the ``confirm_s`` right after it
+is classified on its own and decides (``EmgWindow.confirmation``). The change was seen before the
+window ended, so the envelope's rise (activation dynamics plus the 50 ms mean, about 0.1 s) is
+mostly over during that span: a strong onset reads strong and an offset reads rest, and the
+event comes ``confirm_s`` after the window instead of a window later. Windows that decide stay
+on the 0.5 s grid of the paper.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -24,38 +33,48 @@ class EmgClassifierParams:
     Attributes:
         rate_hz: sampling rate [Hz]. 1500 Hz.
         window_s: decision period [s]. 0.5 s as in the paper.
-        n_subwindows: parts of the decision span that must agree. 2; 1 classifies its mean.
+        n_subwindows: parts of the decision span that must agree for the window to decide.
+            4 (0.125 s each): any change inside the window leaves it undecided, to be settled
+            by the confirmation span; 1 classifies the window's mean (the paper).
         decision_s: the span at the end of each window that is classified [s], or None for the
             whole window (the paper). A shorter span decides sooner after a change (the window
             holding the change is more often already decided) at the price of more noise.
+        confirm_s: length of the span after an undecided window that settles it [s], or None to
+            wait for the next window. 0.1 s: longer than the rise of a contraction's envelope
+            as seen by the window that caught it, and about 50 independent envelope samples;
+            short enough for a median step latency under 0.5 s (``bench/operator.py``).
     """
 
     rate_hz: float = 1500.0
     window_s: float = 0.5
-    n_subwindows: int = 2
+    n_subwindows: int = 4
     decision_s: float | None = None
+    confirm_s: float | None = 0.1
 
     def __post_init__(self) -> None:
         if self.n_subwindows < 1:
             raise SkillError(f"n_subwindows must be >= 1, got {self.n_subwindows}")
         if round(self.window_s * self.rate_hz) < self.n_subwindows:
             raise SkillError(f"window_s {self.window_s} s holds fewer samples than subwindows")
-        if self.decision_s is not None and not 0 < self.decision_s <= self.window_s:
-            raise SkillError(
-                f"decision_s must be in (0, window_s={self.window_s}] s, got {self.decision_s}"
-            )
+        for name in ("decision_s", "confirm_s"):
+            span = getattr(self, name)
+            if span is not None and not 0 < span <= self.window_s:
+                raise SkillError(f"{name} must be in (0, window_s={self.window_s}] s, got {span}")
+        if self.confirm_s is not None and round(self.confirm_s * self.rate_hz) < 1:
+            raise SkillError(f"confirm_s {self.confirm_s} s is shorter than one sample")
 
 
 @dataclass(frozen=True)
 class EmgWindow:
-    """One classified window.
+    """One classified window (or the span that settled an undecided one).
 
     Attributes:
         start_s: time of its first sample [s].
         end_s: time just after its last sample [s] (when the decision is made).
-        mean_levels: mean envelope per channel over the window, shape (2,).
+        mean_levels: mean envelope per channel over the window, shape (2,), read-only.
         emg_class: the class, or None when the subwindows disagree (a transition).
         confidence: how far past its threshold the deciding level is, in [0, 1].
+        confirmation: this is the ``confirm_s`` span after an undecided window, not a window.
     """
 
     start_s: float
@@ -63,9 +82,22 @@ class EmgWindow:
     mean_levels: np.ndarray
     emg_class: EmgClass | None
     confidence: float
+    confirmation: bool = False
+
+    def __post_init__(self) -> None:
+        levels = np.array(self.mean_levels, dtype=float)
+        levels.setflags(write=False)
+        object.__setattr__(self, "mean_levels", levels)
 
 
-def classify_levels(levels: np.ndarray, th: EmgThresholds) -> tuple[EmgClass, float]:
+class ClassifiedLevels(NamedTuple):
+    """Class of one mean envelope pair and how far past its threshold it is, in [0, 1]."""
+
+    emg_class: EmgClass
+    confidence: float
+
+
+def classify_levels(levels: np.ndarray, th: EmgThresholds) -> ClassifiedLevels:
     """Class and confidence of one mean envelope pair (flexor, extensor).
 
     Strong flexion wins above its threshold; otherwise the channel further above its weak
@@ -76,13 +108,14 @@ def classify_levels(levels: np.ndarray, th: EmgThresholds) -> tuple[EmgClass, fl
     re = (e - th.rest_extensor) / (th.weak_extension - th.rest_extensor)
     if f >= th.strong_flexion:
         rs = (f - th.weak_flexion) / (th.strong_flexion - th.weak_flexion)
-        return EmgClass.STRONG_FLEXION, float(np.clip(rs - 1.0, 0.0, 1.0))
+        return ClassifiedLevels(EmgClass.STRONG_FLEXION, float(np.clip(rs - 1.0, 0.0, 1.0)))
     if rf >= 1.0 and rf >= re:
         upper = (th.strong_flexion - f) / (th.strong_flexion - th.weak_flexion)
-        return EmgClass.WEAK_FLEXION, float(np.clip(min(rf - 1.0, 2.0 * upper), 0.0, 1.0))
+        confidence = float(np.clip(min(rf - 1.0, 2.0 * upper), 0.0, 1.0))
+        return ClassifiedLevels(EmgClass.WEAK_FLEXION, confidence)
     if re >= 1.0:
-        return EmgClass.WEAK_EXTENSION, float(np.clip(re - 1.0, 0.0, 1.0))
-    return EmgClass.REST, float(np.clip(1.0 - max(rf, re), 0.0, 1.0))
+        return ClassifiedLevels(EmgClass.WEAK_EXTENSION, float(np.clip(re - 1.0, 0.0, 1.0)))
+    return ClassifiedLevels(EmgClass.REST, float(np.clip(1.0 - max(rf, re), 0.0, 1.0)))
 
 
 class EmgClassifier:
@@ -94,19 +127,23 @@ class EmgClassifier:
         self.thresholds = thresholds
         self.params = p = params or EmgClassifierParams()
         self._window_n = round(p.window_s * p.rate_hz)
+        self._confirm_n = None if p.confirm_s is None else round(p.confirm_s * p.rate_hz)
         span = self._window_n if p.decision_s is None else round(p.decision_s * p.rate_hz)
         span = max(p.n_subwindows, min(self._window_n, span))
         edges = np.linspace(self._window_n - span, self._window_n, p.n_subwindows + 1)
         self._edges = np.round(edges).astype(int)
-        self._buffer = np.zeros((0, 2))
-        self._next_index = 0
-        self._t0: float | None = None
+        self.reset()
 
     def reset(self) -> None:
         """Forget buffered samples; windows restart at the next sample."""
         self._buffer = np.zeros((0, 2))
         self._next_index = 0
-        self._t0 = None
+        self._t0: float | None = None
+        self._pending = False
+
+    def _time_of(self, index: int) -> float:
+        t0 = self._t0 if self._t0 is not None else 0.0
+        return t0 + index / self.params.rate_hz
 
     def update(self, envelope: np.ndarray, stamp_s: float) -> list[EmgWindow]:
         """Add envelope samples; returns the windows they completed, oldest first.
@@ -124,11 +161,20 @@ class EmgClassifier:
         self._buffer = np.concatenate([self._buffer, env]) if self._buffer.size else env.copy()
         windows: list[EmgWindow] = []
         n = self._window_n
-        while self._buffer.shape[0] >= n:
+        while True:
+            if self._pending and self._confirm_n is not None:
+                if self._buffer.shape[0] < self._confirm_n:
+                    break
+                windows.append(self._confirm(self._buffer[: self._confirm_n]))
+                self._pending = False
+            if self._buffer.shape[0] < n:
+                break
             block, self._buffer = self._buffer[:n], self._buffer[n:]
-            start_s = self._t0 + self._next_index * n / self.params.rate_hz
+            start = self._next_index * n
             self._next_index += 1
-            windows.append(self._classify(block, start_s, start_s + n / self.params.rate_hz))
+            window = self._classify(block, self._time_of(start), self._time_of(start + n))
+            self._pending = window.emg_class is None
+            windows.append(window)
         return windows
 
     def _classify(self, block: np.ndarray, start_s: float, end_s: float) -> EmgWindow:
@@ -140,7 +186,14 @@ class EmgClassifier:
         mean = block.mean(axis=0)
         if len(classes) != 1:
             return EmgWindow(start_s, end_s, mean, None, 0.0)
-        return EmgWindow(start_s, end_s, mean, parts[0][0], min(c for _, c in parts))
+        return EmgWindow(start_s, end_s, mean, parts[0].emg_class, min(c for _, c in parts))
+
+    def _confirm(self, span: np.ndarray) -> EmgWindow:
+        start = self._next_index * self._window_n
+        mean = span.mean(axis=0)
+        emg_class, confidence = classify_levels(mean, self.thresholds)
+        end_s = self._time_of(start + span.shape[0])
+        return EmgWindow(self._time_of(start), end_s, mean, emg_class, confidence, True)
 
 
 class EmgEventFilter:

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from ambidex.errors import SkillError
 
 
@@ -89,3 +91,16 @@ class ApproachCorrection:
         return CorrectionStep(
             direction, self.step_m, self.offset_m, reversed_, self.offset_m != target
         )
+
+
+def offset_along_axis(T_world_hand: np.ndarray, axis: int, offset_m: float) -> np.ndarray:
+    """``T_world_hand`` moved ``offset_m`` [m] along its own axis ``axis`` (0 x, 1 y, 2 z).
+
+    Returns a read-only copy; the orientation is unchanged.
+    """
+    if axis not in (0, 1, 2):
+        raise SkillError(f"axis must be 0, 1 or 2 (x, y, z), got {axis}")
+    T = np.array(T_world_hand, dtype=float)
+    T[:3, 3] += offset_m * T[:3, axis]
+    T.setflags(write=False)
+    return T

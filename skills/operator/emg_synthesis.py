@@ -135,7 +135,7 @@ class EmgSynthesizer:
         self._noise_rng = np.random.default_rng(noise_seq)
         self._hum_phase = np.random.default_rng(phase_seq).uniform(0, 2 * np.pi, size=2)
         self._sos = signal.butter(2, p.band_hz, btype="bandpass", fs=p.rate_hz, output="sos")
-        impulse = np.zeros(1 << 14)
+        impulse = np.zeros(1 << 14)  # about 11 s: the band-pass response has long decayed
         impulse[0] = 1.0
         self._carrier_scale = 1.0 / float(np.sqrt(np.sum(signal.sosfilt(self._sos, impulse) ** 2)))
         self._zi = np.zeros((self._sos.shape[0], 2, 2))

@@ -48,6 +48,9 @@ def event_means(name: str, payload: Mapping[str, Any], meaning: str) -> bool:
     return isinstance(means, list | tuple) and meaning in means
 
 
+_FIRES_ABOVE: Mapping[str, bool] = {"kick": True, "hands_together": False, "hands_apart": True}
+"""Whether a gesture's feature must rise above its enter threshold (True) or fall below it."""
+
 _KICK_JOINTS = ("left_hip", "left_knee", "left_ankle", "pelvis", "neck")
 _HAND_JOINTS = ("left_hand", "right_hand", "pelvis", "neck")
 
@@ -105,6 +108,13 @@ class GestureParams:
     min_joint_confidence: float = 0.5
 
     def __post_init__(self) -> None:
+        for gesture in _FIRES_ABOVE:
+            try:
+                self.trigger(gesture)
+            except SkillError as e:
+                raise SkillError(f"{gesture} thresholds: {e}") from e
+        if self.max_frame_gap_s <= 0:
+            raise SkillError(f"max_frame_gap_s must be > 0, got {self.max_frame_gap_s}")
         if not 0.0 <= self.kick_min_straightness <= 1.0:
             raise SkillError(
                 f"kick_min_straightness must be in [0, 1], got {self.kick_min_straightness}"
@@ -113,6 +123,22 @@ class GestureParams:
             raise SkillError(
                 f"min_joint_confidence must be in [0, 1], got {self.min_joint_confidence}"
             )
+
+    def trigger(self, gesture: str) -> TriggerParams:
+        """The hysteresis trigger of one gesture from its ``_enter_m``, ``_exit_m``, ``_hold_s``.
+
+        Raises:
+            SkillError: an unknown gesture (the message lists the known ones).
+        """
+        if gesture not in _FIRES_ABOVE:
+            raise SkillError(f"unknown gesture '{gesture}'; known: {', '.join(_FIRES_ABOVE)}")
+        return TriggerParams(
+            enter=getattr(self, f"{gesture}_enter_m"),
+            exit=getattr(self, f"{gesture}_exit_m"),
+            hold_s=getattr(self, f"{gesture}_hold_s"),
+            refractory_s=self.refractory_s,
+            above=_FIRES_ABOVE[gesture],
+        )
 
 
 @dataclass(frozen=True)
@@ -164,27 +190,9 @@ class GestureRecogniser:
 
     def __init__(self, params: GestureParams | None = None) -> None:
         self.params = p = params or GestureParams()
-        self._kick = HysteresisTrigger(
-            TriggerParams(p.kick_enter_m, p.kick_exit_m, p.kick_hold_s, p.refractory_s, True)
-        )
-        self._together = HysteresisTrigger(
-            TriggerParams(
-                p.hands_together_enter_m,
-                p.hands_together_exit_m,
-                p.hands_together_hold_s,
-                p.refractory_s,
-                False,
-            )
-        )
-        self._apart = HysteresisTrigger(
-            TriggerParams(
-                p.hands_apart_enter_m,
-                p.hands_apart_exit_m,
-                p.hands_apart_hold_s,
-                p.refractory_s,
-                True,
-            )
-        )
+        self._kick = HysteresisTrigger(p.trigger("kick"))
+        self._together = HysteresisTrigger(p.trigger("hands_together"))
+        self._apart = HysteresisTrigger(p.trigger("hands_apart"))
         self._last_stamp_s: float | None = None
 
     def _observed(self, sk: Skeleton, joints: tuple[str, ...]) -> float | None:
@@ -215,8 +223,8 @@ class GestureRecogniser:
             up = _unit(sk.position("neck") - sk.position("pelvis"))
             pelvis, neck = sk.position("pelvis"), sk.position("neck")
             hands = (sk.position("left_hand"), sk.position("right_hand"))
-            if up is None:
-                together, apart = p.hands_together_exit_m + 1.0, 0.0
+            if up is None:  # pelvis on the neck: no body axis, neither gesture can be judged
+                together, apart = float("inf"), 0.0
             else:
                 height = min(float((h - pelvis) @ up) for h in hands)
                 together = distance if height >= p.hands_together_min_height_m else float("inf")

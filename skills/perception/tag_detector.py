@@ -5,11 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
-import cv2
 import numpy as np
 
 from ambidex.errors import SkillError
-from skills.perception.tag_layout import TAG_DICTIONARY
+from skills.perception.tag_layout import tag_dictionary
 
 
 @dataclass(frozen=True)
@@ -62,18 +61,20 @@ class TagDetector:
     """Finds AprilTag 36h11 markers in an image."""
 
     def __init__(self, params: TagDetectorParams | None = None) -> None:
+        import cv2  # on first use, so that discovering node types does not load OpenCV
+
         self.params = params or TagDetectorParams()
         dp = cv2.aruco.DetectorParameters()
         dp.cornerRefinementMethod = (
             cv2.aruco.CORNER_REFINE_SUBPIX if self.params.subpixel else cv2.aruco.CORNER_REFINE_NONE
         )
         dp.minMarkerPerimeterRate = self.params.min_marker_perimeter_rate
-        self._detector = cv2.aruco.ArucoDetector(
-            cv2.aruco.getPredefinedDictionary(TAG_DICTIONARY), dp
-        )
+        self._detector = cv2.aruco.ArucoDetector(tag_dictionary(), dp)
 
     def detect(self, image: np.ndarray) -> list[TagDetection]:
         """Every tag in a grey (H, W) or RGB (H, W, 3) uint8 image, sorted by id."""
+        import cv2
+
         if image.dtype != np.uint8 or image.ndim not in (2, 3):
             raise SkillError(
                 f"tag detection needs a uint8 grey or RGB image, got {image.dtype} {image.shape}"
@@ -121,6 +122,8 @@ def refine_corners_on_edges(gray: np.ndarray, corners_px: np.ndarray, samples: i
     crossings, and adjacent lines intersect in the new corners. A corner whose edges cannot be
     measured (too short, no contrast, crossing missing) keeps its input position.
     """
+    import cv2
+
     c = np.asarray(corners_px, dtype=float)
     centre = c.mean(axis=0)
     side = float(np.mean(np.linalg.norm(c - np.roll(c, -1, axis=0), axis=1)))

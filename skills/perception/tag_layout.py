@@ -20,17 +20,18 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal, NamedTuple
+from typing import TYPE_CHECKING, Literal, NamedTuple
 
-import cv2
 import numpy as np
 
 from ambidex.errors import SkillError
 
+if TYPE_CHECKING:
+    import cv2
+
 Face = Literal["+x", "-x", "+y", "-y", "+z", "-z"]
 FACES: tuple[Face, ...] = ("+x", "-x", "+y", "-y", "+z", "-z")
 GRASP_FACES: tuple[Face, Face] = ("+y", "-y")
-TAG_DICTIONARY = cv2.aruco.DICT_APRILTAG_36h11
 TAG_CELLS = 8
 """Cells across an AprilTag 36h11 marker image: 6 data cells plus a one-cell black border."""
 
@@ -202,9 +203,18 @@ def default_box_layout(
     return BoxTagLayout(extents_m=(float(ext[0]), float(ext[1]), float(ext[2])), tags=tuple(tags))
 
 
+def tag_dictionary() -> cv2.aruco.Dictionary:
+    """The AprilTag 36h11 marker dictionary (OpenCV aruco)."""
+    import cv2  # on first use, so that discovering node types does not load OpenCV
+
+    return cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11)
+
+
 def tag_image(tag_id: int, side_px: int) -> np.ndarray:
     """The marker image of an AprilTag 36h11 tag, black border included, uint8 (side, side)."""
-    dictionary = cv2.aruco.getPredefinedDictionary(TAG_DICTIONARY)
+    import cv2
+
+    dictionary = tag_dictionary()
     if not 0 <= tag_id < dictionary.bytesList.shape[0]:
         raise SkillError(
             f"tag id {tag_id} is not in AprilTag 36h11 (0..{dictionary.bytesList.shape[0] - 1})"

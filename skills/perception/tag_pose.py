@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from ambidex.errors import SkillError
@@ -33,6 +32,8 @@ class TagPoseCandidates:
 
 def rvec_tvec_to_T(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
     """A 4x4 pose from an OpenCV rotation vector and translation."""
+    import cv2  # on first use, so that discovering node types does not load OpenCV
+
     T = np.eye(4)
     T[:3, :3] = cv2.Rodrigues(np.asarray(rvec, dtype=float).reshape(3))[0]
     T[:3, 3] = np.asarray(tvec, dtype=float).reshape(3)
@@ -41,6 +42,8 @@ def rvec_tvec_to_T(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
 
 def T_to_rvec_tvec(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """OpenCV rotation vector and translation of a 4x4 pose."""
+    import cv2
+
     return cv2.Rodrigues(np.ascontiguousarray(T[:3, :3]))[0].reshape(3), T[:3, 3].copy()
 
 
@@ -48,6 +51,8 @@ def project_points(
     points: np.ndarray, T_camera_points: np.ndarray, K: np.ndarray, dist: np.ndarray
 ) -> np.ndarray:
     """Pixel coordinates (n, 2) of points (n, 3) given in a frame posed at ``T_camera_points``."""
+    import cv2
+
     rvec, tvec = T_to_rvec_tvec(T_camera_points)
     uv, _ = cv2.projectPoints(np.asarray(points, dtype=float), rvec, tvec, K, dist)
     return uv.reshape(-1, 2)
@@ -57,6 +62,8 @@ def estimate_tag_pose(
     tag_id: int, corners_px: np.ndarray, size_m: float, K: np.ndarray, dist: np.ndarray
 ) -> TagPoseCandidates:
     """Both IPPE solutions for a tag of side ``size_m`` [m] seen at ``corners_px`` (4, 2)."""
+    import cv2
+
     if corners_px.shape != (4, 2):
         raise SkillError(f"tag {tag_id}: need 4 corners (4, 2) [px], got {corners_px.shape}")
     obj = tag_object_points(size_m)

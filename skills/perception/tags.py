@@ -16,7 +16,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
-import cv2
 import numpy as np
 
 from ambidex.errors import SkillError
@@ -233,6 +232,8 @@ class BoxTagLocaliser:
         Starts from the target tag's chosen solution when it agrees, else from the tag with
         the most image area.
         """
+        import cv2  # on first use, so that discovering node types does not load OpenCV
+
         targets = {t.tag_id for t in self.layout.tags if t.role == "target"}
         start = next((i for i in tag_poses if i in targets), None)
         if start is None:

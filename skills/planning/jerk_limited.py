@@ -261,7 +261,8 @@ class JointTrajectoryController:
         self.monitors.observe(inp, self.status)
         if self._mode is CommandMode.POSITION:
             return ref.position
-        assert self._gains is not None
+        if self._gains is None:
+            raise SkillError("joint trajectory: torque mode needs joint gains")
         tau = self._gains.stiffness * (ref.position - inp.q) + self._gains.damping * (
             ref.velocity - inp.dq
         )

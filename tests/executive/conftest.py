@@ -14,14 +14,26 @@ import pytest
 from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
 
+from ambidex.errors import BehaviourError, DriverError
 from behaviours.context import context_from_kwargs
 from behaviours.registry import get, register_leaf
+from drivers.interfaces import World
+from drivers.scenes import register_scene
 
 REPO = Path(__file__).resolve().parents[2]
 PYTHON = sys.executable
 
 TERMINATED: list[tuple[str, str]] = []
 """(node name, new status) for every terminate of a ``test_probe`` leaf."""
+
+SETUP_HANGING = threading.Event()
+"""Set when a ``test_probe`` leaf with ``hang_s`` starts hanging in its setup."""
+
+SETUP_LEFT = threading.Event()
+"""Set when a hanging ``test_probe`` setup is left, by its end or by an exception."""
+
+SETUP_FINISHED: list[str] = []
+"""Names of the ``test_probe`` leaves whose setup returned."""
 
 
 class BusyParams(BaseModel):
@@ -44,6 +56,14 @@ class ProbeParams(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
     needs_world: bool = Field(False, description="require a world in setup")
     hang_s: float = Field(0.0, ge=0, description="block in setup for this long [s]")
+
+
+class RaiseParams(BaseModel):
+    """Parameters of ``test_raise``."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    at_tick: int = Field(0, ge=0, description="tick (of this leaf) that raises [-]")
+    fault: bool = Field(False, description="raise a BehaviourError (a fault) instead of a bug")
 
 
 def _register() -> None:
@@ -95,13 +115,39 @@ def _register() -> None:
             if self.params.needs_world:
                 ctx.require_world(self.name)
             if self.params.hang_s:
-                threading.Event().wait(self.params.hang_s)
+                SETUP_HANGING.set()
+                try:
+                    threading.Event().wait(self.params.hang_s)
+                finally:
+                    SETUP_LEFT.set()
+            SETUP_FINISHED.append(self.name)
 
         def update(self) -> Status:
             return Status.RUNNING
 
         def terminate(self, new_status: Status) -> None:
             TERMINATED.append((self.name, new_status.name))
+
+    @register_leaf("test_raise", RaiseParams, category="test")
+    class Raise(py_trees.behaviour.Behaviour):
+        """Run, then raise in update on the given tick (a ValueError, or a BehaviourError)."""
+
+        def __init__(self, name: str, params: RaiseParams) -> None:
+            super().__init__(name)
+            self.params = params
+            self.ticks = 0
+
+        def update(self) -> Status:
+            if self.ticks == self.params.at_tick:
+                if self.params.fault:
+                    raise BehaviourError(f"{self.name}: gripper lost")
+                raise ValueError("matrix is singular")
+            self.ticks += 1
+            return Status.RUNNING
+
+    @register_scene("test_broken")
+    def _broken_scene(seed: int, options: dict[str, Any]) -> World:
+        raise DriverError("robot description 'missing.urdf' not found")
 
 
 _register()
@@ -131,3 +177,12 @@ def terminated() -> list[tuple[str, str]]:
 def repo() -> Path:
     """The repository root."""
     return REPO
+
+
+@pytest.fixture
+def setups() -> list[str]:
+    """The setup log of ``test_probe`` leaves (and the hang flag), emptied for the test."""
+    SETUP_HANGING.clear()
+    SETUP_LEFT.clear()
+    SETUP_FINISHED.clear()
+    return SETUP_FINISHED

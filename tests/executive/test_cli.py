@@ -139,7 +139,7 @@ def test_sigint_halts_a_run_and_leaves_a_complete_recording(tmp_path: Path) -> N
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
     )
     assert proc.stdout is not None
-    started = proc.stdout.readline()  # printed after setup, when the first tick is next
+    started = proc.stdout.readline()  # printed after the first tick
     assert "recording in" in started, proc.stderr.read() if proc.stderr else ""
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=30)

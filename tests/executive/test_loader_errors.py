@@ -245,6 +245,13 @@ CASES: list[tuple[str, dict[str, str], list[str]]] = [
 ]
 
 
+def _problems(overrides: list[str] | None = None) -> list[str]:
+    """The diagnostics of loading ``t.yaml`` (in the current directory) with ``--set`` items."""
+    with pytest.raises(TreeLoadError) as raised:
+        load_tree("t.yaml", overrides)
+    return [str(d) for d in raised.value.diagnostics]
+
+
 @pytest.mark.parametrize(("files", "expected"), [c[1:] for c in CASES], ids=[c[0] for c in CASES])
 def test_malformed_tree_reports_every_problem_at_its_position(
     files: dict[str, str],
@@ -256,9 +263,7 @@ def test_malformed_tree_reports_every_problem_at_its_position(
     for name, text in files.items():
         write(name, text)
     monkeypatch.chdir(tmp_path)
-    with pytest.raises(TreeLoadError) as raised:
-        load_tree("t.yaml")
-    assert [str(d) for d in raised.value.diagnostics] == expected
+    assert _problems() == expected
 
 
 def test_set_overrides_are_type_checked_and_must_name_declared_parameters(
@@ -266,9 +271,7 @@ def test_set_overrides_are_type_checked_and_must_name_declared_parameters(
 ) -> None:
     write("t.yaml", "parameters:\n  wait_s: 1.0\nroot:\n  wait: {duration_s: $wait_s}\n")
     monkeypatch.chdir(tmp_path)
-    with pytest.raises(TreeLoadError) as raised:
-        load_tree("t.yaml", ["wait_s=later", "wiat_s=2", "novalue"])
-    assert [str(d) for d in raised.value.diagnostics] == [
+    assert _problems(["wait_s=later", "wiat_s=2", "novalue"]) == [
         "--set:1:8: error: parameter 'wait_s' expects a number like its default 1.0, got 'later'",
         "--set:2:1: error: tree 't.yaml' has no parameter 'wiat_s'; did you mean 'wait_s'?",
         "--set:3:1: error: expected NAME=VALUE, got 'novalue'",
@@ -280,9 +283,7 @@ def test_set_value_that_passes_the_type_check_is_still_range_checked_by_the_node
 ) -> None:
     write("t.yaml", "parameters:\n  wait_s: 1.0\nroot:\n  wait: {duration_s: $wait_s}\n")
     monkeypatch.chdir(tmp_path)
-    with pytest.raises(TreeLoadError) as raised:
-        load_tree("t.yaml", ["wait_s=-3"])
-    assert [str(d) for d in raised.value.diagnostics] == [
+    assert _problems(["wait_s=-3"]) == [
         "t.yaml:4:22: error: parameter 'duration_s' of 'wait': Input should be greater than or "
         "equal to 0 (got -3)"
     ]

@@ -102,12 +102,14 @@ def run_watched(seed: int, timeline: Path) -> Watched:
             out.tips_in_box[arm.name] = (np.linalg.inv(T) @ T_tip)[:3, 3]
         for row, node in zip(r.rows, r.nodes, strict=True):
             if node.status is not py_trees.common.Status.INVALID:
-                out.ran_files.add(str(Path(row.file).resolve()))
+                files.add(row.file)
                 out.ran_nodes.add(row.name)
         out.T_box_end = T.copy()
 
+    files: set[str] = set()  # as the rows name them; resolved once after the run
     runner.on_tick = on_tick
     out.result = runner.run()
+    out.ran_files = {str(Path(f).resolve()) for f in files}
     out.abort_s = [e.stamp_s for e in runner.bus.events_after(0, ["abort"])]
     return out
 

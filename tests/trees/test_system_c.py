@@ -39,6 +39,12 @@ def _run(
     return runner.run(), runner, world
 
 
+def _can_start_m(seed: int) -> np.ndarray:
+    """Where the scene places the can for ``seed`` (before any run moves it) [m]."""
+    with build_world("arm_hand", seed, {}) as world:
+        return world.object_pose("can")[:3, 3].copy()
+
+
 def _hand_frame(world: World) -> np.ndarray:
     arm = world.robot.arms["arm"]
     return arm.frame_pose(arm.frames["gripper"])
@@ -77,7 +83,7 @@ def test_nominal_run_grasps_the_standing_can_lifts_it_and_holds_it(nominal) -> N
     assert result.outcome == Outcome.SUCCESS, m
     # the ranked object is the can (not a box), the wrap grasp on its axis within the
     # one-view centroid bias (about 2 cm towards the camera)
-    can_start = build_world("arm_hand", 0, {}).object_pose("can")[:3, 3]
+    can_start = _can_start_m(0)
     assert np.linalg.norm(np.subtract(m["hand_poses.grasp_xyz_m"], can_start)[:2]) < 0.03
     assert m["correct.steps"] == 1
     assert m["correct.offset_m"] == pytest.approx(0.05)
@@ -99,7 +105,7 @@ def test_the_can_is_chosen_over_a_better_scored_box_and_the_approach_stops_on_to
     result, _, _ = _run("operator_emg.yaml", seed=3)
     m = result.metrics
     assert result.outcome == Outcome.SUCCESS, m
-    can_start = build_world("arm_hand", 3, {}).object_pose("can")[:3, 3]
+    can_start = _can_start_m(3)
     assert np.linalg.norm(np.subtract(m["hand_poses.grasp_xyz_m"], can_start)[:2]) < 0.03
     assert "touch.touched_s" in m
     assert m["grasp_metrics.success"] is True

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import py_trees
 import pytest
 from py_trees.common import Status
 
@@ -10,9 +11,10 @@ from behaviours.control.align_grippers import AlignGrippers, AlignGrippersParams
 from behaviours.control.move_to_joints import Home, HomeParams, MoveToJoints, MoveToJointsParams
 from behaviours.control.move_to_pose import MoveToPose, MoveToPoseParams
 from behaviours.guards.limit_guard import LimitGuard, LimitGuardParams
+from behaviours.guards.slip_guard import SlipGuard, SlipGuardParams
 from drivers.scenes import build_world
 from skills.control.alignment import palm_misalignment_rad
-from tests.behaviours.control.harness import Harness, torso_world
+from tests.behaviours.control.harness import Harness, set_key, torso_world
 
 
 def _done(statuses: list[Status]) -> bool:
@@ -144,4 +146,45 @@ def test_align_grippers_turns_a_tilted_palm_back_onto_the_line() -> None:
     assert h.run([align], 6.0, until=_done) == [Status.SUCCESS], align.feedback_message
     poses = [arm.frame_pose(f) for f in ("left_gripper", "right_gripper")]
     assert palm_misalignment_rad(*poses) < 0.01
+    world.close()
+
+
+def test_a_finished_move_to_pose_reset_by_its_parent_leaves_the_next_leafs_controller() -> None:
+    world = torso_world()
+    h = Harness(world)
+    arm = world.robot.arms["both"]
+    reach = MoveToPose(
+        "reach",
+        MoveToPoseParams(frame_role="gripper_left", relative=True, target_xyz_m=(0.0, 0.0, 0.03)),
+    )
+    home = Home("home", HomeParams(arm="both"))
+    root = py_trees.composites.Sequence("reach_then_home", memory=True, children=[reach, home])
+    h.setup(reach, home)
+    statuses = h.run([root], 6.0, until=lambda _: home.status is Status.RUNNING)
+    assert reach.status is Status.SUCCESS and statuses == [Status.RUNNING], reach.feedback_message
+    homing = arm.controller
+    assert homing is not None and homing is home._ctl
+    reach.stop(Status.INVALID)  # what a composite does to a finished child it re-enters
+    assert arm.controller is homing
+    assert h.run([root], 10.0, until=_done) == [Status.SUCCESS], home.feedback_message
+    np.testing.assert_allclose(arm.state().q, arm.home, atol=0.01)
+    world.close()
+
+
+def test_slip_guard_fails_when_the_box_estimate_slides_2_cm_along_the_gripper() -> None:
+    world = torso_world()
+    h = Harness(world)
+    arm = world.robot.arms["both"]
+    T_box = np.eye(4)
+    T_box[:3, 3] = arm.frame_pose("left_gripper")[:3, 3] + [0.0, -0.15, 0.0]
+    set_key("/box/pose", T_box)
+    guard = SlipGuard("slip", SlipGuardParams(box_pose_key="/box/pose"))
+    h.setup(guard)
+    assert h.run([guard], 0.05) == [Status.RUNNING]
+    T_slid = T_box.copy()
+    T_slid[2, 3] -= 0.021
+    set_key("/box/pose", T_slid)
+    assert h.run([guard], 0.02, until=_done) == [Status.FAILURE]
+    assert "21.0 mm" in guard.feedback_message and "20.0 mm" in guard.feedback_message
+    py_trees.blackboard.Blackboard.clear()
     world.close()

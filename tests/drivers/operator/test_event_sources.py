@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from ambidex.errors import ConfigError, DriverError
+from drivers.interfaces import EmgChunk, SkeletonFrame
 from drivers.operator.emg_events import EmgEventSource
 from drivers.operator.emg_synthetic import SyntheticEmgSource, calibrate_synthetic
 from drivers.operator.gesture_events import GestureEventSource
@@ -40,6 +41,31 @@ def test_kick_publishes_one_kick_event_meaning_start_and_exit():
     assert 1.0 < events[0].stamp_s < 1.6
     # a kick meant as 'start' must not look like a run-level 'exit' event
     assert bus.events_after(0, ["exit"]) == []
+
+
+class _Resent:
+    """A ``SkeletonSource`` delivering every frame twice and each pair of frames swapped."""
+
+    def __init__(self, inner: ScriptedSkeletonSource) -> None:
+        self._inner = inner
+
+    def read(self, now_s: float) -> list[SkeletonFrame]:
+        frames = self._inner.read(now_s)
+        out: list[SkeletonFrame] = []
+        for a, b in zip(frames[0::2], frames[1::2], strict=False):
+            out += [a, a, b, a]
+        return out + (frames[-1:] if len(frames) % 2 else [])
+
+
+def test_duplicated_and_reordered_frames_are_dropped_not_decoded_twice():
+    ks = [keyframe(0.0), keyframe(1.0), keyframe(1.2, "kick"), keyframe(1.6, "kick"), keyframe(1.8)]
+    clean = _run(GestureEventSource(ScriptedSkeletonSource(ks)), 3.0, dt=0.1)
+    source = GestureEventSource(_Resent(ScriptedSkeletonSource(ks)))
+    messy = _run(source, 3.0, dt=0.1)
+    assert [(e.name, e.stamp_s) for e in messy.events_after(0)] == [
+        (e.name, e.stamp_s) for e in clean.events_after(0)
+    ]
+    assert source.dropped_frames > 0
 
 
 def test_box_pose_command_follows_the_hands_and_stops_when_tracking_is_lost():
@@ -94,6 +120,67 @@ def test_emg_source_publishes_adjust_and_grasp_with_class_payload():
         assert e.payload["window_s"][1] == e.stamp_s
 
 
+class _DeliveredEmg:
+    """An ``EmgSource`` handing out a fixed list of chunks per read, as a network inbox would."""
+
+    def __init__(self, deliveries: list[list[EmgChunk]]) -> None:
+        self._deliveries = deliveries
+
+    def read(self, now_s: float) -> list[EmgChunk]:
+        return self._deliveries.pop(0) if self._deliveries else []
+
+
+def _chunks(raw: np.ndarray, size: int) -> list[EmgChunk]:
+    names = ("flexor", "extensor")
+    return [
+        EmgChunk(i / 1500.0, 1500.0, raw[i : i + size], names) for i in range(0, len(raw), size)
+    ]
+
+
+def _events(source: EmgEventSource, polls: int) -> list[tuple[str, float]]:
+    bus = EventBus(mirror_blackboard=False)
+    for k in range(polls):
+        source.poll(k * 0.1, bus)
+        bus.deliver(k * 0.1)
+    return [(e.name, e.stamp_s) for e in bus.events_after(0)]
+
+
+def test_emg_events_survive_duplicated_and_overlapping_network_chunks():
+    schedule = [(0.0, EmgClass.REST), (1.0, EmgClass.WEAK_FLEXION), (2.5, EmgClass.REST)]
+    raw = SyntheticEmgSource(ActivationProfile.from_classes(schedule), seed=5).read(4.0)[0]
+    chunks = _chunks(raw.samples, 150)
+    thresholds = calibrate_synthetic(seed=6)
+    clean = _events(EmgEventSource(_DeliveredEmg([[c] for c in chunks]), thresholds), 50)
+    messy: list[list[EmgChunk]] = []
+    for k, c in enumerate(chunks):
+        messy.append([c, c] if k % 3 == 0 else [c])  # resent chunks
+        if k % 5 == 4:  # a chunk spanning the last one and the next samples
+            after = chunks[k + 1].samples[:40] if k + 1 < len(chunks) else c.samples[:0]
+            both = np.vstack([c.samples[-60:], after])
+            messy[-1].append(EmgChunk(c.stamp_s + 90 / 1500.0, 1500.0, both, c.channels))
+    source = EmgEventSource(_DeliveredEmg(messy), thresholds)
+    assert _events(source, 50) == clean and clean[0][0] == "adjust"
+    assert source.gaps == 0 and source.dropped_samples > 0
+
+
+def test_a_gap_in_the_emg_stream_restarts_the_window_grid_at_the_new_chunk():
+    raw = np.zeros((3000, 2))
+    chunks = _chunks(raw, 750)
+    late = EmgChunk(10.0, 1500.0, raw[:750], chunks[0].channels)
+    source = EmgEventSource(_DeliveredEmg([[chunks[0]], [late]]), calibrate_synthetic(seed=6))
+    _events(source, 3)
+    assert source.gaps == 1
+    assert [w.start_s for w in source.windows if not w.confirmation] == [0.0, 10.0]
+
+
+def test_an_emg_stream_changing_its_rate_is_refused():
+    a = EmgChunk(0.0, 1500.0, np.zeros((10, 2)), ("flexor", "extensor"))
+    b = EmgChunk(10 / 1500.0, 1000.0, np.zeros((10, 2)), ("flexor", "extensor"))
+    source = EmgEventSource(_DeliveredEmg([[a, b]]), calibrate_synthetic(seed=6))
+    with pytest.raises(DriverError, match=r"changed from 1500\.0 Hz"):
+        _events(source, 1)
+
+
 def test_keyboard_lines_parse_into_events():
     assert parse_line("start") == ("start", {})
     assert parse_line("  +  ") == ("adjust", {"direction": 1})
@@ -127,6 +214,23 @@ def test_keyboard_source_reads_a_pipe_without_blocking_the_poll():
         ]
         assert events[1].payload == {"direction": -1}
         assert "use key=value" in src.errors[0]
+
+
+def test_keyboard_source_delivers_no_line_read_after_it_was_closed():
+    read_fd, write_fd = os.pipe()
+    with os.fdopen(read_fd) as reader, os.fdopen(write_fd, "w") as writer:
+        src = KeyboardEventSource(reader)
+        writer.write("start\n")
+        writer.flush()
+        assert src.wait_for_lines(1, timeout_s=5.0)
+        assert not src.reader.close(timeout_s=0.0)  # still blocked reading the open pipe
+        writer.write("exit\n")
+        writer.flush()
+        assert src.reader.close(timeout_s=5.0)  # the next line ends the thread unhandled
+        bus = EventBus(mirror_blackboard=False)
+        src.poll(1.0, bus)
+        bus.deliver(1.0)
+        assert [e.name for e in bus.events_after(0)] == ["start"]
 
 
 def test_timeline_sections_are_registered_and_build_sources(tmp_path: Path):
@@ -185,6 +289,15 @@ def test_bad_sections_are_config_errors_naming_the_file(tmp_path: Path, key, dat
     with pytest.raises(ConfigError, match=message) as info:
         build_source(key, data, tmp_path / "timeline.yaml", seed=0)
     assert "timeline.yaml" in str(info.value)
+
+
+def test_unknown_section_parameters_name_the_closest_valid_one(tmp_path: Path):
+    data = {"keyframes": [{"t": 0.0}], "gestures": {"kick_enter": 0.3}}
+    with pytest.raises(ConfigError, match=r"did you mean 'kick_enter_m'\?\); known: kick_enter_m"):
+        build_source("skeleton", data, tmp_path / "timeline.yaml", seed=0)
+    data = {"contractions": [{"t": 1.0, "class": "weak_flexion"}], "synthesis": {"hum": 0.0}}
+    with pytest.raises(ConfigError, match=r"section 'emg': synthesis: unknown parameter 'hum'"):
+        build_source("emg", data, tmp_path / "timeline.yaml", seed=0)
 
 
 def test_documented_timeline_examples_build(tmp_path: Path):

@@ -71,9 +71,21 @@ def test_stream_source_reads_frames_from_a_pipe_and_restamps_them():
         writer.flush()
         assert src.wait_for_lines(4, timeout_s=5.0)
         frames = src.read(5.0)
-        assert [f.stamp_s for f in frames] == pytest.approx([5.0, 5.0])  # never in the future
+        # the sender's spacing is kept and the newest frame is not later than its arrival
+        assert [f.stamp_s for f in frames] == pytest.approx([4.9, 5.0])
         np.testing.assert_array_equal(frames[1].joints_m["left_hand"], [0, 0.3, 1])
         assert src.errors and src.errors[0].startswith("stream:4")
+
+
+def test_stream_source_stops_its_reader_when_the_context_ends():
+    read_fd, write_fd = os.pipe()
+    with os.fdopen(read_fd) as reader:
+        with os.fdopen(write_fd, "w") as writer, SkeletonStreamSource(reader) as src:
+            writer.write('{"t": 0.0, "joints": {"left_hand": [0, 0.2, 1]}}\n')
+            writer.close()  # the producing process exits: the pipe ends
+            assert src.wait_for_lines(1, timeout_s=5.0)
+        assert src.reader.at_eof and src.close()
+        assert len(src.read(1.0)) == 1
 
 
 def _mediapipe_python() -> Path | None:

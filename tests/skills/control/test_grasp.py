@@ -1,10 +1,12 @@
-"""Grasp matrix: G^T carries an object twist to rigidly attached grippers."""
+"""Grasp matrix: G^T carries an object twist to rigidly attached grippers; the palm frame."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
-from skills.control.grasp import grasp_matrix
+from ambidex.errors import SkillError
+from skills.control.grasp import grasp_matrix, palm_midpoint_frame
 from skills.control.orientation import matrix_from_rotation_vector, orientation_error
 
 
@@ -39,3 +41,18 @@ def test_grasp_matrix_sums_gripper_wrenches_into_the_object_wrench() -> None:
     np.testing.assert_allclose(G @ squeeze, 0.0, atol=1e-12)  # internal force: no net wrench
     lift = np.r_[0.0, 0.0, 5.0, 0.0, 0.0, 0.0, 0.0, 0.0, 5.0, 0.0, 0.0, 0.0]
     np.testing.assert_allclose(G @ lift, [0, 0, 10.0, 0, 0, 0], atol=1e-12)
+
+
+def test_palm_midpoint_frame_puts_y_from_right_to_left_and_z_nearest_up() -> None:
+    left, right = np.array([0.5, 0.2, 1.05]), np.array([0.45, -0.2, 1.0])
+    T = palm_midpoint_frame(left, right)
+    R = T[:3, :3]
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+    assert np.linalg.det(R) == pytest.approx(1.0)
+    np.testing.assert_allclose(T[:3, 3], 0.5 * (left + right), atol=1e-12)
+    np.testing.assert_allclose(R[:, 1], (left - right) / np.linalg.norm(left - right), atol=1e-12)
+    assert R[2, 2] > 0.99 and abs(R[:, 2] @ R[:, 1]) < 1e-12  # up, as far as the line allows
+    with pytest.raises(SkillError, match="coincide"):
+        palm_midpoint_frame(left, left)
+    with pytest.raises(SkillError, match="vertical"):
+        palm_midpoint_frame(left, left - np.array([0.0, 0.0, 0.3]))

@@ -6,10 +6,12 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from ambidex.errors import SkillError
 from ambidex.servo import ServoInput
 from skills.control.hybrid import (
     HybridForceImpedance,
     HybridParams,
+    StatusLog,
     rho_frc,
     rho_imp,
     shift_jacobian,
@@ -107,3 +109,86 @@ def test_rho_frc_disables_force_control_when_the_tip_is_10_cm_away(
     ctl.set_target(near)
     ctl.step(ServoInput(1e-3, 1e-3, names, q0, z, model.gravity(q0), model.gravity(q0)))
     assert ctl.status.rho_frc > 0.99 and ctl.status.force_command_n > 9.0
+
+
+def _impedance_only(model: RobotModel, names: tuple[str, ...]) -> HybridForceImpedance:
+    """Force loop off, no null-space terms, no gravity: ``tau = J_cr^T F_imp`` exactly."""
+    params = HybridParams(
+        nullspace_stiffness_nm_rad=0.0,
+        nullspace_damping_nms_rad=0.0,
+        gravity_compensation=False,
+        inertia_update_steps=1,
+        tip_offset_m=(0.0, 0.0, 0.03),
+    )
+    ctl = HybridForceImpedance(model, names, "left_tip", params)
+    ctl.set_force(0.0, enabled=False)
+    return ctl
+
+
+def test_damping_acts_on_the_velocity_error_to_a_moving_target(
+    panda_arm: tuple[RobotModel, tuple[str, ...], np.ndarray],
+) -> None:
+    model, names, q0 = panda_arm
+    v_d = np.array([0.05, -0.02, 0.03])
+    probe = _impedance_only(model, names)
+    T_point = probe.point_pose(q0)
+    J = shift_jacobian(
+        model.frame_jacobian(q0, "left_tip"),
+        T_point[:3, 3] - model.frame_pose(q0, "left_tip")[:3, 3],
+    )
+    dq_moving = np.linalg.pinv(J) @ np.r_[v_d, 0.0, 0.0, 0.0]  # the point moves at v_d
+    still = np.zeros(7)
+
+    def torque(dq: np.ndarray, velocity: np.ndarray | None) -> np.ndarray:
+        ctl = _impedance_only(model, names)
+        ctl.set_target(T_point, velocity)
+        return ctl.step(ServoInput(0.0, 1e-3, names, q0, dq, still, still))
+
+    # on the target and moving with it: no error, no command
+    np.testing.assert_allclose(torque(dq_moving, v_d), 0.0, atol=1e-9)
+    # moving past a target at rest: damping brakes the motion
+    brake = torque(dq_moving, None)
+    assert float(brake @ dq_moving) < 0.0
+    # at rest behind a moving target: the same force, pulling along v_d
+    pull = torque(still, v_d)
+    np.testing.assert_allclose(pull, -brake, atol=1e-9)
+    F = np.linalg.solve(J @ J.T, J @ pull)  # the Cartesian wrench behind the torques
+    assert float(F[:3] @ v_d) > 0.0
+
+
+def test_set_target_rejects_a_bad_velocity_and_a_none_velocity_stops_the_target(
+    panda_arm: tuple[RobotModel, tuple[str, ...], np.ndarray],
+) -> None:
+    model, names, q0 = panda_arm
+    ctl = _impedance_only(model, names)
+    T = ctl.point_pose(q0)
+    with pytest.raises(SkillError, match="nan"):
+        ctl.set_target(T, np.array([0.0, float("nan"), 0.0]))
+    with pytest.raises(SkillError, match="shape"):
+        ctl.set_target(T[:3])
+    ctl.set_target(T, np.array([0.1, 0.0, 0.0]))
+    ctl.set_target(T)
+    z = np.zeros(7)
+    np.testing.assert_allclose(ctl.step(ServoInput(0.0, 1e-3, names, q0, z, z, z)), 0.0, atol=1e-9)
+
+
+def test_status_log_keeps_one_entry_per_hybrid_step_and_ignores_other_records(
+    panda_arm: tuple[RobotModel, tuple[str, ...], np.ndarray],
+) -> None:
+    model, names, q0 = panda_arm
+    ctl = _impedance_only(model, names)
+    T = ctl.point_pose(q0)
+    target = T.copy()
+    target[:3, 3] += [0.0, 0.0, 0.01]
+    ctl.set_target(target)
+    log = StatusLog()
+    ctl.monitors.attach(log)
+    z = np.zeros(7)
+    for k in range(3):
+        ctl.step(ServoInput(k * 1e-3, 1e-3, names, q0, z, z, z))
+    log.observe(ServoInput(9.0, 1e-3, names, q0, z, z, z), object())
+    assert log.stamp_s == [0.0, 1e-3, 2e-3]
+    np.testing.assert_allclose(log.position_error_m, 0.01, atol=1e-12)
+    np.testing.assert_allclose(np.array(log.position_m), np.tile(T[:3, 3], (3, 1)), atol=1e-12)
+    assert len(log.contact_force_n) == 3 and log.contact_force_n[-1] == ctl.status.contact_force_n
+    assert all(np.isfinite(log.contact_force_n))

@@ -5,7 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skills.metrics import force_error_stats, median_cartesian_jerk, phase_delay, tracking_rmse
+from ambidex.errors import SkillError
+from skills.control.orientation import matrix_from_rotation_vector
+from skills.metrics import (
+    force_error_stats,
+    median_cartesian_jerk,
+    phase_delay,
+    rms,
+    tilt_deg,
+    tracking_rmse,
+)
 
 
 def test_tracking_rmse_of_a_constant_offset_is_the_offset() -> None:
@@ -32,3 +41,21 @@ def test_phase_delay_of_a_shifted_sinusoid() -> None:
     ref = np.sin(2 * np.pi * 0.2 * t)
     resp = np.sin(2 * np.pi * 0.2 * (t - 0.137))
     assert phase_delay(ref, resp, dt) == pytest.approx(0.137, abs=0.003)
+
+
+def test_tilt_is_the_angle_between_the_z_axes_and_ignores_turns_about_z() -> None:
+    R0 = matrix_from_rotation_vector(np.array([0.1, 0.2, 0.0]))
+    about_z = R0 @ matrix_from_rotation_vector(np.array([0.0, 0.0, 1.2]))
+    assert tilt_deg(R0, about_z) == pytest.approx(0.0, abs=1e-5)
+    axis = np.cross(R0[:, 2], [1.0, 0.0, 0.0])  # perpendicular to the z axis
+    axis *= np.radians(30.0) / np.linalg.norm(axis)
+    tipped = matrix_from_rotation_vector(axis) @ R0
+    assert tilt_deg(R0, tipped) == pytest.approx(30.0, abs=1e-9)
+    assert tilt_deg(np.eye(3), np.diag([1.0, -1.0, -1.0])) == pytest.approx(180.0)
+
+
+def test_rms_of_a_sine_is_its_amplitude_over_root_two_and_empty_is_an_error() -> None:
+    t = np.linspace(0.0, 1.0, 1000, endpoint=False)
+    assert rms(0.3 * np.sin(2 * np.pi * 5 * t)) == pytest.approx(0.3 / np.sqrt(2), rel=1e-9)
+    with pytest.raises(SkillError, match="no samples"):
+        rms(np.array([]))

@@ -5,9 +5,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pytest
 
+from ambidex.errors import SkillError
 from ambidex.servo import ServoInput
 from skills.control.monitor import CrushLatch, LimitLatch, MonitorList, SlipLatch
+from skills.control.orientation import matrix_from_rotation_vector
 
 
 @dataclass
@@ -39,6 +42,49 @@ def test_slip_latch_trips_on_a_lost_reading_after_the_grasp() -> None:
     latch.observe(_inp(0.0), _Status(10.0))
     latch.observe(_inp(0.002), _Status(float("nan")))
     assert latch.trip is not None and "lost" in latch.trip.message
+
+
+def _pose(rotvec: tuple[float, float, float], p_m: tuple[float, float, float]) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = matrix_from_rotation_vector(np.array(rotvec))
+    T[:3, 3] = p_m
+    return T
+
+
+def test_slip_latch_trips_when_the_object_moves_in_the_gripper_frame_not_with_the_gripper() -> None:
+    latch = SlipLatch(5.0, max_object_motion_m=0.02)
+    T_g = _pose((0.0, 0.0, 0.5), (0.4, 0.1, 0.9))
+    T_box = _pose((0.1, 0.0, 0.0), (0.5, 0.1, 0.9))
+    latch.observe_object(0.0, T_g, T_box)  # the reference
+    # gripper and box turn and move together by 10 cm and 0.8 rad: no slip
+    T_move = _pose((0.0, 0.8, 0.0), (0.1, -0.05, 0.02))
+    latch.observe_object(0.1, T_move @ T_g, T_move @ T_box)
+    assert latch.trip is None
+    T_slid = T_box.copy()
+    T_slid[:3, 3] += T_g[:3, :3] @ np.array([0.0, 0.0, -0.015])
+    latch.observe_object(0.2, T_g, T_slid)  # 15 mm in the gripper frame: below 20 mm
+    assert latch.trip is None
+    T_slid[:3, 3] += T_g[:3, :3] @ np.array([0.0, 0.0, -0.01])
+    latch.observe_object(0.3, T_g, T_slid)
+    latch.observe_object(0.4, T_g, T_box @ _pose((0, 0, 0), (0.0, 0.0, -0.2)))
+    trip = latch.trip
+    assert trip is not None and trip.guard == "slip" and trip.stamp_s == 0.3
+    assert trip.value == pytest.approx(0.025) and trip.threshold == 0.02
+    assert "25.0 mm" in trip.message and "20.0 mm" in trip.message
+    latch.reset()
+    latch.observe_object(0.5, T_g, T_slid)  # a reset takes a new reference
+    assert latch.trip is None
+
+
+def test_slip_latch_without_a_motion_threshold_ignores_the_object_and_rejects_bad_ones() -> None:
+    latch = SlipLatch(5.0)
+    latch.observe_object(0.0, np.eye(4), np.eye(4))
+    latch.observe_object(0.1, np.eye(4), _pose((0, 0, 0), (1.0, 0.0, 0.0)))
+    assert latch.trip is None
+    with pytest.raises(SkillError, match=r"-0\.01"):
+        SlipLatch(5.0, max_object_motion_m=-0.01)
+    with pytest.raises(SkillError, match=r"got 0\.0"):
+        SlipLatch(0.0)
 
 
 def test_crush_latch_names_force_and_threshold() -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -10,6 +11,7 @@ from skills.control.orientation import (
     matrix_from_quaternion,
     matrix_from_rotation_vector,
     orientation_error,
+    pose_distance,
     quaternion_from_matrix,
     representation_jacobian,
     rotation_vector,
@@ -53,3 +55,19 @@ def test_representation_jacobian_matches_finite_differences(
     R_minus = matrix_from_rotation_vector(-h * omega) @ R
     fd = (orientation_error(R_plus, Rd)[0] - orientation_error(R_minus, Rd)[0]) / (2 * h)
     np.testing.assert_allclose(representation_jacobian(eps, eta) @ omega, fd, atol=1e-7)
+
+
+@given(vec3, vec3)
+@settings(max_examples=50)
+def test_pose_distance_is_the_origin_distance_and_the_relative_rotation_angle(
+    r: np.ndarray, p: np.ndarray
+) -> None:
+    angle = float(np.linalg.norm(r))
+    T_d, T = np.eye(4), np.eye(4)
+    T_d[:3, :3] = matrix_from_rotation_vector(np.array([0.3, -0.2, 0.1]))
+    T[:3, :3] = matrix_from_rotation_vector(r) @ T_d[:3, :3]
+    T[:3, 3] = p
+    d = pose_distance(T, T_d)
+    assert d.position_m == pytest.approx(float(np.linalg.norm(p)), abs=1e-12)
+    wrapped = angle % (2 * np.pi)
+    assert d.angle_rad == pytest.approx(min(wrapped, 2 * np.pi - wrapped), abs=1e-6)

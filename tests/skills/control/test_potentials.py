@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from skills.control.orientation import matrix_from_rotation_vector
 from skills.control.potentials import (
@@ -87,3 +88,23 @@ def test_task_space_potentials_chain_through_the_frame_jacobian(
         assert term.value > 0
         fd = _fd_grad(lambda x, pot=pot: pot.compute(x, torso_model).value, qq)
         np.testing.assert_allclose(term.gradient, fd, atol=1e-6)
+
+
+def test_keep_in_view_is_zero_inside_the_view_cone_and_pulls_the_axis_back_outside_it(
+    torso_model: RobotModel, torso_home: np.ndarray
+) -> None:
+    q = torso_home + 0.05
+    cam = torso_model.frame_pose(q, "left_wrist_camera")
+    z, x = cam[:3, 2], cam[:3, 0]
+    inside = cam[:3, 3] + 0.5 * z + 0.5 * np.tan(0.25) * x  # 0.25 rad off the axis
+    view = KeepInView("left_wrist_camera", inside, max_angle_rad=0.3, gain=1.0)
+    term = view.compute(q, torso_model)
+    assert term.value == 0.0 and term.gradient.shape == q.shape and not term.gradient.any()
+    view.set_target(cam[:3, 3] + 0.5 * z + 0.5 * np.tan(0.4) * x)  # 0.4 rad off the axis
+    term = view.compute(q, torso_model)
+    assert term.value == pytest.approx(0.5 * (np.cos(0.3) - np.cos(0.4)) ** 2)
+    fd = _fd_grad(lambda qq: view.compute(qq, torso_model).value, q)
+    np.testing.assert_allclose(term.gradient, fd, atol=1e-6)
+    # a small step down the gradient turns the axis towards the target
+    q_next = q - 1e-2 * term.gradient / np.linalg.norm(term.gradient)
+    assert view.compute(q_next, torso_model).value < term.value

@@ -11,6 +11,7 @@ from skills.control.squeeze import (
     SqueezeParams,
     damper_rate,
     projected_squeeze_force,
+    release_targets,
     squeeze_axis,
 )
 
@@ -59,3 +60,19 @@ def test_squeeze_regulates_a_delayed_spring_contact_to_the_desired_force() -> No
     tail = np.array(forces[-1000:])
     assert np.all(np.abs(tail - 10.0) < 1.0)
     assert max(forces) < 15.0
+
+
+def test_release_targets_move_two_palms_apart_along_their_line_and_one_back_along_z() -> None:
+    left, right = np.eye(4), np.eye(4)
+    left[:3, 3], right[:3, 3] = [0.5, 0.15, 1.0], [0.5, -0.15, 1.0]
+    out = release_targets([left, right], 0.06)
+    np.testing.assert_allclose(out[0][:3, 3], [0.5, 0.21, 1.0], atol=1e-12)
+    np.testing.assert_allclose(out[1][:3, 3], [0.5, -0.21, 1.0], atol=1e-12)
+    np.testing.assert_array_equal(out[0][:3, :3], left[:3, :3])
+    assert left[1, 3] == 0.15  # the inputs are not changed
+    (single,) = release_targets([left], 0.06)
+    np.testing.assert_allclose(single[:3, 3], [0.5, 0.15, 0.94], atol=1e-12)  # back along z
+    with pytest.raises(SkillError, match=r"-0\.1"):
+        release_targets([left, right], -0.1)
+    with pytest.raises(SkillError, match="got 3"):
+        release_targets([left, right, left], 0.06)

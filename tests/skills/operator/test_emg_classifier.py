@@ -1,16 +1,23 @@
-"""EMG classifier: 0.5 s windows, step latency, chunking, transitions, held-out accuracy."""
+"""EMG classifier: 0.5 s windows, confirmation, step latency, chunking, held-out accuracy."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from ambidex.errors import SkillError
 from drivers.operator.emg_synthetic import calibrate_synthetic
 from skills.operator.emg_accuracy import contraction_session, score_session
 from skills.operator.emg_calibration import EmgThresholds
 from skills.operator.emg_classes import EmgClass
-from skills.operator.emg_classifier import EmgClassifier, EmgEventFilter, classify_levels
+from skills.operator.emg_classifier import (
+    EmgClassifier,
+    EmgClassifierParams,
+    EmgEventFilter,
+    classify_levels,
+)
 from skills.operator.emg_envelope import EmgEnvelope
 from skills.operator.emg_synthesis import ActivationProfile, EmgSynthesizer
 
@@ -18,8 +25,13 @@ RATE = 1500.0
 THRESHOLDS = calibrate_synthetic(seed=1000)
 
 
-def _decode(raw: np.ndarray, th: EmgThresholds = THRESHOLDS, chunk: int = 150):
-    env, clf, filt = EmgEnvelope(2), EmgClassifier(th), EmgEventFilter()
+def _decode(
+    raw: np.ndarray,
+    th: EmgThresholds = THRESHOLDS,
+    chunk: int = 150,
+    params: EmgClassifierParams | None = None,
+):
+    env, clf, filt = EmgEnvelope(2), EmgClassifier(th, params), EmgEventFilter()
     windows, commands = [], []
     for i in range(0, raw.shape[0], chunk):
         for w in clf.update(env.process(raw[i : i + chunk]), i / RATE):
@@ -105,3 +117,48 @@ def test_held_out_session_is_classified_like_table_1():
         table.splitlines()[0] == "| class | trials | correct | errors | no detection | accuracy |"
     )
     assert len(table.splitlines()) == 2 + len(report.rows) + 1
+
+
+def _step_latencies_s(params: EmgClassifierParams, phases_s: np.ndarray) -> np.ndarray:
+    latencies = []
+    for k, phase in enumerate(phases_s):
+        step_s = 1.0 + phase
+        profile = ActivationProfile.from_classes(
+            [(0.0, EmgClass.REST), (step_s, EmgClass.WEAK_FLEXION)]
+        )
+        raw = EmgSynthesizer(profile, seed=40 + k).generate(int(3 * RATE))
+        _, commands, _ = _decode(raw, params=params)
+        assert [c for _, c in commands] == [EmgClass.WEAK_FLEXION]
+        latencies.append(commands[0][0] - step_s)
+    return np.array(latencies)
+
+
+def test_confirming_undecided_windows_brings_the_median_step_latency_under_a_window():
+    phases = np.linspace(0.0, 0.5, 10, endpoint=False)
+    confirmed = _step_latencies_s(EmgClassifierParams(), phases)
+    paper = _step_latencies_s(EmgClassifierParams(n_subwindows=2, confirm_s=None), phases)
+    assert np.median(confirmed) <= 0.5 < np.median(paper)
+    assert confirmed.max() <= 0.5 + 0.1 + 0.05  # the next window, or a confirmation after one
+
+
+def test_an_undecided_window_is_settled_by_the_span_right_after_it():
+    profile = ActivationProfile.from_classes([(0.0, EmgClass.REST), (1.3, EmgClass.WEAK_FLEXION)])
+    raw = EmgSynthesizer(profile, seed=8).generate(int(3 * RATE))
+    windows, commands, _ = _decode(raw)
+    undecided = [k for k, w in enumerate(windows) if w.emg_class is None]
+    assert undecided
+    for k in undecided:
+        confirmation = windows[k + 1]
+        assert confirmation.confirmation and confirmation.start_s == windows[k].end_s
+        assert confirmation.end_s - confirmation.start_s == pytest.approx(0.1)
+    assert commands == [(windows[undecided[0] + 1].end_s, EmgClass.WEAK_FLEXION)]
+
+
+def test_the_papers_rule_never_confirms_and_bad_spans_are_refused():
+    profile = ActivationProfile.from_classes([(0.0, EmgClass.REST), (1.3, EmgClass.WEAK_FLEXION)])
+    raw = EmgSynthesizer(profile, seed=8).generate(int(3 * RATE))
+    windows, _, _ = _decode(raw, params=EmgClassifierParams(n_subwindows=2, confirm_s=None))
+    assert not any(w.confirmation for w in windows)
+    assert [w.end_s for w in windows] == pytest.approx([0.5, 1.0, 1.5, 2.0, 2.5, 3.0])
+    with pytest.raises(SkillError, match="confirm_s must be in"):
+        EmgClassifierParams(confirm_s=0.6)

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
 from ambidex.errors import SkillError
-from skills.operator.emg_correction import ApproachCorrection, CorrectionParams
+from skills.operator.emg_correction import ApproachCorrection, CorrectionParams, offset_along_axis
 
 
 def test_paper_sequence_5cm_steps_halved_at_each_reversal():
@@ -46,3 +47,15 @@ def test_bad_direction_and_bad_limits_are_refused():
         ApproachCorrection().apply(0)
     with pytest.raises(SkillError, match="min_offset_m <= 0"):
         CorrectionParams(min_offset_m=0.01)
+
+
+def test_offset_moves_the_pose_along_its_own_axis_and_keeps_its_orientation():
+    T = np.eye(4)
+    T[:3, :3] = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]  # hand x along world y
+    T[:3, 3] = [0.5, 0.0, 1.0]
+    moved = offset_along_axis(T, 0, 0.05)
+    np.testing.assert_allclose(moved[:3, 3], [0.5, 0.05, 1.0])
+    np.testing.assert_array_equal(moved[:3, :3], T[:3, :3])
+    assert not moved.flags.writeable
+    with pytest.raises(SkillError, match="axis must be 0, 1 or 2"):
+        offset_along_axis(T, 3, 0.05)

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from ambidex.errors import SkillError
 from drivers.operator.gesture_events import to_skeleton
 from drivers.operator.skeleton_timeline import ScriptedSkeletonSource, keyframe
 from skills.operator.gestures import GestureParams, GestureRecogniser
@@ -144,3 +146,12 @@ def test_recogniser_does_not_depend_on_the_tracker_frame():
         joints = {k: R @ v + np.array([0.3, -1.0, 2.5]) for k, v in f.joints_m.items()}
         fired += rec.update(Skeleton(f.stamp_s, joints, f.confidence))
     assert [d.gesture for d in fired] == ["kick", "hands_together"]
+
+
+def test_inconsistent_thresholds_are_refused_naming_the_gesture():
+    with pytest.raises(SkillError, match=r"hands_apart thresholds: exit threshold 1\.3"):
+        GestureParams(hands_apart_exit_m=1.3)
+    with pytest.raises(SkillError, match=r"max_frame_gap_s must be > 0"):
+        GestureParams(max_frame_gap_s=0.0)
+    with pytest.raises(SkillError, match="unknown gesture 'wave'; known: kick"):
+        GestureParams().trigger("wave")
