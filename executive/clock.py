@@ -10,6 +10,9 @@ from __future__ import annotations
 import time
 from typing import Protocol
 
+TIME_TOLERANCE_S = 1e-9
+"""Run times closer than this are the same instant (``k * period`` accumulates rounding)."""
+
 
 class TickClock(Protocol):
     """Paces the runner's ticks."""

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from ambidex.errors import ExecutiveError
+from executive.clock import TIME_TOLERANCE_S
 from executive.nodetable import NodeRow, read_table
 
 
@@ -62,7 +63,7 @@ class Recording:
         statuses = ["INVALID"] * len(self.rows)
         feedback = [""] * len(self.rows)
         for line in self.ticks:
-            if line.get("halt") or (t_s is not None and line["t"] > t_s + 1e-9):
+            if line.get("halt") or (t_s is not None and line["t"] > t_s + TIME_TOLERANCE_S):
                 break
             for node_id, status, message in line["s"]:
                 statuses[node_id] = status

@@ -34,14 +34,12 @@ from ambidex.events import Event, EventSource
 from behaviours.context import LeafContext
 from drivers.interfaces import World
 from executive.bus import Delivery, EventBus
-from executive.clock import SimClock, TickClock, WallClock
+from executive.clock import TIME_TOLERANCE_S, SimClock, TickClock, WallClock
 from executive.metrics import RunMetrics
 from executive.nodetable import node_table
 from executive.recorder import Recorder, StatusChange
 from executive.tickstats import TickStats
 from executive.tree import LoadedTree
-
-_EPS_S = 1e-9
 
 
 class SetupError(ExecutiveError):
@@ -289,7 +287,7 @@ class Runner:
                 return Outcome.FAILURE
             if self._stop_reason is not None:
                 return self._stop_reason
-            if max_time_s is not None and t + period > max_time_s + _EPS_S:
+            if max_time_s is not None and t + period > max_time_s + TIME_TOLERANCE_S:
                 return Outcome.MAX_TIME
             if world is not None:
                 world.advance(period)

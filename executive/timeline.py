@@ -27,11 +27,10 @@ from ambidex.errors import ConfigError
 from ambidex.events import Command, Event, EventSink, EventSource
 from behaviours.core.compare import BlackboardCondition
 from drivers.sources import build_source
+from executive.clock import TIME_TOLERANCE_S
 from executive.diagnostics import Problems
 from executive.modelerrors import report_validation
 from executive.yamlsource import YamlFile
-
-_EPS_S = 1e-9
 
 
 class TimelineEntry(BaseModel):
@@ -77,7 +76,7 @@ class ScriptedTimeline:
             due = self._due_s[i]
             if due is None and entry.when is not None and entry.when.holds(Blackboard.get):
                 due = self._due_s[i] = now_s + entry.after_s
-            if due is None or due > now_s + _EPS_S:
+            if due is None or due > now_s + TIME_TOLERANCE_S:
                 continue
             self._fired[i] = True
             self._pending -= 1

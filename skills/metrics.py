@@ -102,3 +102,32 @@ def tilt_deg(R_reference: np.ndarray, R: np.ndarray) -> float:
     """Angle between the z axes of two orientations (3x3 each) [deg]: how far an object tipped."""
     c = float(np.clip(np.asarray(R_reference)[:, 2] @ np.asarray(R)[:, 2], -1.0, 1.0))
     return math.degrees(math.acos(c))
+
+
+class LiftRecord:
+    """Grasp-success record of a lift: largest lift [m] and longest time held up [s].
+
+    Fed one sample per tick (:meth:`update`); the object counts as up while its lift is at least
+    ``min_lift_m``, and ``held_s`` is the longest unbroken stretch up so far.
+    """
+
+    def __init__(self, min_lift_m: float) -> None:
+        """Args:
+        min_lift_m: lift that counts as lifted [m] (> 0; system C: 8 cm).
+        """
+        if min_lift_m <= 0:
+            raise SkillError(f"lift record: min_lift_m must be > 0 m, got {min_lift_m}")
+        self.min_lift_m = float(min_lift_m)
+        self.max_lift_m = 0.0
+        self.held_s = 0.0
+        self._up_since_s: float | None = None
+
+    def update(self, stamp_s: float, lift_m: float) -> None:
+        """Take the lift ``lift_m`` [m] at time ``stamp_s`` [s]."""
+        self.max_lift_m = max(self.max_lift_m, float(lift_m))
+        if lift_m >= self.min_lift_m:
+            if self._up_since_s is None:
+                self._up_since_s = float(stamp_s)
+            self.held_s = max(self.held_s, float(stamp_s) - self._up_since_s)
+        else:
+            self._up_since_s = None

@@ -20,7 +20,7 @@ from behaviours.context import LeafContext
 from behaviours.control.context_leaf import ContextLeaf
 from behaviours.registry import register_leaf
 from drivers.interfaces import World
-from skills.metrics import tilt_deg
+from skills.metrics import LiftRecord, tilt_deg
 
 
 class LiftMonitorParams(BaseModel):
@@ -43,9 +43,7 @@ class LiftMonitor(ContextLeaf):
         self._world: World | None = None
         self._z0_m = 0.0
         self._R0 = np.eye(3)
-        self._max_lift_m = 0.0
-        self._up_since_s: float | None = None
-        self._held_s = 0.0
+        self._record = LiftRecord(params.min_lift_m)
 
     def take_drivers(self, ctx: LeafContext) -> None:
         """Take the world (its ground truth)."""
@@ -63,32 +61,25 @@ class LiftMonitor(ContextLeaf):
         """Remember the object's height and orientation."""
         T = self._pose()
         self._z0_m, self._R0 = float(T[2, 3]), T[:3, :3].copy()
-        self._max_lift_m, self._up_since_s, self._held_s = 0.0, None, 0.0
+        self._record = LiftRecord(self.params.min_lift_m)
 
     def update(self) -> Status:
         """Update the lift and the time held."""
-        p = self.params
         now = self._world.now_s() if self._world is not None else 0.0
         lift = self._lift_m()
-        self._max_lift_m = max(self._max_lift_m, lift)
-        if lift >= p.min_lift_m:
-            if self._up_since_s is None:
-                self._up_since_s = now
-            self._held_s = max(self._held_s, now - self._up_since_s)
-        else:
-            self._up_since_s = None
+        self._record.update(now, lift)
         self._report(lift)
-        self.feedback_message = f"lift {lift * 100:.1f} cm, held {self._held_s:.2f} s"
+        self.feedback_message = f"lift {lift * 100:.1f} cm, held {self._record.held_s:.2f} s"
         return Status.RUNNING
 
     def _report(self, lift_m: float) -> None:
         if self._ctx is None:
             return
-        m, p = self._ctx.metrics, self.params
+        m, rec = self._ctx.metrics, self._record
         m.report(f"{self.name}.lift_m", round(lift_m, 4))
-        m.report(f"{self.name}.max_lift_m", round(self._max_lift_m, 4))
-        m.report(f"{self.name}.held_s", round(self._held_s, 3))
-        m.report(f"{self.name}.success", self._held_s >= p.hold_s - 1e-9)
+        m.report(f"{self.name}.max_lift_m", round(rec.max_lift_m, 4))
+        m.report(f"{self.name}.held_s", round(rec.held_s, 3))
+        m.report(f"{self.name}.success", rec.held_s >= self.params.hold_s - 1e-9)
         m.report(f"{self.name}.tilt_deg", round(tilt_deg(self._R0, self._pose()[:3, :3]), 2))
 
     def terminate(self, new_status: Status) -> None:

@@ -8,6 +8,7 @@ import pytest
 from ambidex.errors import SkillError
 from skills.control.orientation import matrix_from_rotation_vector
 from skills.metrics import (
+    LiftRecord,
     force_error_stats,
     median_cartesian_jerk,
     phase_delay,
@@ -59,3 +60,13 @@ def test_rms_of_a_sine_is_its_amplitude_over_root_two_and_empty_is_an_error() ->
     assert rms(0.3 * np.sin(2 * np.pi * 5 * t)) == pytest.approx(0.3 / np.sqrt(2), rel=1e-9)
     with pytest.raises(SkillError, match="no samples"):
         rms(np.array([]))
+
+
+def test_lift_record_keeps_the_longest_unbroken_time_up_and_the_largest_lift() -> None:
+    record = LiftRecord(0.08)
+    for t, lift in ((0.0, 0.0), (1.0, 0.09), (2.5, 0.10), (3.0, 0.05), (4.0, 0.12), (4.5, 0.11)):
+        record.update(t, lift)
+    assert record.held_s == pytest.approx(1.5)  # 1.0-2.5 s; the later stretch is 0.5 s
+    assert record.max_lift_m == pytest.approx(0.12)
+    with pytest.raises(SkillError, match="min_lift_m"):
+        LiftRecord(0.0)
