@@ -116,7 +116,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for d in e.diagnostics:
             print(d, file=sys.stderr)
         code = EXIT_CONFIG
-    except ConfigError as e:
+    except AmbidexError as e:  # a bad input file or argument found before anything ran
         print(f"ambidex: error: {e}", file=sys.stderr)
         code = EXIT_CONFIG
     except BrokenPipeError:  # output piped into a pager or head that closed early
@@ -371,10 +371,7 @@ def _nodes(args: argparse.Namespace) -> int:
 def _replay(args: argparse.Namespace) -> int:
     from executive.replay import Recording
 
-    try:
-        recording = Recording.read(args.run_dir)
-    except AmbidexError as e:
-        raise ConfigError(str(e)) from e
+    recording = Recording.read(args.run_dir)
     if not args.no_history and args.output is None:
         for line in recording.history_lines():
             print(line)

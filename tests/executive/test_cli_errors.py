@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import signal
+import socket
 import threading
 from collections.abc import Callable
 from pathlib import Path
@@ -161,3 +162,30 @@ def test_an_unwritable_summary_path_is_refused_before_the_run_starts(
     assert not run_dir.exists()
     assert main(["show", str(tree), "-o", str(tree / "drawing.txt")]) == EXIT_CONFIG
     assert capsys.readouterr().err.startswith(f"ambidex: error: -o: cannot write '{tree}/")
+
+
+def test_a_live_view_port_in_use_is_a_configuration_error_before_anything_runs(
+    write: Write, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    tree = write("t.yaml", "root:\n  wait: {duration_s: 0.05}\n")
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        args = ["run", str(tree), "--record", str(tmp_path / "run"), "--view"]
+        assert main([*args, "--view-port", str(port)]) == EXIT_CONFIG
+    assert capsys.readouterr().err.startswith(
+        f"ambidex: error: --view-port: cannot serve the live view on 127.0.0.1:{port}: "
+    )
+    assert not (tmp_path / "run").exists()
+
+
+def test_show_and_replay_of_a_directory_that_is_not_a_recording_exit_2_with_one_line(
+    write: Write, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    tree = write("t.yaml", "root:\n  wait: {duration_s: 0.05}\n")
+    expected = f"ambidex: error: '{tmp_path}' is not a run directory (no nodes.json)\n"
+    assert main(["show", str(tree), "--run", str(tmp_path)]) == EXIT_CONFIG
+    assert capsys.readouterr().err == expected
+    assert main(["replay", str(tmp_path)]) == EXIT_CONFIG
+    assert capsys.readouterr().err == expected
