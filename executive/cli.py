@@ -83,6 +83,9 @@ def _parser() -> argparse.ArgumentParser:
         help="replace a recording already in the run directory (else the run is refused)",
     )
     p.add_argument("--summary-json", type=Path, metavar="FILE", help="also write the summary")
+    p.add_argument(
+        "--no-plots", action="store_true", help="do not draw RUN_DIR/plots/*.png after the run"
+    )
     p.add_argument("--view", action="store_true", help="serve a live view on 127.0.0.1")
     p.add_argument("--view-port", type=int, default=8765, help="port of the live view")
     p.add_argument("-q", "--quiet", action="store_true", help="print only the summary line")
@@ -97,6 +100,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--format", choices=("text", "dot", "svg"), default="text")
     p.add_argument("-o", "--output", type=Path)
     p.add_argument("--no-history", action="store_true", help="only draw the tree")
+    p.add_argument("--plots", action="store_true", help="(re)draw RUN_DIR/plots/*.png")
     return parser
 
 
@@ -221,11 +225,16 @@ def _run(args: argparse.Namespace) -> int:
             except ExecutiveError as e:
                 raise ConfigError(f"--view-port: {e}") from e
             print(f"live view on {server.url}", flush=True)
+        error: Exception | None = None
         try:
             result = runner.run()
         except Exception as e:  # reported, with the recording's place; a bug with its traceback
-            _write_summary(args.summary_json, runner.result)
-            return _report_run_error(e, runner.result, run_dir)
+            error = e
+    if not args.no_plots:
+        _write_plots(run_dir)
+    if error is not None:
+        _write_summary(args.summary_json, runner.result)
+        return _report_run_error(error, runner.result, run_dir)
     if not _write_summary(args.summary_json, result):
         return EXIT_FAILED
     if not args.quiet:
@@ -237,6 +246,16 @@ def _run(args: argparse.Namespace) -> int:
         f"recording in {run_dir}"
     )
     return result.exit_code
+
+
+def _write_plots(run_dir: Path) -> None:
+    """Draw the run's plots into ``RUN_DIR/plots``; a failure to draw is a warning only."""
+    from executive.plots import write_run_plots
+
+    try:
+        write_run_plots(run_dir)
+    except (ExecutiveError, OSError) as e:
+        print(f"ambidex: warning: no plots for {run_dir}: {e}", file=sys.stderr)
 
 
 def _report_run_error(error: Exception, result: RunResult | None, run_dir: Path) -> int:
@@ -372,6 +391,8 @@ def _replay(args: argparse.Namespace) -> int:
     from executive.replay import Recording
 
     recording = Recording.read(args.run_dir)
+    if args.plots:
+        _write_plots(args.run_dir)
     if not args.no_history and args.output is None:
         for line in recording.history_lines():
             print(line)

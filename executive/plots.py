@@ -151,6 +151,8 @@ def write_run_plots(run_dir: Path) -> RunPlots:
 
     out = run_dir / "plots"
     out.mkdir(exist_ok=True)
+    for stale in ("signals.png", "timeline.png"):
+        (out / stale).unlink(missing_ok=True)
     signals_png: Path | None = None
     timeline_png: Path | None = None
 

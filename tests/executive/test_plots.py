@@ -63,3 +63,15 @@ def test_plots_are_written_as_png_files(tmp_path: Path) -> None:
 def test_a_directory_that_is_not_a_run_is_an_error(tmp_path: Path) -> None:
     with pytest.raises(ExecutiveError, match="not a run directory"):
         write_run_plots(tmp_path)
+
+
+def test_run_draws_the_plots_into_the_run_directory_unless_told_not_to(tmp_path: Path) -> None:
+    from executive.cli import main
+
+    tree = Path(__file__).resolve().parents[2] / "trees" / "examples" / "hello.yaml"
+    assert main(["run", str(tree), "--record", str(tmp_path / "a"), "-q"]) == 0
+    assert (tmp_path / "a" / "plots" / "timeline.png").read_bytes()[:4] == b"\x89PNG"
+    assert main(["run", str(tree), "--record", str(tmp_path / "b"), "-q", "--no-plots"]) == 0
+    assert not (tmp_path / "b" / "plots").exists()
+    assert main(["replay", str(tmp_path / "b"), "--plots", "--no-history"]) == 0
+    assert (tmp_path / "b" / "plots" / "timeline.png").exists()
