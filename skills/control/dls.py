@@ -40,6 +40,7 @@ from skills.control.monitor import MonitorList
 from skills.control.orientation import orientation_error, representation_jacobian
 from skills.control.potentials import Potential
 from skills.control.squeeze import GeneralizedDamperSqueeze, projected_squeeze_force, squeeze_axis
+from skills.kinematics.model import FrameKinematics
 
 
 class DlsModel(Protocol):
@@ -54,9 +55,8 @@ class DlsModel(Protocol):
     def neutral(self) -> np.ndarray: ...
     def joint_index(self, names: Sequence[str]) -> np.ndarray: ...
     def frame_pose(self, q: np.ndarray, frame: str) -> np.ndarray: ...
-    def frame_poses(self, q: np.ndarray, frames: Sequence[str]) -> list[np.ndarray]: ...
     def frame_jacobian(self, q: np.ndarray, frame: str) -> np.ndarray: ...
-    def stacked_jacobian(self, q: np.ndarray, frames: Sequence[str]) -> np.ndarray: ...
+    def frame_kinematics(self, q: np.ndarray, frames: Sequence[str]) -> FrameKinematics: ...
 
 
 @dataclass(frozen=True)
@@ -99,12 +99,12 @@ def dls_rates(J: np.ndarray, e: np.ndarray, K: np.ndarray, damping: float) -> np
     general solve where it is only semi-definite (``beta = 0`` at a singularity).
     """
     A = J @ J.T
-    A.flat[:: A.shape[0] + 1] += damping
+    A.ravel()[:: A.shape[0] + 1] += damping  # the diagonal (A is a fresh contiguous array)
     b = K * e
     _, x, info = _posv(A, b, overwrite_a=True)
     if info != 0:
         A = J @ J.T
-        A.flat[:: A.shape[0] + 1] += damping
+        A.ravel()[:: A.shape[0] + 1] += damping
         x = np.linalg.solve(A, b)
     return -J.T @ x
 
@@ -120,11 +120,15 @@ def pose_error(
     return e, representation_jacobian(eps, eta)
 
 
-def analytic_jacobian(J: np.ndarray, J_reps: Sequence[np.ndarray]) -> np.ndarray:
-    """Stacked geometric Jacobian (6k x n) with each angular block mapped by its ``J_rep``."""
+def analytic_jacobian(J: np.ndarray, J_reps: Sequence[np.ndarray] | np.ndarray) -> np.ndarray:
+    """Stacked geometric Jacobian (6k x n) with each angular block mapped by its ``J_rep``.
+
+    ``J_reps``: k matrices 3x3, or one array (k, 3, 3); one batched product maps all blocks.
+    """
+    Jr = np.asarray(J_reps, dtype=float)
+    k = Jr.shape[0]
     Ja = J.copy()
-    for k, Jr in enumerate(J_reps):
-        Ja[6 * k + 3 : 6 * k + 6] = Jr @ J[6 * k + 3 : 6 * k + 6]
+    Ja.reshape(k, 6, -1)[:, 3:] = Jr @ J.reshape(k, 6, -1)[:, 3:]
     return Ja
 
 
@@ -175,12 +179,13 @@ class _StepKinematics:
         self._model = model
         self._frames = tuple(frames)
         self._row = {f: k for k, f in enumerate(self._frames)}
-        self.poses: list[np.ndarray] = []
+        self.poses: tuple[np.ndarray, ...] = ()
         self.J = np.zeros((0, 0))
 
     def update(self, q: np.ndarray) -> None:
-        self.poses = self._model.frame_poses(q, self._frames)
-        self.J = self._model.stacked_jacobian(q, self._frames)
+        kin = self._model.frame_kinematics(q, self._frames)
+        self.poses = kin.poses
+        self.J = kin.jacobian
 
     def frame_pose(self, q: np.ndarray, frame: str) -> np.ndarray:
         k = self._row.get(frame)
@@ -406,32 +411,58 @@ class TaskSpaceDls:
         k = len(self._frames)
         poses = kin.poses[:k]
         J = kin.J[: 6 * k, self._cols]
-        targets = self._targets
         offsets = self._squeeze_offsets(qf, inp)
         if offsets is not None:
             self._last_shifts = offsets
-        e = np.empty(6 * k)
-        J_reps = []
-        pos_err, ang_err = [], []
-        for i, (T, T_d) in enumerate(zip(poses, targets, strict=True)):
-            T_d = T_d if offsets is None else _shifted(T_d, offsets[i])
-            e[6 * i : 6 * i + 6], Jr = pose_error(T, T_d, self.params.max_position_error_m)
-            J_reps.append(Jr)
-            d = T[:3, 3] - T_d[:3, 3]
-            pos_err.append(math.sqrt(float(d @ d)))
-            eps = e[6 * i + 3 : 6 * i + 6]
-            ang_err.append(2.0 * math.asin(min(1.0, math.sqrt(float(eps @ eps)))))
+        e, J_reps = self._task_error(poses, self._targets, offsets)
         Ja = analytic_jacobian(J, J_reps)
         dq = dls_rates(Ja, e, self._K, self.params.damping)
         for pot in self._potentials:
             term = pot.compute(qf, kin)
             if term.value > 0.0:
                 dq -= pot.gain * term.gradient[self._cols]
-        self.status.frame_positions_m = tuple(T[:3, 3].copy() for T in poses)
-        self.status.position_error_m = tuple(pos_err)
-        self.status.orientation_error_rad = tuple(ang_err)
+        # the poses are fresh arrays of this step's kinematics record: their columns need no copy
+        self.status.frame_positions_m = tuple(T[:3, 3] for T in poses)
         v_max = self.params.max_joint_speed_rad_s
         return np.minimum(np.maximum(dq, -v_max), v_max)
+
+    def _task_error(
+        self,
+        poses: Sequence[np.ndarray],
+        targets: Sequence[np.ndarray],
+        offsets: list[np.ndarray] | None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Stacked error ``e`` (6 k,) and the ``J_rep`` blocks (k, 3, 3); fills the status errors.
+
+        :func:`pose_error` per frame against the (squeeze-shifted) target, on plain floats for
+        the 3-vectors (small numpy operations cost more than the arithmetic at servo rate);
+        ``J_rep`` is :func:`~skills.control.orientation.representation_jacobian`'s formula.
+        """
+        max_e = self.params.max_position_error_m
+        e_vals: list[float] = []
+        J_reps: list[list[list[float]]] = []
+        pos_err, ang_err = [], []
+        for i, (T, T_d) in enumerate(zip(poses, targets, strict=True)):
+            px, py, pz = T[:3, 3].tolist()
+            dx, dy, dz = T_d[:3, 3].tolist()
+            if offsets is not None:
+                ox, oy, oz = offsets[i].tolist()
+                dx, dy, dz = dx + ox, dy + oy, dz + oz
+            dx, dy, dz = px - dx, py - dy, pz - dz
+            dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+            if dist > max_e:
+                scale = max_e / dist
+                dx, dy, dz = dx * scale, dy * scale, dz * scale
+            eps, eta = orientation_error(T[:3, :3], T_d[:3, :3])
+            ex, ey, ez = eps.tolist()
+            e_vals += (dx, dy, dz, ex, ey, ez)
+            hx, hy, hz, h = 0.5 * ex, 0.5 * ey, 0.5 * ez, 0.5 * eta
+            J_reps.append([[h, hz, -hy], [-hz, h, hx], [hy, -hx, h]])
+            pos_err.append(dist)
+            ang_err.append(2.0 * math.asin(min(1.0, math.sqrt(ex * ex + ey * ey + ez * ez))))
+        self.status.position_error_m = tuple(pos_err)
+        self.status.orientation_error_rad = tuple(ang_err)
+        return np.array(e_vals), np.array(J_reps)
 
     def step(self, inp: ServoInput) -> np.ndarray:
         """One servo period: integrate the rates into the joint set point [rad]."""
@@ -450,15 +481,18 @@ class TaskSpaceDls:
         T_l = self._kin.frame_pose(qf, setup.sensor_frames[0])
         T_r = self._kin.frame_pose(qf, setup.sensor_frames[1])
         axis = squeeze_axis(T_l[:3, 3], T_r[:3, 3])
-        missing = tuple(n for n in setup.sensor_names if inp is None or n not in inp.wrenches)
-        self.status.missing_sensors = missing
-        if inp is not None and not missing:
-            f = projected_squeeze_force(
-                inp.wrenches[setup.sensor_names[0]], inp.wrenches[setup.sensor_names[1]], axis
-            )
+        name_l, name_r = setup.sensor_names
+        w_l = None if inp is None else inp.wrenches.get(name_l)
+        w_r = None if inp is None else inp.wrenches.get(name_r)
+        if inp is not None and w_l is not None and w_r is not None:
+            self.status.missing_sensors = ()
+            f = projected_squeeze_force(w_l, w_r, axis)
             self._squeeze.update(f, inp.dt_s)
             self.status.squeeze_force_n = f
         else:
+            self.status.missing_sensors = tuple(
+                n for n, w in ((name_l, w_l), (name_r, w_r)) if w is None
+            )
             self.status.squeeze_force_n = float("nan")
         self.status.squeeze_offset_m = self._squeeze.offset_m
         s = self._squeeze.offset_m - self._held_offset_m

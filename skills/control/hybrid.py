@@ -44,6 +44,7 @@ from ambidex.servo import CommandMode, ServoInput
 from skills.control.monitor import MonitorList
 from skills.control.observer import MomentumObserver, ObserverParams
 from skills.control.orientation import skew
+from skills.kinematics.model import DynamicsTerms
 
 
 class DynamicsModel(Protocol):
@@ -52,10 +53,9 @@ class DynamicsModel(Protocol):
     def joint_index(self, names: Sequence[str]) -> np.ndarray: ...
     def neutral(self) -> np.ndarray: ...
     def frame_pose(self, q: np.ndarray, frame: str) -> np.ndarray: ...
-    def frame_jacobian(self, q: np.ndarray, frame: str) -> np.ndarray: ...
-    def mass_matrix(self, q: np.ndarray) -> np.ndarray: ...
-    def coriolis(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray: ...
-    def gravity(self, q: np.ndarray) -> np.ndarray: ...
+    def dynamics_terms(
+        self, q: np.ndarray, dq: np.ndarray, frames: Sequence[str] = ()
+    ) -> DynamicsTerms: ...
 
 
 @dataclass(frozen=True)
@@ -187,6 +187,53 @@ def task_inertia(M: np.ndarray, J: np.ndarray, regularisation: float = 1e-6) -> 
     return TaskInertia(Lam, Lam_sqrt, N, J_pinv_t)
 
 
+def impedance_wrench(
+    inertia_sqrt: np.ndarray,
+    v: np.ndarray,
+    e_p: Sequence[float],
+    e_o: Sequence[float],
+    z: Sequence[float],
+    k_t_k_z: tuple[float, float],
+    k_r: float,
+    zeta: float,
+) -> list[float]:
+    """``F_imp = -K_C e - D_C v`` (eq. 2-6) as 6 floats: force [N] then torque [N m], world axes.
+
+    ``R diag(k_t, k_t, k_z) R^T = k_t I + (k_z - k_t) z z^T`` (``z`` the tip's z axis, the third
+    column of R), so ``K_C`` and ``K_C^1/2`` act on a vector through dot products with ``z``;
+    ``D_C v = zeta (A K^1/2 v + K^1/2 A v)`` with ``A = Lambda^1/2`` (symmetric). On plain
+    floats: at servo rate a small numpy operation costs more than this arithmetic.
+
+    Args:
+        inertia_sqrt: ``Lambda^1/2`` (6, 6). v: twist error (6,) [m/s, rad/s].
+        e_p: position error (3) [m]. e_o: orientation error (3) [1]. z: tip z axis (3).
+        k_t_k_z: stiffness across and along z [N/m]. k_r: rotational stiffness [N m/rad].
+        zeta: damping ratio [1].
+    """
+    k_t, k_z = k_t_k_z
+    s_t, s_r = math.sqrt(k_t), math.sqrt(k_r)
+    c = math.sqrt(k_z) - s_t
+    zx, zy, zz = z
+    v0, v1, v2, v3, v4, v5 = v.tolist()
+    cz = c * (zx * v0 + zy * v1 + zz * v2)
+    Kv = np.array(
+        [s_t * v0 + cz * zx, s_t * v1 + cz * zy, s_t * v2 + cz * zz, s_r * v3, s_r * v4, s_r * v5]
+    )
+    a0, a1, a2, a3, a4, a5 = (inertia_sqrt @ v).tolist()
+    b0, b1, b2, b3, b4, b5 = (inertia_sqrt @ Kv).tolist()
+    ca = c * (zx * a0 + zy * a1 + zz * a2)
+    ex, ey, ez = e_p
+    ce = (k_z - k_t) * (zx * ex + zy * ey + zz * ez)
+    return [
+        -zeta * (b0 + s_t * a0 + ca * zx) - (k_t * ex + ce * zx),
+        -zeta * (b1 + s_t * a1 + ca * zy) - (k_t * ey + ce * zy),
+        -zeta * (b2 + s_t * a2 + ca * zz) - (k_t * ez + ce * zz),
+        -zeta * (b3 + s_r * a3) - k_r * e_o[0],
+        -zeta * (b4 + s_r * a4) - k_r * e_o[1],
+        -zeta * (b5 + s_r * a5) - k_r * e_o[2],
+    ]
+
+
 @dataclass
 class HybridStatus:
     """The latest step's quantities (read by leaves, guards and tests).
@@ -241,8 +288,10 @@ class HybridForceImpedance:
                 f"(use RobotModel.reduced), it has {self._q_full.shape[0]}"
             )
         self._tip = tip_frame
+        self._tip_frames = (tip_frame,)
         self._in_order = bool(np.array_equal(self._idx, np.arange(self._n)))
         self._r_tip = np.array(self.params.tip_offset_m, dtype=float)
+        self._tip_offset = bool(np.any(self._r_tip != 0.0))
         self._target: np.ndarray | None = None
         self._target_velocity = np.zeros(6)
         self._contact: np.ndarray | None = None
@@ -253,7 +302,6 @@ class HybridForceImpedance:
         self._q_null: np.ndarray | None = None
         self._steps = 0
         self._inertia = TaskInertia(np.eye(6), np.eye(6), np.eye(self._n), np.zeros((6, self._n)))
-        self._K_sqrt = math.sqrt(self.params.rotational_stiffness_nm_rad) * np.eye(6)
         self.observer = MomentumObserver(self._n, ObserverParams(self.params.observer_gain_per_s))
         self.status = HybridStatus()
         self.monitors = MonitorList()
@@ -328,17 +376,19 @@ class HybridForceImpedance:
         else:
             q, dq, tau_prev = (np.empty(self._n) for _ in range(3))
             q[self._idx], dq[self._idx], tau_prev[self._idx] = inp.q, inp.dq, inp.tau_commanded
-        model = self._model
-        T_tip = model.frame_pose(q, self._tip)
+        terms = self._model.dynamics_terms(q, dq, self._tip_frames)  # one pinocchio pass
+        M, g = terms.mass_matrix, terms.gravity
+        T_tip = terms.kinematics.poses[0]
         R = T_tip[:3, :3]
-        r_world = R @ self._r_tip
-        x = T_tip[:3, 3] + r_world
-        J = shift_jacobian(model.frame_jacobian(q, self._tip), r_world)
-        M = model.mass_matrix(q)
-        g = model.gravity(q)
+        if self._tip_offset:
+            r_world = R @ self._r_tip
+            x = T_tip[:3, 3] + r_world
+            J = shift_jacobian(terms.kinematics.jacobian, r_world)
+        else:  # the point of interest is the tip: the record's arrays are this step's own
+            x = T_tip[:3, 3]
+            J = terms.kinematics.jacobian
         tau_motor = tau_prev if p.gravity_compensation else tau_prev + g
-        r = self.observer.update(M, model.coriolis(q, dq), g, dq, tau_motor, inp.dt_s)
-        z = R[:, 2]
+        r = self.observer.update(M, terms.coriolis, g, dq, tau_motor, inp.dt_s)
         if self._target is None:
             self._target = np.eye(4)
             self._target[:3, :3] = R
@@ -346,33 +396,38 @@ class HybridForceImpedance:
         if self._q_null is None:
             self._q_null = q.copy()
         T_d = self._target
-        e_p = x - T_d[:3, 3]
-        Re = R @ T_d[:3, :3].T
-        e_o = 0.5 * np.array([Re[2, 1] - Re[1, 2], Re[0, 2] - Re[2, 0], Re[1, 0] - Re[0, 1]])
-        dist = math.sqrt(float(e_p @ e_p))
-        r_imp = rho_imp(abs(float(e_p @ z)), p.delta_imp_m) if self._force_enabled else 1.0
+        e_p = (x - T_d[:3, 3]).tolist()
+        (_, r01, r02), (r10, _, r12), (r20, r21, _) = (R @ T_d[:3, :3].T).tolist()
+        e_o = (0.5 * (r21 - r12), 0.5 * (r02 - r20), 0.5 * (r10 - r01))
+        zx, zy, zz = z_t = R[:, 2].tolist()
+        ex, ey, ez = e_p
+        dist = math.sqrt(ex * ex + ey * ey + ez * ez)
+        r_imp = (
+            rho_imp(abs(ex * zx + ey * zy + ez * zz), p.delta_imp_m) if self._force_enabled else 1.0
+        )
         if self._contact is None:
             d_contact = dist
         else:
             dc = x - self._contact
             d_contact = math.sqrt(float(dc @ dc))
         r_frc = rho_frc(d_contact, p.delta_frc_m) if self._force_enabled else 0.0
-        k_t, k_r = p.translational_stiffness_n_m, p.rotational_stiffness_nm_rad
-        Kt = np.array([k_t, k_t, r_imp * k_t])
         if self._steps % p.inertia_update_steps == 0:
             self._inertia = task_inertia(M, J)
         self._steps += 1
         inertia = self._inertia
         wrench = inertia.jacobian_pinv_t @ r  # the observer's contact wrench, eq. 10
-        v = J @ dq - self._target_velocity
-        # D = zeta (A K^1/2 + K^1/2 A) with A = Lambda^1/2; both symmetric, so K^1/2 A = (A K^1/2)^T
-        K_sqrt = self._K_sqrt
-        K_sqrt[:3, :3] = (R * np.sqrt(Kt)) @ R.T  # R diag(sqrt K_t) R^T, world axes
-        AK = inertia.inertia_sqrt @ K_sqrt
-        F = -p.damping_ratio * ((AK + AK.T) @ v)
-        F[:3] -= ((R * Kt) @ R.T) @ e_p
-        F[3:] -= k_r * e_o
-        f_contact = -float(wrench[:3] @ z)
+        F = impedance_wrench(
+            inertia.inertia_sqrt,
+            J @ dq - self._target_velocity,
+            e_p,
+            e_o,
+            z_t,
+            (p.translational_stiffness_n_m, r_imp * p.translational_stiffness_n_m),
+            p.rotational_stiffness_nm_rad,
+            p.damping_ratio,
+        )
+        wx, wy, wz = wrench[:3].tolist()
+        f_contact = -(wx * zx + wy * zy + wz * zz)
         f_cmd = 0.0
         if r_frc > 0.0:
             ef = self._force_n - f_contact
@@ -383,8 +438,10 @@ class HybridForceImpedance:
             f_cmd = r_frc * (self._force_n + p.kp * ef + self._integral_n + p.kd * d_ef)
         else:
             self._last_ef = None
-        F[:3] += f_cmd * z
-        tau = J.T @ F + inertia.nullspace @ (
+        F[0] += f_cmd * zx
+        F[1] += f_cmd * zy
+        F[2] += f_cmd * zz
+        tau = J.T @ np.array(F) + inertia.nullspace @ (
             -p.nullspace_stiffness_nm_rad * (q - self._q_null) - p.nullspace_damping_nms_rad * dq
         )
         if p.gravity_compensation:
@@ -394,7 +451,7 @@ class HybridForceImpedance:
         st.contact_force_n, st.wrench_ext, st.position_error_m = f_contact, wrench, dist
         st.force_command_n = f_cmd
         st.contact_distance_m = d_contact
-        st.frame_positions_m = (x.copy(),)
+        st.frame_positions_m = (x,)  # a fresh array every step
         self.monitors.observe(inp, st)
         return tau if self._in_order else tau[self._idx]
 

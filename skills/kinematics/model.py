@@ -5,6 +5,9 @@ A :class:`RobotModel` is built from the same URDF text as the MuJoCo scene, plus
 parent the URDF link name (== the MuJoCo body name), so a frame here and a site there are the same
 point. Every method takes a configuration ``q`` (and velocities) as numpy arrays in pinocchio's
 order (:attr:`RobotModel.joint_names`); :meth:`RobotModel.joint_index` maps names to columns.
+A servo step that needs several frames, or frames and dynamics, gets them from one pinocchio
+pass: :meth:`RobotModel.frame_kinematics` (a :class:`FrameKinematics`) and
+:meth:`RobotModel.dynamics_terms` (a :class:`DynamicsTerms`).
 
 The model owns one pinocchio ``Data`` scratch buffer, so a ``RobotModel`` is not thread-safe: give
 each thread (or each servo loop) its own model, e.g. with :meth:`RobotModel.reduced` or
@@ -15,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -49,6 +53,38 @@ class FrameSpec:
         object.__setattr__(self, "T_parent_frame", T)
 
 
+class FrameKinematics(NamedTuple):
+    """Poses and Jacobians of several frames from one kinematics pass.
+
+    Attributes:
+        frames: the frame names, in the order of the other fields.
+        poses: ``T_world_frame`` per frame (4x4 each, metres), owned by this record.
+        jacobian: the frames' geometric Jacobians stacked in order, shape (6 k, nv): per frame,
+            rows 0-2 map ``dq`` to the origin's linear velocity [m/s], rows 3-5 to the angular
+            velocity [rad/s], both in world axes (as :meth:`RobotModel.frame_jacobian`).
+    """
+
+    frames: tuple[str, ...]
+    poses: tuple[np.ndarray, ...]
+    jacobian: np.ndarray
+
+
+class DynamicsTerms(NamedTuple):
+    """Rigid-body dynamics terms and frame kinematics at one state, from one pass.
+
+    Attributes:
+        mass_matrix: M(q), (nv, nv), symmetric [kg m^2 / kg].
+        coriolis: C(q, dq), (nv, nv), pinocchio's factorisation (dM/dt = C + C^T).
+        gravity: g(q), (nv,) [N m / N].
+        kinematics: poses and Jacobians of the requested frames at ``q``.
+    """
+
+    mass_matrix: np.ndarray
+    coriolis: np.ndarray
+    gravity: np.ndarray
+    kinematics: FrameKinematics
+
+
 class RobotModel:
     """Kinematics and dynamics of a fixed-base robot described by URDF, with named frames."""
 
@@ -77,6 +113,7 @@ class RobotModel:
             model.names[j]: j for j in range(1, model.njoints) if model.joints[j].nv > 0
         }
         self._lower_rows, self._lower_cols = np.tril_indices(model.nv, -1)
+        self._frame_id_cache: dict[tuple[str, ...], tuple[int, ...]] = {}
         self._q_min = np.array(model.lowerPositionLimit, dtype=float)
         self._q_max = np.array(model.upperPositionLimit, dtype=float)
         self._dq_max = np.array(model.velocityLimit, dtype=float)
@@ -265,6 +302,64 @@ class RobotModel:
                 self._model, self._data, fid, _WORLD_ALIGNED
             )
         return out
+
+    def _frame_ids_of(self, frames: Sequence[str]) -> tuple[tuple[str, ...], tuple[int, ...]]:
+        names = frames if isinstance(frames, tuple) else tuple(frames)
+        fids = self._frame_id_cache.get(names)
+        if fids is None:
+            fids = tuple(self.frame_id(f) for f in names)
+            self._frame_id_cache[names] = fids
+        return names, fids
+
+    def _frames_from_data(self, names: tuple[str, ...], fids: tuple[int, ...]) -> FrameKinematics:
+        # needs data.oMi and data.J of the current q (computeJointJacobians or computeAllTerms)
+        model, data = self._model, self._data
+        pin.updateFramePlacements(model, data)
+        oMf = data.oMf
+        poses = tuple([oMf[fid].homogeneous for fid in fids])  # each a fresh 4x4 array
+        if len(fids) == 1:
+            J = pin.getFrameJacobian(model, data, fids[0], _WORLD_ALIGNED)  # a fresh array
+        else:
+            J = np.empty((6 * len(fids), model.nv))
+            for k, fid in enumerate(fids):
+                J[6 * k : 6 * k + 6] = pin.getFrameJacobian(model, data, fid, _WORLD_ALIGNED)
+        return FrameKinematics(names, poses, J)
+
+    def frame_kinematics(self, q: np.ndarray, frames: Sequence[str]) -> FrameKinematics:
+        """Poses and stacked world-aligned Jacobians of several frames, one kinematics pass.
+
+        Equal to :meth:`frame_poses` and :meth:`stacked_jacobian` (one ``computeJointJacobians``
+        and one ``updateFramePlacements`` instead of two forward-kinematics passes).
+
+        Raises:
+            SkillError: unknown frame or a ``q`` of the wrong shape.
+        """
+        names, fids = self._frame_ids_of(frames)
+        pin.computeJointJacobians(self._model, self._data, self._check_q(q))
+        return self._frames_from_data(names, fids)
+
+    def dynamics_terms(
+        self, q: np.ndarray, dq: np.ndarray, frames: Sequence[str] = ()
+    ) -> DynamicsTerms:
+        """M, C and g at ``(q, dq)`` with the poses and Jacobians of ``frames``, one pass.
+
+        ``computeAllTerms`` (forward kinematics, joint Jacobians, the whole symmetric M and g)
+        then ``computeCoriolisMatrix`` on the same data buffer; equal, to rounding, to
+        :meth:`mass_matrix`, :meth:`coriolis`, :meth:`gravity` and :meth:`frame_kinematics`.
+
+        Raises:
+            SkillError: unknown frame, or ``q`` or ``dq`` of the wrong shape.
+        """
+        names, fids = self._frame_ids_of(frames)
+        model, data = self._model, self._data
+        q = self._check_q(q)
+        dq = self._check_v(dq, "dq")
+        pin.computeAllTerms(model, data, q, dq)
+        M = np.array(data.M)
+        g = np.array(data.g)
+        kin = self._frames_from_data(names, fids)
+        C = np.array(pin.computeCoriolisMatrix(model, data, q, dq))
+        return DynamicsTerms(M, C, g, kin)
 
     def reduced(self, joint_names: Sequence[str]) -> RobotModel:
         """A model with only ``joint_names`` movable; every other joint locked at neutral.

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from ambidex.servo import ServoInput
 from skills.control.dls import (
@@ -155,3 +156,39 @@ def test_a_virtual_wall_stops_a_gripper_whose_target_lies_beyond_it(
         q = ctl.step(_inp(names, q, k * 0.002))
     x = torso_model.frame_pose(q, FRAMES[0])[0, 3]
     assert wall_x - 0.02 < x < wall_x
+
+
+def test_rates_equal_the_reference_composition_of_pose_error_and_dls_rates(
+    torso_model: RobotModel, torso_home: np.ndarray
+) -> None:
+    params = DlsParams(max_position_error_m=0.02)
+    ctl = TaskSpaceDls(torso_model, torso_model.joint_names, FRAMES, params)
+    targets = []
+    for f, (dp, r) in zip(
+        FRAMES,
+        (([0.05, -0.03, 0.02], [0.2, 0.0, -0.1]), ([0.0, 0.01, 0.0], [0.0, 0.3, 0.0])),
+        strict=True,
+    ):
+        T = torso_model.frame_pose(torso_home, f)
+        T[:3, 3] += dp
+        T[:3, :3] = matrix_from_rotation_vector(np.array(r)) @ T[:3, :3]
+        targets.append(T)
+    ctl.set_targets(targets)
+    q = torso_home + np.linspace(-0.05, 0.05, 15)
+    dq = ctl.compute_rates(q)
+    errors = [
+        pose_error(torso_model.frame_pose(q, f), T, 0.02)
+        for f, T in zip(FRAMES, targets, strict=True)
+    ]
+    e = np.concatenate([err for err, _ in errors])
+    Ja = analytic_jacobian(torso_model.stacked_jacobian(q, FRAMES), [Jr for _, Jr in errors])
+    K = np.full(12, 2.0)
+    expected = np.clip(dls_rates(Ja, e, K, params.damping), -0.5, 0.5)
+    np.testing.assert_allclose(dq, expected, atol=1e-12)
+    for f, T, d, a in zip(
+        FRAMES, targets, ctl.status.position_error_m, ctl.status.orientation_error_rad, strict=True
+    ):
+        T_now = torso_model.frame_pose(q, f)
+        assert d == pytest.approx(np.linalg.norm(T_now[:3, 3] - T[:3, 3]), abs=1e-12)
+        eps, _ = orientation_error(T_now[:3, :3], T[:3, :3])
+        assert a == pytest.approx(2.0 * np.arcsin(min(1.0, np.linalg.norm(eps))), abs=1e-12)

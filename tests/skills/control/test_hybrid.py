@@ -12,6 +12,7 @@ from skills.control.hybrid import (
     HybridForceImpedance,
     HybridParams,
     StatusLog,
+    impedance_wrench,
     rho_frc,
     rho_imp,
     shift_jacobian,
@@ -192,3 +193,40 @@ def test_status_log_keeps_one_entry_per_hybrid_step_and_ignores_other_records(
     np.testing.assert_allclose(np.array(log.position_m), np.tile(T[:3, 3], (3, 1)), atol=1e-12)
     assert len(log.contact_force_n) == 3 and log.contact_force_n[-1] == ctl.status.contact_force_n
     assert all(np.isfinite(log.contact_force_n))
+
+
+def test_impedance_wrench_equals_the_matrix_form_of_eq_2_to_6() -> None:
+    rng = np.random.default_rng(5)
+    for r_imp in (1.0, 0.3, 0.0):
+        R = pin.exp3(rng.normal(size=3))
+        B = rng.normal(size=(6, 6))
+        w, V = np.linalg.eigh(B @ B.T + 0.1 * np.eye(6))
+        A = (V * np.sqrt(w)) @ V.T  # Lambda^1/2, symmetric positive definite
+        v, e_p, e_o = rng.normal(size=6), rng.normal(size=3), rng.normal(size=3)
+        k_t, k_r, zeta = 600.0, 20.0, 0.8
+        Kt = np.array([k_t, k_t, r_imp * k_t])
+        K = np.zeros((6, 6))
+        K[:3, :3] = (R * Kt) @ R.T
+        K[3:, 3:] = k_r * np.eye(3)
+        K_sqrt = np.zeros((6, 6))
+        K_sqrt[:3, :3] = (R * np.sqrt(Kt)) @ R.T
+        K_sqrt[3:, 3:] = np.sqrt(k_r) * np.eye(3)
+        expected = -zeta * (A @ K_sqrt + K_sqrt @ A) @ v - K @ np.r_[e_p, e_o]
+        F = impedance_wrench(
+            A, v, e_p.tolist(), e_o.tolist(), R[:, 2].tolist(), (k_t, r_imp * k_t), k_r, zeta
+        )
+        np.testing.assert_allclose(F, expected, rtol=1e-12, atol=1e-10)
+
+
+def test_a_tip_offset_step_equals_the_separate_model_calls(
+    panda_arm: tuple[RobotModel, tuple[str, ...], np.ndarray],
+) -> None:
+    model, names, q0 = panda_arm
+    r_tip = (0.01, -0.02, 0.05)
+    ctl = HybridForceImpedance(model, names, "left_tip", HybridParams(tip_offset_m=r_tip))
+    dq = np.linspace(-0.2, 0.2, 7)
+    ctl.step(ServoInput(0.0, 1e-3, names, q0, dq, model.gravity(q0), model.gravity(q0)))
+    T = model.frame_pose(q0, "left_tip")
+    x = T[:3, 3] + T[:3, :3] @ np.array(r_tip)
+    np.testing.assert_allclose(ctl.status.frame_positions_m[0], x, atol=1e-12)
+    np.testing.assert_allclose(ctl.point_pose(q0)[:3, 3], x, atol=1e-12)

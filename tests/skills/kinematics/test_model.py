@@ -166,3 +166,72 @@ def test_joint_index_maps_names_to_velocity_columns(hand: RobotModel) -> None:
     names = ["allegro_joint_15.0", "panda_joint1"]
     cols = hand.joint_index(names)
     assert [hand.joint_names[c] for c in cols] == names
+
+
+@pytest.mark.parametrize("which", ["dual_panda", "torso", "arm_hand"])
+def test_frame_kinematics_equals_separate_pose_and_jacobian_calls(
+    which: str, panda2: RobotModel, hand: RobotModel
+) -> None:
+    model = {"dual_panda": panda2, "arm_hand": hand}.get(which) or torso_dual_arm().robot_model()
+    frames = model.frame_names
+    rng = np.random.default_rng(11)
+    for _ in range(5):
+        q = _random_q(model, rng)
+        kin = model.frame_kinematics(q, frames)
+        assert kin.frames == frames
+        assert kin.jacobian.shape == (6 * len(frames), model.nv)
+        np.testing.assert_allclose(kin.jacobian, model.stacked_jacobian(q, frames), atol=1e-12)
+        for k, (frame, T) in enumerate(zip(frames, kin.poses, strict=True)):
+            np.testing.assert_allclose(T, model.frame_pose(q, frame), atol=1e-12)
+            np.testing.assert_allclose(
+                kin.jacobian[6 * k : 6 * k + 6], model.frame_jacobian(q, frame), atol=1e-12
+            )
+
+
+def test_frame_kinematics_jacobians_match_finite_differences(panda2: RobotModel) -> None:
+    rng = np.random.default_rng(12)
+    frames = ("left_tip", "right_flange", "right_tip")
+    for _ in range(3):
+        q = _random_q(panda2, rng)
+        kin = panda2.frame_kinematics(q, list(frames))
+        for k, frame in enumerate(frames):
+            np.testing.assert_allclose(
+                kin.jacobian[6 * k : 6 * k + 6], _fd_jacobian(panda2, q, frame), atol=1e-6
+            )
+
+
+def test_frame_kinematics_records_do_not_share_buffers_between_calls(panda2: RobotModel) -> None:
+    rng = np.random.default_rng(13)
+    q1, q2 = _random_q(panda2, rng), _random_q(panda2, rng)
+    first = panda2.frame_kinematics(q1, ("left_tip",))
+    T1, J1 = first.poses[0].copy(), first.jacobian.copy()
+    panda2.frame_kinematics(q2, ("left_tip",))
+    panda2.dynamics_terms(q2, q1, ("left_tip",))
+    np.testing.assert_array_equal(first.poses[0], T1)
+    np.testing.assert_array_equal(first.jacobian, J1)
+
+
+def test_dynamics_terms_equal_the_separate_calls() -> None:
+    arm = dual_panda().arm_model("left")
+    rng = np.random.default_rng(14)
+    for _ in range(5):
+        q = _random_q(arm, rng)
+        dq = rng.normal(size=arm.nv)
+        terms = arm.dynamics_terms(q, dq, ("left_tip", "left_flange"))
+        np.testing.assert_allclose(terms.mass_matrix, arm.mass_matrix(q), atol=1e-12)
+        np.testing.assert_array_equal(terms.mass_matrix, terms.mass_matrix.T)
+        np.testing.assert_allclose(terms.coriolis, arm.coriolis(q, dq), atol=1e-12)
+        np.testing.assert_allclose(terms.gravity, arm.gravity(q), atol=1e-12)
+        kin = arm.frame_kinematics(q, ("left_tip", "left_flange"))
+        np.testing.assert_allclose(terms.kinematics.jacobian, kin.jacobian, atol=1e-12)
+        for T, T_ref in zip(terms.kinematics.poses, kin.poses, strict=True):
+            np.testing.assert_allclose(T, T_ref, atol=1e-12)
+
+
+def test_frame_kinematics_rejects_unknown_frames_and_bad_shapes(panda2: RobotModel) -> None:
+    with pytest.raises(SkillError, match="unknown frame 'nope'"):
+        panda2.frame_kinematics(panda2.neutral(), ("left_tip", "nope"))
+    with pytest.raises(SkillError, match="q must have shape"):
+        panda2.frame_kinematics(np.zeros(3), ("left_tip",))
+    with pytest.raises(SkillError, match="dq must have shape"):
+        panda2.dynamics_terms(panda2.neutral(), np.zeros(3))
