@@ -6,46 +6,27 @@ MuJoCo scenes lazily so that loading or drawing a tree never needs the simulator
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable, Mapping
 from typing import Any
 
 from ambidex.errors import ConfigError
+from ambidex.registry import Registry
 from drivers.interfaces import World
 
 SceneFactory = Callable[..., World]
 """``factory(seed: int, options: Mapping[str, Any]) -> World``."""
 
-_SCENES: dict[str, SceneFactory] = {}
-_SCENE_MODULES: tuple[str, ...] = ("drivers.mujoco.scenes",)
+_SCENES: Registry[SceneFactory] = Registry("scene", ("drivers.mujoco.scenes",))
 
 
 def register_scene(name: str) -> Callable[[SceneFactory], SceneFactory]:
     """Decorator registering a scene factory under ``name``."""
-
-    def decorate(factory: SceneFactory) -> SceneFactory:
-        if name in _SCENES:
-            raise ConfigError(f"scene '{name}' is registered twice")
-        _SCENES[name] = factory
-        return factory
-
-    return decorate
-
-
-def _load_scene_modules() -> None:
-    for module in _SCENE_MODULES:
-        try:
-            importlib.import_module(module)
-        except ModuleNotFoundError as e:
-            if e.name is not None and module.startswith(e.name):
-                continue
-            raise
+    return _SCENES.register(name)
 
 
 def scene_names() -> list[str]:
     """Every registered scene name, sorted."""
-    _load_scene_modules()
-    return sorted(_SCENES)
+    return _SCENES.names()
 
 
 def build_world(name: str, seed: int = 0, options: Mapping[str, Any] | None = None) -> World:
@@ -59,7 +40,7 @@ def build_world(name: str, seed: int = 0, options: Mapping[str, Any] | None = No
     Raises:
         ConfigError: unknown scene (the message lists the known ones).
     """
-    _load_scene_modules()
-    if name not in _SCENES:
-        raise ConfigError(f"unknown scene '{name}'; known scenes: {', '.join(sorted(_SCENES))}")
-    return _SCENES[name](seed, dict(options or {}))
+    factory = _SCENES.find(name)
+    if factory is None:
+        raise ConfigError(f"unknown scene '{name}'; known scenes: {', '.join(scene_names())}")
+    return factory(seed, dict(options or {}))

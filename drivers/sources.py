@@ -9,47 +9,28 @@ the section's data into an ``EventSource`` that the runner polls before every ti
 
 from __future__ import annotations
 
-import importlib
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 from ambidex.errors import ConfigError
 from ambidex.events import EventSource
+from ambidex.registry import Registry
 
 SourceFactory = Callable[[Any, Path, int], EventSource]
 """``factory(section_data, timeline_path, seed) -> EventSource``; raises ConfigError on bad data."""
 
-_SECTIONS: dict[str, SourceFactory] = {}
-_SOURCE_MODULES: tuple[str, ...] = ("drivers.operator",)
+_SECTIONS: Registry[SourceFactory] = Registry("timeline section", ("drivers.operator",))
 
 
 def register_section(key: str) -> Callable[[SourceFactory], SourceFactory]:
     """Decorator registering the source factory for timeline section ``key``."""
-
-    def decorate(factory: SourceFactory) -> SourceFactory:
-        if key in _SECTIONS:
-            raise ConfigError(f"timeline section '{key}' is registered twice")
-        _SECTIONS[key] = factory
-        return factory
-
-    return decorate
-
-
-def _load_source_modules() -> None:
-    for module in _SOURCE_MODULES:
-        try:
-            importlib.import_module(module)
-        except ModuleNotFoundError as e:
-            if e.name is not None and module.startswith(e.name):
-                continue
-            raise
+    return _SECTIONS.register(key)
 
 
 def section_names() -> list[str]:
     """Every registered section key, sorted."""
-    _load_source_modules()
-    return sorted(_SECTIONS)
+    return _SECTIONS.names()
 
 
 def build_source(key: str, data: Any, path: Path, seed: int) -> EventSource:
@@ -58,14 +39,13 @@ def build_source(key: str, data: Any, path: Path, seed: int) -> EventSource:
     Raises:
         ConfigError: unknown section (the message lists the known ones) or bad section data.
     """
-    _load_source_modules()
-    if key not in _SECTIONS:
-        known = ", ".join(["events", *sorted(_SECTIONS)])
+    factory = _SECTIONS.find(key)
+    if factory is None:
+        known = ", ".join(["events", *section_names()])
         raise ConfigError(f"{path}: unknown timeline section '{key}'; known sections: {known}")
-    return _SECTIONS[key](data, path, seed)
+    return factory(data, path, seed)
 
 
 def known_sections() -> Mapping[str, SourceFactory]:
     """Read-only view of the registered sections."""
-    _load_source_modules()
-    return dict(_SECTIONS)
+    return _SECTIONS.factories()
