@@ -154,8 +154,15 @@ def parse_set(
     out: dict[str, tuple[Any, Mark]] = {}
     for index, item in enumerate(items, start=1):
         name, sep, text = item.partition("=")
-        if not sep or not _NAME.match(name):
+        if not sep:
             problems.add(Mark(flag, index, 1), f"expected NAME=VALUE, got '{item}'")
+            continue
+        if not _NAME.match(name):
+            problems.add(
+                Mark(flag, index, 1),
+                f"expected NAME=VALUE with NAME a plain name (letters, digits, _), got '{name}'"
+                " (nested values go in VALUE as YAML: key={sub: value})",
+            )
             continue
         try:
             value = yaml.safe_load(text) if text else ""

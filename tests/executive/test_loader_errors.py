@@ -278,6 +278,17 @@ def test_set_overrides_are_type_checked_and_must_name_declared_parameters(
     ]
 
 
+def test_a_dotted_set_name_is_reported_as_a_bad_name_with_the_nested_yaml_form(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, write: Callable[[str, str], Path]
+) -> None:
+    write("t.yaml", "parameters:\n  wait_s: 1.0\nroot:\n  wait: {duration_s: $wait_s}\n")
+    monkeypatch.chdir(tmp_path)
+    assert _problems(["faults.latency_s=0.01"]) == [
+        "--set:1:1: error: expected NAME=VALUE with NAME a plain name (letters, digits, _),"
+        " got 'faults.latency_s' (nested values go in VALUE as YAML: key={sub: value})",
+    ]
+
+
 def test_set_value_that_passes_the_type_check_is_still_range_checked_by_the_node(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, write: Callable[[str, str], Path]
 ) -> None:
