@@ -14,7 +14,7 @@ import time
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from ambidex.errors import AmbidexError, ConfigError, ExecutiveError
 from executive.diagnostics import Problems, TreeLoadError
@@ -190,7 +190,8 @@ def _run(args: argparse.Namespace) -> int:
     from executive.views import render_text
 
     tree = load_tree(args.tree, args.overrides)
-    options = _run_options(args, tree)
+    scene_options = _scene_options(args)
+    options = _run_options(args, tree, scene_options)
     sources = _timeline_sources(args)
     if args.summary_json is not None:
         _check_writable(args.summary_json, "--summary-json")
@@ -201,7 +202,7 @@ def _run(args: argparse.Namespace) -> int:
     except ExecutiveError as e:
         raise ConfigError(str(e)) from e
     with contextlib.ExitStack() as stack:
-        world = _build_world(args, tree.scene)
+        world = _build_world(args, tree.scene, scene_options)
         if world is not None:
             stack.enter_context(world)
         runner = Runner(tree, world, sources, options, stack.enter_context(recorder))
@@ -281,7 +282,23 @@ def _report_run_error(error: Exception, result: RunResult | None, run_dir: Path)
     return EXIT_FAILED
 
 
-def _run_options(args: argparse.Namespace, tree: LoadedTree) -> RunOptions:
+def _scene_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``--scene-option KEY=VALUE`` arguments as a mapping (VALUE read as YAML).
+
+    Raises:
+        TreeLoadError: a malformed or repeated ``--scene-option``.
+    """
+    from executive.parameters import parse_set
+
+    problems = Problems()
+    parsed = parse_set(args.scene_option, problems, "--scene-option")
+    problems.raise_if_any()
+    return {key: value for key, (value, _) in parsed.items()}
+
+
+def _run_options(
+    args: argparse.Namespace, tree: LoadedTree, scene_options: dict[str, Any]
+) -> RunOptions:
     from executive.runner import RunOptions
 
     if args.rate <= 0:
@@ -296,6 +313,10 @@ def _run_options(args: argparse.Namespace, tree: LoadedTree) -> RunOptions:
         exit_event=args.exit_event or tree.exit_event,
         record_keys=tuple(args.signal),
         seed=args.seed,
+        scene=args.scene or tree.scene,
+        scene_options=scene_options if (args.scene or tree.scene) else {},
+        events_path=args.events,
+        overrides=tuple(args.overrides),
     )
 
 
@@ -310,23 +331,19 @@ def _timeline_sources(args: argparse.Namespace) -> list[EventSource]:
     return sources
 
 
-def _build_world(args: argparse.Namespace, default_scene: str | None) -> World | None:
+def _build_world(
+    args: argparse.Namespace, default_scene: str | None, options: dict[str, Any]
+) -> World | None:
     """The world of ``--scene`` (else the tree's ``scene:``), or None when there is neither.
 
     Raises:
-        TreeLoadError: a malformed ``--scene-option``.
         ConfigError: the scene is unknown, rejects its options or fails to build.
     """
     from drivers.scenes import build_world
-    from executive.parameters import parse_set
 
     scene = args.scene or default_scene
     if not scene:
         return None
-    problems = Problems()
-    parsed = parse_set(args.scene_option, problems, "--scene-option")
-    problems.raise_if_any()
-    options = {key: value for key, (value, _) in parsed.items()}
     try:
         return build_world(scene, args.seed, options)
     except ConfigError:

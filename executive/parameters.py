@@ -148,8 +148,9 @@ def parse_set(
 ) -> dict[str, tuple[Any, Mark]]:
     """``NAME=VALUE`` arguments of ``flag``; VALUE is read as YAML (``--set n=3`` is an integer).
 
-    A VALUE that is not valid YAML is kept as its text. Problems are reported at
-    ``FLAG:I:COL`` (the I-th use of the flag, column in its argument).
+    A VALUE that is not valid YAML is kept as its text. A NAME given twice is a problem (the
+    values would not merge). Problems are reported at ``FLAG:I:COL`` (the I-th use of the
+    flag, column in its argument).
     """
     out: dict[str, tuple[Any, Mark]] = {}
     for index, item in enumerate(items, start=1):
@@ -162,6 +163,14 @@ def parse_set(
                 Mark(flag, index, 1),
                 f"expected NAME=VALUE with NAME a plain name (letters, digits, _), got '{name}'"
                 " (nested values go in VALUE as YAML: key={sub: value})",
+            )
+            continue
+        if name in out:
+            first = out[name][1]
+            problems.add(
+                Mark(flag, index, 1),
+                f"'{name}' is given again (first at {flag}:{first.line}:1); give it once, "
+                f"with the values merged into one YAML value, e.g. {flag} '{name}={{a: 1, b: 2}}'",
             )
             continue
         try:

@@ -2,7 +2,11 @@
 
 Layout of a run directory::
 
-    run.json        how the run was started (tree, parameters, scene, seed, period, clock)
+    run.json        how the run was started (tree, parameters, --set overrides, scene and its
+                    options, seed, rate, clock, max time, timeline) and the ``ambidex run``
+                    arguments that repeat it (``command``)
+    timeline.yaml   a copy of the ``--events`` timeline file (only when the run had one)
+                    (a timeline.yaml already there that is not the run's is replaced)
     tree.yaml       the tree as loaded (includes expanded, every parameter set)
     nodes.json      the node table (ids are depth-first indices)
     ticks.jsonl     one line per tick in which a status changed:
@@ -20,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import json
+import shutil
 from collections.abc import Sequence
 from contextlib import ExitStack
 from pathlib import Path
@@ -58,6 +63,9 @@ def dumps(value: Any) -> str:
     """One compact JSON line."""
     return json.dumps(value, default=to_json, separators=(",", ":"))
 
+
+TIMELINE_COPY = "timeline.yaml"
+"""Name of the copy of the run's ``--events`` timeline file in the run directory."""
 
 RECORDING_FILES = (
     "run.json",
@@ -132,8 +140,18 @@ class Recorder:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-    def start(self, tree: LoadedTree, rows: Sequence[NodeRow], run_info: dict[str, Any]) -> None:
+    def start(
+        self,
+        tree: LoadedTree,
+        rows: Sequence[NodeRow],
+        run_info: dict[str, Any],
+        timeline: Path | None = None,
+    ) -> None:
         """Create the run directory and write what the run is: run.json, tree.yaml, nodes.json.
+
+        ``timeline`` (the ``--events`` file), when given, is copied to ``timeline.yaml`` (unless
+        it is that file already: a timeline kept in the run directory). The copy is not one of
+        ``RECORDING_FILES``, so a directory holding only a timeline can still be recorded into.
 
         Raises:
             ExecutiveError: the directory or a file cannot be written.
@@ -150,6 +168,9 @@ class Recorder:
                 encoding="utf-8",
             )
             write_table(list(rows), self.run_dir / "nodes.json")
+            copy = self.run_dir / TIMELINE_COPY
+            if timeline is not None and not (copy.exists() and copy.samefile(timeline)):
+                shutil.copyfile(timeline, copy)
         except OSError as e:
             raise ExecutiveError(f"cannot write run directory '{self.run_dir}': {e}") from e
         self._streams = _Streams(self.run_dir)

@@ -15,13 +15,15 @@ leaf, so each commands its safe state), the world is closed and the recording is
 
 from __future__ import annotations
 
+import json
 import signal
 import threading
 import time
 import traceback
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
+from pathlib import Path
 from types import FrameType
 from typing import Any
 
@@ -37,7 +39,7 @@ from executive.bus import Delivery, EventBus
 from executive.clock import TIME_TOLERANCE_S, SimClock, TickClock, WallClock
 from executive.metrics import RunMetrics
 from executive.nodetable import node_table
-from executive.recorder import Recorder, StatusChange
+from executive.recorder import TIMELINE_COPY, Recorder, StatusChange, to_json
 from executive.tickstats import TickStats
 from executive.tree import LoadedTree
 
@@ -70,6 +72,11 @@ class RunOptions:
         record_keys: blackboard keys recorded as signals (``bb:<key>``) whenever they change,
             besides the tree's ``record:`` list.
         seed: the run's seed (recorded; the world and sources are built with it).
+        scene: the scene the world was built from (recorded), or None.
+        scene_options: the options the scene was built with (recorded).
+        events_path: the operator timeline file (recorded, and copied into the run directory
+            as ``timeline.yaml``), or None.
+        overrides: the ``--set NAME=VALUE`` arguments the tree was loaded with (recorded).
     """
 
     rate_hz: float = 100.0
@@ -79,6 +86,10 @@ class RunOptions:
     exit_event: str | None = None
     record_keys: tuple[str, ...] = ()
     seed: int = 0
+    scene: str | None = None
+    scene_options: Mapping[str, Any] = field(default_factory=dict)
+    events_path: Path | None = None
+    overrides: tuple[str, ...] = ()
 
     @property
     def period_s(self) -> float:
@@ -225,7 +236,9 @@ class Runner:
         period = opts.period_s
         stats = self.stats = TickStats(period)
         if self.recorder is not None:
-            self.recorder.start(self.tree, self.rows, self._run_info())
+            self.recorder.start(
+                self.tree, self.rows, self._run_info(), timeline=self.options.events_path
+            )
         wall_start = time.perf_counter()
         outcome: Outcome | None = None
         error: BaseException | None = None
@@ -395,7 +408,41 @@ class Runner:
             "max_time_s": opts.max_time_s,
             "exit_event": opts.exit_event,
             "recorded_keys": list(self._watched),
+            "scene": opts.scene,
+            "scene_options": dict(opts.scene_options),
+            "events": str(opts.events_path) if opts.events_path is not None else None,
+            "timeline_copy": TIMELINE_COPY if opts.events_path is not None else None,
+            "overrides": list(opts.overrides),
+            "command": self._command(),
         }
+
+    def _command(self) -> list[str]:
+        """The ``ambidex run`` arguments that repeat this run from its run directory.
+
+        The timeline is the copy in the run directory (``RUN_DIR`` stands for it); the tree is
+        the file it was loaded from.
+        """
+        opts = self.options
+        argv = ["ambidex", "run", str(self.tree.path)]
+        for item in opts.overrides:
+            argv += ["--set", item]
+        if opts.scene is not None:
+            argv += ["--scene", opts.scene]
+        for key, value in opts.scene_options.items():
+            argv += ["--scene-option", f"{key}={json.dumps(value, default=to_json)}"]
+        argv += ["--seed", str(opts.seed), "--rate", f"{opts.rate_hz:g}"]
+        if opts.events_path is not None:
+            argv += ["--events", f"RUN_DIR/{TIMELINE_COPY}"]
+        if opts.max_time_s is not None:
+            argv += ["--max-time", f"{opts.max_time_s:g}"]
+        if opts.realtime:
+            argv.append("--realtime")
+        if opts.exit_event is not None and opts.exit_event != self.tree.exit_event:
+            argv += ["--exit-event", opts.exit_event]
+        for key in opts.record_keys:
+            argv += ["--signal", key]
+        argv += ["--setup-timeout", f"{opts.setup_timeout_s:g}"]
+        return argv
 
 
 _MISSING = object()

@@ -6,6 +6,7 @@ under ``inputs:``, or when the event bus writes it (``/events/...``, ``/commands
 
 from __future__ import annotations
 
+import difflib
 from typing import TYPE_CHECKING
 
 from behaviours.core.composites import ParallelParams, ParallelPolicy
@@ -87,10 +88,12 @@ def _check_blackboard(tree: LoadedTree, problems: Problems) -> None:
         if variable in written or variable.startswith(BUS_PREFIXES):
             continue
         where = decl.value_marks.get(field_name, decl.mark)
+        close = difflib.get_close_matches(variable, sorted(written), n=1)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
         problems.add(
             where,
             f"blackboard key '{variable}' is read by '{decl.name}' but no node writes it "
-            "and no tree lists it under 'inputs:'",
+            f"and no tree lists it under 'inputs:'{hint}",
         )
 
 

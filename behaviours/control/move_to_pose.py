@@ -20,6 +20,7 @@ from pydantic import Field
 
 from ambidex.errors import BehaviourError
 from ambidex.servo import CommandMode
+from behaviours.context import LeafContext
 from behaviours.control.common import ArmLeaf, DlsLeafParams, is_reset, make_dls, pose_from_value
 from behaviours.registry import bb_read, register_leaf
 from skills.control.hybrid import HybridForceImpedance, HybridParams
@@ -32,7 +33,10 @@ class MoveToPoseParams(DlsLeafParams):
     """Parameters of ``move_to_pose``."""
 
     frame_role: str = Field(
-        "gripper", min_length=1, description="role of the frame to move (e.g. gripper_left)"
+        "gripper",
+        min_length=1,
+        description="role of the frame to move: 'gripper' or 'tip', suffixed on a group spanning "
+        "two arms (torso_dual_arm's 'both' has gripper_left, gripper_right) [-]",
     )
     target_key: str = bb_read("", "target pose of the frame (4x4) [m]; '' = the fixed target")
     target_xyz_m: tuple[float, float, float] = Field(
@@ -74,6 +78,16 @@ class MoveToPose(ArmLeaf):
         if params.target_key:
             self._bb.register_key(params.target_key, access=py_trees.common.Access.READ)
 
+    def take_drivers(self, ctx: LeafContext) -> None:
+        """Take the arm and check it has a ``frame_role`` frame (a setup error otherwise)."""
+        super().take_drivers(ctx)
+        p, arm = self.params, self.arm
+        if p.frame_role not in arm.frames:
+            raise BehaviourError(
+                f"{self.name}: arm '{arm.name}' has no '{p.frame_role}' frame; "
+                f"frames are {dict(arm.frames)}"
+            )
+
     def _goal(self, T_now: np.ndarray) -> np.ndarray:
         p = self.params
         if p.target_key:
@@ -92,11 +106,6 @@ class MoveToPose(ArmLeaf):
     def initialise(self) -> None:
         """Plan from the current pose and install the tracking controller."""
         p, arm = self.params, self.arm
-        if p.frame_role not in arm.frames:
-            raise BehaviourError(
-                f"{self.name}: arm '{arm.name}' has no '{p.frame_role}' frame; "
-                f"frames are {dict(arm.frames)}"
-            )
         frame = arm.frames[p.frame_role]
         if arm.mode is CommandMode.TORQUE:
             ctl = HybridForceImpedance(

@@ -4,14 +4,24 @@ Reads the box pose the perception leaf writes (default ``/box/pose``: a 4x4 pose
 ``T_world_box``) on every tick and retargets the task-space DLS to pre-grasp poses ``standoff_m``
 outside the two grasp faces, palms facing the box, finger lines kept. Potentials: joint limits,
 the configured walls, and keep-the-box-in-view for each wrist camera.
+
+The width between the grasp faces comes from the measured palm targets ``localise_box_tags``
+writes (``/box/grasp_poses``) by default; the nominal ``box_extents_m`` are used only when told to
+(``grasp_poses_key: ''``). A nominal width on a box wider than nominal puts the palms inside it
+and the squeeze crushes it, so the leaf never retargets on grasp poses whose width was not
+measured (``/box/unseen_grasp_faces`` non-empty): it keeps its last measured targets (installs
+nothing before the first) and fails, naming the unseen face, when no width was measured for
+``unmeasured_grace_s``.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import py_trees
 from py_trees.common import Status
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from ambidex.errors import BehaviourError
 from behaviours.control.common import (
@@ -37,10 +47,24 @@ class ServoToTargetParams(DlsLeafParams):
     )
     faces: tuple[str, str] = Field(("+y", "-y"), description="grasp faces by outward normal")
     grasp_poses_key: str = bb_read(
-        "",
+        "/box/grasp_poses",
         "palm targets on the measured grasp faces, {arm: 4x4} as localise_box_tags writes them "
-        "(with its palm_standoff_m 0) [m]; when set, the box extent between the two faces is "
-        "measured from them instead of taken from box_extents_m; '' = box_extents_m only",
+        "(with its palm_standoff_m 0) [m]; the box extent between the two faces is measured from "
+        "them (the leaf waits for them up to timeout_s); '' = use the nominal box_extents_m "
+        "(only for a box of known size)",
+    )
+    unseen_faces_key: str = bb_read(
+        "/box/unseen_grasp_faces",
+        "grasp faces the localiser did not see (tuple of face names, as localise_box_tags "
+        "writes it); while non-empty the width is unmeasured and the leaf does not retarget; "
+        "'' or an absent key = all seen [-]",
+    )
+    unmeasured_grace_s: float = Field(
+        0.5,
+        ge=0,
+        le=60,
+        description="fail when the grasp width has been unmeasured (a grasp face unseen) for "
+        "this long [s]",
     )
     standoff_m: float = Field(
         0.003,
@@ -57,6 +81,15 @@ class ServoToTargetParams(DlsLeafParams):
     )
     gamma_view: float = Field(1.0, ge=0, description="weight of the keep-in-view potential [1/s]")
 
+    @model_validator(mode="before")
+    @classmethod
+    def _nominal_reads_no_unseen_faces(cls, data: Any) -> Any:
+        """With nominal extents (grasp_poses_key '') the unseen faces are not read either, so
+        the tree's blackboard check does not ask for a writer of them."""
+        if isinstance(data, dict) and data.get("grasp_poses_key") == "":
+            data = {"unseen_faces_key": "", **data}
+        return data
+
 
 @register_leaf("servo_to_target", ServoToTargetParams, category="control")
 class ServoToTarget(ArmLeaf):
@@ -66,10 +99,12 @@ class ServoToTarget(ArmLeaf):
 
     def __init__(self, name: str, params: ServoToTargetParams) -> None:
         super().__init__(name, params)
+        self._unmeasured_since: float | None = None
         self._bb = self.attach_blackboard_client(name=name)
         self._bb.register_key(params.box_pose_key, access=py_trees.common.Access.READ)
-        if params.grasp_poses_key:
-            self._bb.register_key(params.grasp_poses_key, access=py_trees.common.Access.READ)
+        for key in (params.grasp_poses_key, params.unseen_faces_key):
+            if key and params.grasp_poses_key:
+                self._bb.register_key(key, access=py_trees.common.Access.READ)
 
     def _box(self) -> np.ndarray | None:
         key = self.params.box_pose_key
@@ -77,27 +112,68 @@ class ServoToTarget(ArmLeaf):
             return None
         return pose_from_value(self._bb.get(key), self.name, key)
 
-    def _extents(self, T_box: np.ndarray) -> np.ndarray:
-        """The box extents, the one between the grasp faces measured when palm targets exist."""
+    def _unseen(self) -> tuple[str, ...]:
+        """Grasp faces the localiser reports unseen (nothing when nominal extents are used)."""
+        p = self.params
+        key = p.unseen_faces_key
+        if not p.grasp_poses_key or not key or not self._bb.exists(key):
+            return ()
+        return tuple(str(f) for f in self._bb.get(key))
+
+    def _source(self) -> str:
+        """Which extents the targets come from, for the feedback message."""
+        key = self.params.grasp_poses_key
+        return f"measured grasp poses '{key}'" if key else "nominal box_extents_m"
+
+    def _extents(self, T_box: np.ndarray) -> np.ndarray | None:
+        """The box extents, the one between the grasp faces measured from the palm targets;
+        None while they are not on the blackboard (nominal extents when no key is set)."""
         p = self.params
         extents = np.array(p.box_extents_m, dtype=float)
         key = p.grasp_poses_key
-        if not key or not self._bb.exists(key):
+        if not key:
             return extents
+        if not self._bb.exists(key):
+            return None
         palms = self._bb.get(key)
         if not isinstance(palms, dict) or len(palms) != 2:
             raise BehaviourError(f"{self.name}: '{key}' holds no two palm targets: {palms!r}")
         a, b = (pose_from_value(T, self.name, key) for T in palms.values())
         return measured_extents(T_box, extents, p.faces, a[:3, 3], b[:3, 3])
 
-    def _retarget(self, T_box: np.ndarray) -> None:
+    def _retarget(self, T_box: np.ndarray) -> bool:
+        """Aim at the faces of the box; False (nothing changed) without a measured width."""
         p = self.params
+        extents = self._extents(T_box)
+        if extents is None or self._unseen():
+            return False
         poses = [self.arm.frame_pose(f) for f in self._grippers]
-        self._ctl.set_targets(
-            nearest_face_targets(T_box, self._extents(T_box), p.faces, poses, p.standoff_m)
-        )
+        self._ctl.set_targets(nearest_face_targets(T_box, extents, p.faces, poses, p.standoff_m))
         for view in self._views:
             view.set_target(T_box[:3, 3])
+        return True
+
+    def _unmeasured(self) -> Status:
+        """RUNNING on the last measured targets, FAILURE after unmeasured_grace_s (or timeout)."""
+        p = self.params
+        now = self.ctx.events.now_s()
+        if self._unmeasured_since is None:
+            self._unmeasured_since = now
+        unseen = self._unseen()
+        if unseen:
+            why = (
+                f"grasp face(s) {list(unseen)} unseen by the cameras: the box width between "
+                f"the grasp faces is not measured"
+            )
+            limit_s = p.unmeasured_grace_s
+        else:
+            why = f"no grasp poses on '{p.grasp_poses_key}'"
+            limit_s = p.timeout_s
+        if now - self._unmeasured_since > limit_s or self.elapsed_s() > p.timeout_s:
+            self.feedback_message = f"{why} for {limit_s:.1f} s: refusing to close in"
+            return Status.FAILURE
+        self.feedback_message = f"{why}: not retargeting"
+        return Status.RUNNING
 
     def initialise(self) -> None:
         """Install the DLS with the potentials; aim at the current box estimate."""
@@ -111,12 +187,12 @@ class ServoToTarget(ArmLeaf):
             ]
         self._ctl = make_dls(self.world, self.arm, p, self.name, extra_potentials=self._views)
         self._installed = False
+        self._unmeasured_since = None
+        self.start_clock()
         T_box = self._box()
-        if T_box is not None:
-            self._retarget(T_box)
+        if T_box is not None and self._retarget(T_box):
             self.install(self._ctl)
             self._installed = True
-        self.start_clock()
 
     def update(self) -> Status:
         """Retarget to the latest estimate; succeed within tolerance, fail on timeout."""
@@ -128,7 +204,9 @@ class ServoToTarget(ArmLeaf):
                 return Status.FAILURE
             self.feedback_message = f"waiting for a box pose on '{p.box_pose_key}'"
             return Status.RUNNING
-        self._retarget(T_box)
+        if not self._retarget(T_box):
+            return self._unmeasured()
+        self._unmeasured_since = None
         if not self._installed:
             self.install(self._ctl)
             self._installed = True
@@ -144,9 +222,9 @@ class ServoToTarget(ArmLeaf):
             arrived,
             e,
             p.timeout_s,
-            at="at pre-grasp",
-            timeout=f"timeout after {p.timeout_s:.1f} s",
-            moving="servoing",
+            at=f"at pre-grasp (from {self._source()})",
+            timeout=f"timeout after {p.timeout_s:.1f} s (from {self._source()})",
+            moving=f"servoing on {self._source()}",
         )
 
     def terminate(self, new_status: Status) -> None:

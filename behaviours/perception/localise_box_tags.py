@@ -16,7 +16,7 @@ from behaviours.registry import bb_write, register_leaf
 from drivers.interfaces import Camera
 from skills.perception.tag_detector import TagDetector
 from skills.perception.tag_fusion import FusedBoxEstimate, fuse_box_estimates
-from skills.perception.tag_layout import default_box_layout
+from skills.perception.tag_layout import GRASP_FACES, default_box_layout
 from skills.perception.tags import BoxTagEstimate, BoxTagLocaliser, BoxTagLocaliserParams
 
 
@@ -58,6 +58,12 @@ class LocaliseBoxTagsParams(BaseModel):
     grasp_poses_key: str = bb_write(
         "/box/grasp_poses", "palm target per arm in the world, {arm: 4x4} [m]"
     )
+    unseen_faces_key: str = bb_write(
+        "/box/unseen_grasp_faces",
+        "grasp faces (of +y, -y) no camera localised in the latest estimate, as a tuple of face "
+        "names; empty when both were seen and the width between them measured. The palm target "
+        "on an unseen face is placed from the nominal box_extents_m [-]",
+    )
 
     @field_validator("box_extents_m")
     @classmethod
@@ -65,6 +71,11 @@ class LocaliseBoxTagsParams(BaseModel):
         if not all(0.0 < e <= 2.0 for e in v):
             raise ValueError(f"box edge lengths must be in (0, 2] m, got {v}")
         return v
+
+
+def unseen_grasp_faces(est: FusedBoxEstimate) -> tuple[str, ...]:
+    """The grasp faces no camera of ``est`` localised (their palm targets are nominal)."""
+    return tuple(f for f in GRASP_FACES if f not in est.faces_seen)
 
 
 @register_leaf("localise_box_tags", LocaliseBoxTagsParams, category="perception")
@@ -94,6 +105,8 @@ class LocaliseBoxTags(py_trees.behaviour.Behaviour):
         self._bb = self.attach_blackboard_client(name=name)
         self._bb.register_key(params.pose_key, access=py_trees.common.Access.WRITE)
         self._bb.register_key(params.grasp_poses_key, access=py_trees.common.Access.WRITE)
+        if params.unseen_faces_key:
+            self._bb.register_key(params.unseen_faces_key, access=py_trees.common.Access.WRITE)
 
     def setup(self, **kwargs: Any) -> None:
         """Take the cameras, the event view (for the clock) and the metrics sink."""
@@ -143,16 +156,22 @@ class LocaliseBoxTags(py_trees.behaviour.Behaviour):
                 return Status.RUNNING
             return Status.FAILURE
         fused = fuse_box_estimates(found, self._layout, p.palm_standoff_m)
-        self._write(fused)
+        unseen = unseen_grasp_faces(fused)
+        self._write(fused, unseen)
         self._last_found_s = now
         self.feedback_message = (
             f"box at {np.round(fused.T_world_box[:3, 3], 3).tolist()} m from {fused.votes} tags "
             f"on {list(fused.faces_seen)} ({', '.join(fused.cameras)}), "
             f"{fused.reprojection_px:.2f} px"
         )
+        if unseen:
+            self.feedback_message += (
+                f"; grasp face(s) {list(unseen)} unseen: width between the grasp faces is "
+                "nominal, not measured"
+            )
         return Status.RUNNING if p.continuous else Status.SUCCESS
 
-    def _write(self, est: FusedBoxEstimate) -> None:
+    def _write(self, est: FusedBoxEstimate, unseen: tuple[str, ...]) -> None:
         p = self.params
         T_box = read_only_copy(est.T_world_box)
         faces = sorted(est.T_world_palm, key=lambda f: est.T_world_palm[f][1, 3], reverse=True)
@@ -162,6 +181,8 @@ class LocaliseBoxTags(py_trees.behaviour.Behaviour):
         }
         self._bb.set(p.pose_key, T_box)
         self._bb.set(p.grasp_poses_key, palms)
+        if p.unseen_faces_key:
+            self._bb.set(p.unseen_faces_key, unseen)
         self._estimates += 1
         if self._metrics is not None:
             self._metrics.signal(f"{self.name}.box_m", T_box[:3, 3].tolist())

@@ -24,6 +24,7 @@ Example::
 
 from __future__ import annotations
 
+import difflib
 from typing import Literal
 
 import mujoco
@@ -159,7 +160,13 @@ def add_fault_elements(
         )
     for k, stuck in enumerate(faults.stuck_joints):
         if spec.joint(stuck.joint) is None:
-            raise ConfigError(f"faults.stuck_joints[{k}].joint: unknown joint {stuck.joint!r}")
+            joints = [j.name for j in spec.joints if j.type != mujoco.mjtJoint.mjJNT_FREE]
+            close = difflib.get_close_matches(stuck.joint, joints, n=1)
+            hint = f"did you mean '{close[0]}'? " if close else ""
+            raise ConfigError(
+                f"faults.stuck_joints[{k}].joint: unknown joint {stuck.joint!r}; {hint}"
+                f"joints: {', '.join(joints)}"
+            )
         spec.add_equality(
             name=stuck_equality_name(stuck.joint),
             type=mujoco.mjtEq.mjEQ_JOINT,

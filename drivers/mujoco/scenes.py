@@ -30,6 +30,9 @@ hanging from an arm's gripper frame on a point joint, for F/T checks).
 
 from __future__ import annotations
 
+import difflib
+import types
+import typing
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -85,16 +88,76 @@ def parse_options(scene: str, options: Mapping[str, Any]) -> SceneOptions:
     """Validate scene options.
 
     Raises:
-        ConfigError: one line per problem, naming the scene and the option key.
+        ConfigError: one line per problem, naming the scene and the option key; an unknown key
+            lists the known keys at its level (with a "did you mean" when one is close).
     """
     try:
         return SceneOptions.model_validate(dict(options))
     except ValidationError as e:
-        lines = [
-            f"scene {scene}: options.{'.'.join(str(p) for p in err['loc'])}: {err['msg']}"
-            for err in e.errors()
-        ]
+        lines = []
+        for err in e.errors(include_url=False):
+            loc = err["loc"]
+            if err["type"] == "extra_forbidden" and loc:
+                lines.append(f"scene {scene}: {_unknown_option(loc)}")
+            else:
+                lines.append(f"scene {scene}: options.{_dotted(loc)}: {err['msg']}")
         raise ConfigError("\n".join(lines)) from e
+
+
+def _dotted(loc: tuple[int | str, ...]) -> str:
+    """``faults.dropouts[0].sensor`` for a pydantic error location."""
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out
+
+
+def _model_of(annotation: Any) -> type[BaseModel] | None:
+    """The pydantic model inside an annotation (``M``, ``M | None``, ``list[M]``), if any."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    if isinstance(annotation, types.UnionType) or typing.get_origin(annotation) in (
+        typing.Union,
+        list,
+        tuple,
+    ):
+        for arg in typing.get_args(annotation):
+            model = _model_of(arg)
+            if model is not None:
+                return model
+    return None
+
+
+def _unknown_option(loc: tuple[int | str, ...]) -> str:
+    """The message for an unknown key at ``loc``: the known keys at its level, a close match."""
+    model: type[BaseModel] | None = SceneOptions
+    for part in loc[:-1]:
+        if isinstance(part, str) and model is not None and part in model.model_fields:
+            model = _model_of(model.model_fields[part].annotation)
+    key = str(loc[-1])
+    known = list(model.model_fields) if model is not None else []
+    close = difflib.get_close_matches(key, known, n=1)
+    hint = f"did you mean '{close[0]}'? " if close else ""
+    if model is SceneOptions and not close and key in FaultOptions.model_fields:
+        hint = f"did you mean 'faults: {{{key}: ...}}'? "
+    return f"unknown scene option '{_dotted(loc)}'; {hint}known: {', '.join(known)}"
+
+
+def _check_fault_targets(robot: RobotFile, faults: FaultOptions) -> None:
+    """Dropouts must name an F/T sensor or a camera of the robot file.
+
+    Raises:
+        ConfigError: a dropout names an unknown sensor (the message lists the sensors).
+    """
+    sensors = sorted(robot.ft_sensors) + sorted(robot.cameras)
+    for k, dropout in enumerate(faults.dropouts):
+        if dropout.sensor not in sensors:
+            close = difflib.get_close_matches(dropout.sensor, sensors, n=1)
+            hint = f"did you mean '{close[0]}'? " if close else ""
+            raise ConfigError(
+                f"faults.dropouts[{k}].sensor: unknown sensor {dropout.sensor!r}; {hint}"
+                f"sensors (F/T and cameras): {', '.join(sensors) or 'none'}"
+            )
 
 
 @dataclass
@@ -204,6 +267,10 @@ def _make_world(
 ) -> MujocoWorld:
     opts = parse_options(name, options)
     robot = _with_drive_options(load_robot_file(name), opts)
+    try:
+        _check_fault_targets(robot, opts.faults)
+    except ConfigError as e:
+        raise ConfigError(f"scene {name}: {e}") from e
     if robot.description != description.name:
         raise ConfigError(
             f"robot file {name}: description {robot.description!r} is not the scene's "
@@ -220,7 +287,10 @@ def _make_world(
     for cname, cam in robot.cameras.items():
         if cam.frame is None:
             add_camera(spec, cname, cam, description)
-    add_fault_elements(spec, opts.faults, faces)
+    try:
+        add_fault_elements(spec, opts.faults, faces)
+    except ConfigError as e:
+        raise ConfigError(f"scene {name}: {e}") from e
     hook = _hanging_mass(spec, description, robot, opts)
     objects = object_names + ((HANGING_MASS_BODY,) if hook is not None else ())
     return MujocoWorld(

@@ -122,8 +122,63 @@ def test_stuck_joint_stays_put_while_the_others_follow_the_command() -> None:
         np.testing.assert_allclose(dq[4:6], 0.05, atol=2e-3)
 
 
-def test_unknown_fault_target_is_a_config_error() -> None:
-    with pytest.raises(ConfigError, match=r"stuck_joints\[0\].joint"):
+def test_unknown_stuck_joint_names_the_scene_and_lists_the_joints() -> None:
+    with pytest.raises(ConfigError) as e:
         build_world(
-            "torso_dual_arm", seed=0, options={"faults": {"stuck_joints": [{"joint": "elbow"}]}}
+            "torso_dual_arm", seed=0, options={"faults": {"stuck_joints": [{"joint": "nosuch"}]}}
         )
+    message = str(e.value)
+    assert message.startswith(
+        "scene torso_dual_arm: faults.stuck_joints[0].joint: unknown joint 'nosuch'; "
+        "joints: torso_joint_b1, arm_left_joint_1_s, "
+    )
+    assert "arm_right_joint_7_t" in message
+    assert "box" not in message  # the object's free joint is no robot joint
+
+
+def test_dropout_of_an_unknown_sensor_is_an_error_listing_the_sensors() -> None:
+    with pytest.raises(ConfigError) as e:
+        build_world(
+            "torso_dual_arm",
+            seed=0,
+            options={"faults": {"dropouts": [{"sensor": "nosuch", "start_s": 0}]}},
+        )
+    assert str(e.value) == (
+        "scene torso_dual_arm: faults.dropouts[0].sensor: unknown sensor 'nosuch'; "
+        "sensors (F/T and cameras): left_ft, right_ft, left_wrist, right_wrist"
+    )
+
+
+def test_dropout_of_a_misspelt_sensor_suggests_the_close_one() -> None:
+    with pytest.raises(ConfigError, match=r"did you mean 'left_ft'\?"):
+        build_world(
+            "torso_dual_arm", seed=0, options={"faults": {"dropouts": [{"sensor": "lft_ft"}]}}
+        )
+
+
+def test_unknown_nested_fault_key_lists_the_keys_of_its_level() -> None:
+    with pytest.raises(ConfigError) as e:
+        build_world(
+            "torso_dual_arm",
+            seed=0,
+            options={"faults": {"noise": {"q_sd_rad": 1e-3}, "dropouts": [{"sensr": "left_ft"}]}},
+        )
+    lines = str(e.value).splitlines()
+    assert (
+        "scene torso_dual_arm: unknown scene option 'faults.noise.q_sd_rad'; did you mean "
+        "'q_std_rad'? known: q_std_rad, dq_std_rad_s, tau_std_nm, force_std_n, torque_std_nm, "
+        "depth_std_m"
+    ) in lines
+    assert (
+        "scene torso_dual_arm: unknown scene option 'faults.dropouts[0].sensr'; did you mean "
+        "'sensor'? known: start_s, duration_s, sensor"
+    ) in lines
+
+
+def test_unknown_top_level_fault_key_lists_the_fault_kinds() -> None:
+    with pytest.raises(ConfigError) as e:
+        build_world("torso_dual_arm", seed=0, options={"faults": {"dropout": []}})
+    assert str(e.value) == (
+        "scene torso_dual_arm: unknown scene option 'faults.dropout'; did you mean 'dropouts'? "
+        "known: noise, dropouts, latency_s, slip, occluders, stuck_joints"
+    )

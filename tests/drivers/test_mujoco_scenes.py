@@ -98,9 +98,25 @@ def test_two_worlds_with_one_seed_pass_through_identical_states() -> None:
     assert not np.array_equal(a[2], c[2])
 
 
-def test_unknown_option_is_a_config_error_naming_it() -> None:
-    with pytest.raises(ConfigError, match=r"options.dead_tme_s"):
+def test_unknown_option_is_a_config_error_naming_it_with_a_close_match_and_the_known_keys() -> None:
+    with pytest.raises(ConfigError) as e:
         build_world("torso_dual_arm", seed=0, options={"dead_tme_s": 0.1})
+    assert str(e.value) == (
+        "scene torso_dual_arm: unknown scene option 'dead_tme_s'; did you mean 'dead_time_s'? "
+        "known: randomize, dead_time_s, lag_time_constant_s, faults, hanging_mass_kg, "
+        "hanging_mass_arm"
+    )
+
+
+def test_a_fault_key_given_as_a_top_level_option_points_under_faults() -> None:
+    with pytest.raises(ConfigError) as e:
+        build_world("torso_dual_arm", seed=0, options={"latency_s": 0.01})
+    message = str(e.value)
+    assert message.startswith(
+        "scene torso_dual_arm: unknown scene option 'latency_s'; "
+        "did you mean 'faults: {latency_s: ...}'? known: randomize, "
+    )
+    assert "Extra inputs" not in message
 
 
 def test_dead_time_option_is_rejected_for_a_torque_robot() -> None:

@@ -189,3 +189,45 @@ def test_show_and_replay_of_a_directory_that_is_not_a_recording_exit_2_with_one_
     assert capsys.readouterr().err == expected
     assert main(["replay", str(tmp_path)]) == EXIT_CONFIG
     assert capsys.readouterr().err == expected
+
+
+def test_an_unknown_scene_option_exits_2_listing_the_known_options_and_nothing_is_recorded(
+    write: Write, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    tree = write("t.yaml", "root:\n  wait: {duration_s: 0.1}\n")
+    run_dir = tmp_path / "run"
+    argv = ["run", str(tree), "--scene", "torso_dual_arm", "--record", str(run_dir)]
+    code = main([*argv, "--scene-option", "latency_s=0.1"])
+    assert code == EXIT_CONFIG
+    err = capsys.readouterr().err
+    assert err.startswith(
+        "ambidex: error: scene torso_dual_arm: unknown scene option 'latency_s'; "
+        "did you mean 'faults: {latency_s: ...}'? known: randomize, dead_time_s, "
+    )
+    assert "Extra inputs" not in err and len(err.splitlines()) == 1
+    assert main([*argv, "--scene-option", "faults={dropouts: [{sensor: nosuch}]}"]) == EXIT_CONFIG
+    assert capsys.readouterr().err == (
+        "ambidex: error: scene torso_dual_arm: faults.dropouts[0].sensor: unknown sensor "
+        "'nosuch'; sensors (F/T and cameras): left_ft, right_ft, left_wrist, right_wrist\n"
+    )
+    assert not run_dir.exists()
+
+
+def test_a_repeated_scene_option_exits_2_at_its_second_position(
+    write: Write, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    tree = write("t.yaml", "root:\n  wait: {duration_s: 0.1}\n")
+    code = main(
+        [
+            "run", str(tree), "--scene", "torso_dual_arm", "--record", str(tmp_path / "run"),
+            "--scene-option", "faults={latency_s: 0.01}", "--scene-option", "randomize=false",
+            "--scene-option", "faults={noise: {q_std_rad: 0.001}}",
+        ]
+    )  # fmt: skip
+    assert code == EXIT_CONFIG
+    assert capsys.readouterr().err == (
+        "--scene-option:3:1: error: 'faults' is given again (first at --scene-option:1:1); "
+        "give it once, with the values merged into one YAML value, e.g. "
+        "--scene-option 'faults={a: 1, b: 2}'\n"
+    )
+    assert not (tmp_path / "run").exists()

@@ -208,6 +208,14 @@ CASES: list[tuple[str, dict[str, str], list[str]]] = [
         ],
     ),
     (
+        "blackboard_key_read_but_never_written_suggests_the_nearest_written_key",
+        {"t.yaml": "inputs: [/box/pos]\nroot:\n  check_blackboard: {key: /box/pose, value: 1}\n"},
+        [
+            "t.yaml:3:27: error: blackboard key '/box/pose' is read by 'check_blackboard' but "
+            "no node writes it and no tree lists it under 'inputs:'; did you mean '/box/pos'?"
+        ],
+    ),
+    (
         "guard_key_read_but_never_written",
         {
             "t.yaml": "root:\n  eternal_guard:\n    key: /operator/deadman\n"
@@ -275,6 +283,17 @@ def test_set_overrides_are_type_checked_and_must_name_declared_parameters(
         "--set:1:8: error: parameter 'wait_s' expects a number like its default 1.0, got 'later'",
         "--set:2:1: error: tree 't.yaml' has no parameter 'wiat_s'; did you mean 'wait_s'?",
         "--set:3:1: error: expected NAME=VALUE, got 'novalue'",
+    ]
+
+
+def test_a_repeated_set_name_is_an_error_at_its_second_use_saying_to_merge_the_values(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, write: Callable[[str, str], Path]
+) -> None:
+    write("t.yaml", "parameters:\n  wait_s: 1.0\nroot:\n  wait: {duration_s: $wait_s}\n")
+    monkeypatch.chdir(tmp_path)
+    assert _problems(["wait_s=2", "wait_s=3"]) == [
+        "--set:2:1: error: 'wait_s' is given again (first at --set:1:1); give it once, with the "
+        "values merged into one YAML value, e.g. --set 'wait_s={a: 1, b: 2}'",
     ]
 
 

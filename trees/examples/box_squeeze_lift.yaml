@@ -6,10 +6,11 @@
 #   ambidex run trees/examples/box_squeeze_lift.yaml --seed 1
 # (about 26 s of sim time in 3 s of wall time; seeds 0-2 succeed).
 #
-# Pitfall: both servo_to_target leaves read /box/grasp_poses (written by localise_box_tags).
-# Without grasp_poses_key they place the palms from box_extents_m, the nominal 0.2 x 0.3 x 0.2 m,
-# while --seed draws the box's size: on a wider box the palms end inside it and the crush guard
-# trips at the start of the squeeze (about 130 N on seed 1).
+# Note: both servo_to_target leaves place the palms from the measured grasp poses
+# (/box/grasp_poses, written by localise_box_tags, the default of grasp_poses_key) and refuse to
+# close in while a grasp face is unseen. `grasp_poses_key: ''` would use the nominal
+# box_extents_m (0.2 x 0.3 x 0.2 m) instead, while --seed draws the box's size: on a wider box
+# the palms would end inside it and the crush guard trip (about 130 N on seed 1).
 name: box_squeeze_lift
 scene: torso_dual_arm
 parameters:

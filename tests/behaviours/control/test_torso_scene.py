@@ -52,6 +52,7 @@ def scenario():
         "servo",
         ServoToTargetParams(
             box_extents_m=BOX_EXTENTS_M,
+            grasp_poses_key="",  # the harness plays perception with the known box size
             standoff_m=0.001,
             walls=(WallSpec(centre_m=(0.0, 0.0, FLOOR_WALL_Z_M), inward_normal=(0.0, 0.0, 1.0)),),
         ),

@@ -43,6 +43,17 @@ def bb(key: str) -> Any:
     return py_trees.blackboard.Blackboard.get(key)
 
 
+def localise_once(world: World, params: LocaliseBoxTagsParams) -> LocaliseBoxTags:
+    """A localiser ticked once on the world 10 ms in (the occluders are placed by then)."""
+    world.advance(0.01)
+    ctx, bus, _ = context(world)
+    bus.deliver(world.now_s())
+    leaf = LocaliseBoxTags("localise", params)
+    leaf.setup(context=ctx)
+    leaf.tick_once()
+    return leaf
+
+
 def angle_deg(R_a: np.ndarray, R_b: np.ndarray) -> float:
     return float(np.rad2deg(np.arccos(np.clip((np.trace(R_a.T @ R_b) - 1) / 2, -1.0, 1.0))))
 
@@ -78,6 +89,19 @@ def test_two_wrist_cameras_fix_the_box_centre_of_a_randomised_box(seed: int) -> 
     T_true = world.object_pose("box")
     assert np.linalg.norm(bb("/box/pose")[:3, 3] - T_true[:3, 3]) <= 0.002
     assert angle_deg(bb("/box/pose")[:3, :3], T_true[:3, :3]) <= 0.5
+    assert bb("/box/unseen_grasp_faces") == ()
+    world.close()
+
+
+def test_localise_box_tags_reports_an_occluded_grasp_face_as_unseen_with_a_nominal_width() -> None:
+    plate = {"object": "box", "face": "+y", "start_s": 0.0}
+    world = build_world("torso_dual_arm", seed=1, options={"faults": {"occluders": [plate]}})
+    leaf = localise_once(world, LocaliseBoxTagsParams())
+    assert leaf.status == Status.SUCCESS, leaf.feedback_message
+    assert bb("/box/unseen_grasp_faces") == ("+y",)
+    assert "['+y'] unseen" in leaf.feedback_message and "not measured" in leaf.feedback_message
+    palms = bb("/box/grasp_poses")
+    assert np.isclose(abs(palms["left"][1, 3] - palms["right"][1, 3]), 0.30, atol=0.002)
     world.close()
 
 
@@ -86,12 +110,7 @@ def test_localise_box_tags_fails_naming_the_cameras_when_the_faces_are_covered()
         {"object": "box", "face": face, "size_m": 0.22, "distance_m": 0.02} for face in ("+y", "-y")
     ]
     world = world_of("torso_dual_arm", faults={"occluders": plates})
-    world.advance(0.01)
-    ctx, bus, _ = context(world)
-    bus.deliver(world.now_s())
-    leaf = LocaliseBoxTags("localise", LocaliseBoxTagsParams())
-    leaf.setup(context=ctx)
-    leaf.tick_once()
+    leaf = localise_once(world, LocaliseBoxTagsParams())
     assert leaf.status == Status.FAILURE
     for camera in ("'left_wrist'", "'right_wrist'"):
         assert camera in leaf.feedback_message

@@ -49,6 +49,6 @@ root:
                 name: relocalise
                 children:
                   - set_blackboard: {name: enter_relocalise, key: /task/phase, value: relocalise}
-                  - log: {name: log_lost, message: "box lost while approaching: homing to localise it again", level: warning}
+                  - log: {name: log_lost, message: "approach failed (box lost, or a grasp face unseen): homing to localise it again", level: warning}
                   - home: {name: home_to_relocalise}
                   - failure: {name: try_again}
