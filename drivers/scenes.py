@@ -29,6 +29,11 @@ def scene_names() -> list[str]:
     return _SCENES.names()
 
 
+def scene_factories() -> dict[str, SceneFactory]:
+    """A copy of the scene name -> factory table (their docstrings describe the scenes)."""
+    return _SCENES.factories()
+
+
 def build_world(name: str, seed: int = 0, options: Mapping[str, Any] | None = None) -> World:
     """Build the world of scene ``name`` with every random choice drawn from ``seed``.
 

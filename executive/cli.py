@@ -1,4 +1,4 @@
-"""The ``ambidex`` command: validate, show, run, nodes, replay.
+"""The ``ambidex`` command: validate, show, run, nodes, scenes, replay.
 
 Exit codes: 0 success, 1 the tree failed (or was halted), 2 configuration error (nothing ran).
 """
@@ -94,6 +94,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("types", nargs="*", help="only these types")
     p.add_argument("--format", choices=("text", "json", "markdown"), default="text")
 
+    p = sub.add_parser("scenes", help="list scenes, or one scene's arms, frames, objects, options")
+    p.add_argument("names", nargs="*", metavar="NAME", help="describe these scenes")
+    p.add_argument("--format", choices=("text", "json"), default="text")
+
     p = sub.add_parser("replay", help="print a recorded run and draw it at a time")
     p.add_argument("run_dir", type=Path)
     p.add_argument("--at", type=float, metavar="T", help="draw the tree at time T [s]")
@@ -112,6 +116,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "show": _show,
         "run": _run,
         "nodes": _nodes,
+        "scenes": _scenes,
         "replay": _replay,
     }
     try:
@@ -401,6 +406,13 @@ def _nodes(args: argparse.Namespace) -> int:
 
     text = describe(args.types, args.format)
     sys.stdout.write(text)
+    return EXIT_OK
+
+
+def _scenes(args: argparse.Namespace) -> int:
+    from executive.scenedocs import describe_scenes
+
+    sys.stdout.write(describe_scenes(args.names, args.format))
     return EXIT_OK
 
 
