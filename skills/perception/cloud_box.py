@@ -27,10 +27,11 @@ from typing import NamedTuple
 import numpy as np
 
 from ambidex.errors import SkillError
-from skills.perception.clusters import cluster_points, remove_outliers, voxel_downsample
+from skills.perception.clusters import voxel_downsample
 from skills.perception.depth_cloud import crop_box, depth_to_points, transform_points
-from skills.perception.plane import PlaneFit, fit_support_plane, to_o3d
+from skills.perception.plane import PlaneFit, to_o3d
 from skills.perception.stopwatch import StageTimer
+from skills.perception.tabletop import TabletopParams, segment_tabletop
 
 PREMISES = (
     "homogeneous density: the centroid is the centre of mass",
@@ -327,16 +328,17 @@ class CloudBoxEstimator:
                 f"{p.workspace_upper_m} m",
                 clock.stages_ms,
             )
-        plane = fit_support_plane(
-            pts, up, p.plane_distance_m, p.plane_iterations, max_tilt_rad=p.rest_angle_rad
+        tabletop = TabletopParams(
+            up,
+            p.plane_distance_m,
+            p.plane_iterations,
+            p.rest_angle_rad,
+            p.outlier_neighbours,
+            p.outlier_std_ratio,
+            p.cluster_eps_m,
+            p.cluster_min_points,
         )
-        if plane is not None:
-            pts = pts[~plane.inliers & (plane.signed_distance_m(pts) > 0)]
-        clock.lap("plane")
-        pts = remove_outliers(pts, p.outlier_neighbours, p.outlier_std_ratio)
-        clock.lap("outliers")
-        clusters = cluster_points(pts, p.cluster_eps_m, p.cluster_min_points)
-        clock.lap("dbscan")
+        pts, clusters, plane = segment_tabletop(pts, tabletop, clock)
         if not clusters or len(clusters[0]) < p.min_object_points:
             size = len(clusters[0]) if clusters else 0
             return BoxNotFound(

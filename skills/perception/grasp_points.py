@@ -37,10 +37,11 @@ from typing import NamedTuple
 import numpy as np
 
 from ambidex.errors import SkillError
-from skills.perception.clusters import cluster_points, remove_outliers, voxel_downsample
+from skills.perception.clusters import voxel_downsample
 from skills.perception.depth_cloud import crop_box, depth_to_points, transform_points
-from skills.perception.plane import PlaneFit, fit_support_plane, to_o3d
+from skills.perception.plane import PlaneFit, to_o3d
 from skills.perception.stopwatch import StageTimer
+from skills.perception.tabletop import TabletopParams, segment_tabletop
 
 
 @dataclass(frozen=True)
@@ -388,16 +389,17 @@ class GraspPointRanker:
         timer.lap("voxel")
         if len(pts) < p.min_object_points:
             return Segmentation([], None)
-        table = fit_support_plane(
-            pts, up, p.plane_distance_m, p.plane_iterations, max_tilt_rad=np.deg2rad(20.0)
+        tabletop = TabletopParams(
+            up,
+            p.plane_distance_m,
+            p.plane_iterations,
+            np.deg2rad(20.0),
+            p.outlier_neighbours,
+            p.outlier_std_ratio,
+            p.cluster_eps_m,
+            p.cluster_min_points,
         )
-        if table is not None:
-            pts = pts[~table.inliers & (table.signed_distance_m(pts) > 0)]
-        timer.lap("plane")
-        pts = remove_outliers(pts, p.outlier_neighbours, p.outlier_std_ratio)
-        timer.lap("outliers")
-        clusters = cluster_points(pts, p.cluster_eps_m, p.cluster_min_points)
-        timer.lap("dbscan")
+        pts, clusters, table = segment_tabletop(pts, tabletop, timer)
         return Segmentation([pts[c] for c in clusters if len(c) >= p.min_object_points], table)
 
     def grasp_object(
