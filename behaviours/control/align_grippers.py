@@ -7,7 +7,7 @@ from py_trees.common import Status
 from pydantic import Field
 
 from ambidex.errors import BehaviourError
-from behaviours.control.common import ArmLeaf, DlsLeafParams, frames_by_role, is_reset, make_dls
+from behaviours.control.common import ArmLeaf, DlsLeafParams, frames_by_role, make_dls
 from behaviours.registry import register_leaf
 from skills.control.alignment import aligned_gripper_targets, palm_misalignment_rad
 
@@ -54,9 +54,7 @@ class AlignGrippers(ArmLeaf):
         self.feedback_message = f"aligning: {np.rad2deg(err):.2f} deg"
         return Status.RUNNING
 
-    def terminate(self, new_status: Status) -> None:
+    def halt(self, new_status: Status) -> None:
         """Stop where the set point is."""
-        if is_reset(self, new_status):
-            return
         if hasattr(self, "_ctl"):
             self._ctl.hold_setpoints()

@@ -112,20 +112,6 @@ def full_configuration(world: World, model: RobotModel) -> np.ndarray:
     return q
 
 
-def is_reset(leaf: py_trees.behaviour.Behaviour, new_status: py_trees.common.Status) -> bool:
-    """Whether ``terminate(new_status)`` only clears a leaf that is not running.
-
-    A composite re-entered or passed over clears its finished children with
-    ``stop(INVALID)``; that is no halt, and a leaf that commanded its safe state (or handed its
-    controller on) when it finished must not command the arm again then: another leaf drives it.
-    Inside ``terminate`` the leaf's ``status`` is still the one before the stop.
-    """
-    return (
-        new_status is py_trees.common.Status.INVALID
-        and leaf.status is not py_trees.common.Status.RUNNING
-    )
-
-
 def installed(arm: Arm) -> object | None:
     """The controller driving exactly this arm now, if the driver tells (None otherwise)."""
     return arm.controller

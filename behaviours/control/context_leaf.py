@@ -4,7 +4,9 @@
 takes the :class:`~behaviours.context.LeafContext` and hands it to :meth:`take_drivers`, where a
 subclass picks its driver handles (an arm, several arms, a gripper, the world). ``ctx`` raises an
 error naming the leaf when it is ticked before ``setup``. ``start_clock`` / ``elapsed_s`` measure
-an activation on the run's clock (for timeouts).
+an activation on the run's clock (for timeouts). ``terminate`` calls :meth:`halt` except when a
+composite only resets a finished leaf, so a leaf's safe-state command never overrides the
+controller a later leaf installed.
 """
 
 from __future__ import annotations
@@ -12,9 +14,21 @@ from __future__ import annotations
 from typing import Any
 
 import py_trees
+from py_trees.common import Status
 
 from ambidex.errors import BehaviourError
 from behaviours.context import LeafContext, context_from_kwargs
+
+
+def is_reset(leaf: py_trees.behaviour.Behaviour, new_status: Status) -> bool:
+    """Whether ``terminate(new_status)`` only clears a leaf that is not running.
+
+    A composite re-entered or passed over clears its finished children with
+    ``stop(INVALID)``; that is no halt, and a leaf that commanded its safe state (or handed its
+    controller on) when it finished must not command the arm again then: another leaf drives it.
+    Inside ``terminate`` the leaf's ``status`` is still the one before the stop.
+    """
+    return new_status is Status.INVALID and leaf.status is not Status.RUNNING
 
 
 class ContextLeaf(py_trees.behaviour.Behaviour):
@@ -44,6 +58,18 @@ class ContextLeaf(py_trees.behaviour.Behaviour):
         if self._ctx is None:
             raise BehaviourError(f"{self.name}: ticked before setup()")
         return self._ctx
+
+    def terminate(self, new_status: Status) -> None:
+        """Command the safe state through :meth:`halt`, unless the leaf is only being reset."""
+        if not is_reset(self, new_status):
+            self.halt(new_status)
+
+    def halt(self, new_status: Status) -> None:
+        """Leave the arm in a safe state when running work stops (override; the base: none).
+
+        Called for success, failure and a halt of a running leaf; never for the ``stop(INVALID)``
+        with which a composite clears a finished child (see :func:`is_reset`).
+        """
 
     def start_clock(self) -> None:
         """Remember when this activation started (call from ``initialise``)."""

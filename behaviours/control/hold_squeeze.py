@@ -7,7 +7,7 @@ import math
 from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
 
-from behaviours.control.common import ArmLeaf, installed_dls, is_reset
+from behaviours.control.common import ArmLeaf, installed_dls
 from behaviours.registry import register_leaf
 from skills.control.dls import TaskSpaceDls
 
@@ -43,10 +43,8 @@ class HoldSqueeze(ArmLeaf):
         self.feedback_message = f"holding at {f:.2f} N (desired {self.params.force_n:.1f} N)"
         return Status.RUNNING
 
-    def terminate(self, new_status: Status) -> None:
+    def halt(self, new_status: Status) -> None:
         """Freeze the set points where they are (zero squeeze increment)."""
-        if is_reset(self, new_status):
-            return
         ctl = getattr(self, "_ctl", None)
         if ctl is not None:
             ctl.hold_setpoints()

@@ -26,7 +26,6 @@ from behaviours.control.common import (
     HybridLeafParams,
     contact_pose,
     hybrid_for,
-    is_reset,
 )
 from behaviours.control.reach_contacts import track_plan
 from behaviours.registry import register_leaf
@@ -150,10 +149,10 @@ class HybridSqueeze(ArmsLeaf):
         self.feedback_message = f"squeezing: {np.round(forces, 1).tolist()} N"
         return Status.RUNNING
 
-    def terminate(self, new_status: Status) -> None:
+    def halt(self, new_status: Status) -> None:
         """On failure or halt: hold each tip where it is with the force loop off (on success,
         and on a reset after the leaf finished, the squeeze keeps running)."""
-        if new_status is Status.SUCCESS or is_reset(self, new_status):
+        if new_status is Status.SUCCESS:
             return
         for arm, ctl in zip(self._arms, self._ctls, strict=False):
             ctl.set_force(self.params.force_n, enabled=False)

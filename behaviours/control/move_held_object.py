@@ -23,7 +23,7 @@ from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
 
 from ambidex.errors import BehaviourError
-from behaviours.control.common import ArmLeaf, installed_dls, is_reset, pose_from_value
+from behaviours.control.common import ArmLeaf, installed_dls, pose_from_value
 from behaviours.registry import bb_read, register_leaf
 from skills.control.dls import TaskSpaceDls
 from skills.control.grasp import palm_midpoint_frame
@@ -202,10 +202,8 @@ class MoveHeldObject(ArmLeaf):
                 },
             )
 
-    def terminate(self, new_status: Status) -> None:
+    def halt(self, new_status: Status) -> None:
         """Stop the box where it is, squeeze frozen; the bare DLS stays installed."""
-        if is_reset(self, new_status):
-            return
         if self._ctx is not None:
             self._report()
         if self._ctl is not None and getattr(self, "_smoother", None) is not None:

@@ -8,7 +8,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from ambidex.errors import BehaviourError
 from ambidex.servo import CommandMode
-from behaviours.control.common import ArmLeaf, is_reset
+from behaviours.control.common import ArmLeaf
 from behaviours.registry import register_leaf
 from skills.planning.jerk_limited import JerkLimits, JointTrajectoryController
 
@@ -84,10 +84,8 @@ class _JointMotion(ArmLeaf):
         self.feedback_message = f"moving, max joint error {err:.3f} rad"
         return Status.RUNNING
 
-    def terminate(self, new_status: Status) -> None:
+    def halt(self, new_status: Status) -> None:
         """Hold the measured position."""
-        if is_reset(self, new_status):
-            return
         if self._arm is not None and new_status is not Status.SUCCESS:
             self._arm.hold()
 

@@ -21,7 +21,7 @@ from pydantic import Field
 from ambidex.errors import BehaviourError
 from ambidex.servo import CommandMode
 from behaviours.context import LeafContext
-from behaviours.control.common import ArmLeaf, DlsLeafParams, is_reset, make_dls, pose_from_value
+from behaviours.control.common import ArmLeaf, DlsLeafParams, make_dls, pose_from_value
 from behaviours.registry import bb_read, register_leaf
 from skills.control.hybrid import HybridForceImpedance, HybridParams
 from skills.control.orientation import matrix_from_rotation_vector, pose_distance
@@ -181,10 +181,8 @@ class MoveToPose(ArmLeaf):
             arrived, e, p.timeout_s, at="at pose", timeout="timeout", moving="moving"
         )
 
-    def terminate(self, new_status: Status) -> None:
+    def halt(self, new_status: Status) -> None:
         """Keep the tracking controller at its target on success, else hold the arm (a reset
         after the leaf finished commands nothing: a later leaf may drive the arm now)."""
-        if is_reset(self, new_status):
-            return
         if self._arm is not None and new_status is not Status.SUCCESS:
             self._arm.hold()

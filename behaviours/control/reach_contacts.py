@@ -25,7 +25,6 @@ from behaviours.control.common import (
     HybridLeafParams,
     contact_pose,
     hybrid_for,
-    is_reset,
 )
 from behaviours.registry import register_leaf
 from skills.control.hybrid import HybridForceImpedance, StatusLog
@@ -137,11 +136,9 @@ class ReachContacts(ArmsLeaf):
         self.feedback_message = f"reaching ({max(errors) * 1000:.0f} mm to go)"
         return Status.RUNNING
 
-    def terminate(self, new_status: Status) -> None:
+    def halt(self, new_status: Status) -> None:
         """Leave each arm on its impedance controller at its current target (no plan); report
         how the tips tracked the plans. A reset after the leaf finished commands nothing."""
-        if is_reset(self, new_status):
-            return
         ctls = getattr(self, "_ctls", [])
         for arm, (ctl, _, _) in zip(self._arms, ctls, strict=False):
             ctl.set_target(

@@ -10,7 +10,6 @@ from behaviours.control.common import (
     DlsLeafParams,
     frames_by_role,
     installed_dls,
-    is_reset,
     make_dls,
 )
 from behaviours.registry import register_leaf
@@ -88,9 +87,7 @@ class Release(ArmLeaf):
             },
         )
 
-    def terminate(self, new_status: Status) -> None:
+    def halt(self, new_status: Status) -> None:
         """Stop where the set point is."""
-        if is_reset(self, new_status):
-            return
         if hasattr(self, "_ctl"):
             self._ctl.hold_setpoints()

@@ -28,7 +28,6 @@ from behaviours.control.common import (
     ArmLeaf,
     DlsLeafParams,
     frames_by_role,
-    is_reset,
     make_dls,
     pose_from_value,
 )
@@ -227,9 +226,7 @@ class ServoToTarget(ArmLeaf):
             moving=f"servoing on {self._source()}",
         )
 
-    def terminate(self, new_status: Status) -> None:
+    def halt(self, new_status: Status) -> None:
         """Stop where the set point is (the DLS stays installed, holding its targets)."""
-        if is_reset(self, new_status):
-            return
         if getattr(self, "_installed", False):
             self._ctl.hold_setpoints()

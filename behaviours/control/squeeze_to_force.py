@@ -20,7 +20,6 @@ from behaviours.control.common import (
     DlsLeafParams,
     frames_by_role,
     installed_dls,
-    is_reset,
     make_dls,
 )
 from behaviours.registry import register_leaf
@@ -122,9 +121,7 @@ class SqueezeToForce(ArmLeaf):
         self.feedback_message = f"squeezing: {f:.2f} N of {p.force_n:.1f} N"
         return Status.RUNNING
 
-    def terminate(self, new_status: Status) -> None:
+    def halt(self, new_status: Status) -> None:
         """On success keep regulating; otherwise freeze the set points (zero squeeze increment)."""
-        if is_reset(self, new_status):
-            return
         if hasattr(self, "_ctl") and new_status is not Status.SUCCESS:
             self._ctl.hold_setpoints()

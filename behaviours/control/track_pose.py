@@ -125,9 +125,9 @@ class TrackPose(ArmLeaf):
         self.feedback_message = f"{state}: {e_p * 1000:.1f} mm, {self._retargets} retargets"
         return Status.RUNNING
 
-    def terminate(self, new_status: Status) -> None:
-        """Hold the arm where it is (only when it was tracking: a parent resetting the finished
-        leaf must not override the controller a later leaf installed)."""
+    def halt(self, new_status: Status) -> None:
+        """Hold the arm where it is, only when it was tracking (a leaf that ends on its first
+        tick has not moved the arm, and a later leaf may drive it)."""
         if self._arm is not None and self.status is Status.RUNNING:
             self._arm.hold()
             if self._ctx is not None:
