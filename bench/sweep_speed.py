@@ -42,6 +42,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from executive.run_arguments import RunArguments
 from executive.sweep import SweepSpec, default_workers, run_sweep
 from executive.sweep_trial import TrialRow
 from executive.sweep_truth import derive_truth_metrics
@@ -65,14 +66,11 @@ def _sweep(
     if out.exists():
         shutil.rmtree(out)
     spec = SweepSpec(
-        tree=TREE,
+        RunArguments(tree=TREE, events=EVENTS, max_time_s=max_time_s, cwd=str(ROOT)),
         seeds=tuple(seeds),
         out_dir=out,
-        events=EVENTS,
-        max_time_s=max_time_s,
         workers=workers,
         trial_timeout_s=TRIAL_TIMEOUT_S,
-        cwd=str(ROOT),
         warm=mode == "warm",
     )
     wall0, cpu0 = time.perf_counter(), time.process_time()

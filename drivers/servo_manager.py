@@ -59,6 +59,7 @@ from drivers.interfaces import JointIO, Measurement
 from drivers.session_handles import LocalControllerHandle, LocalMonitorHandle
 from skills.control.kinds import build_session
 from skills.control.kinds.hold import HoldParams, HoldSession
+from skills.control.kinds.hybrid import load_compiled as load_hybrid_kernel
 from skills.control.monitor import ArmSensing, ArmSignals, MonitorEvaluator, build_evaluator
 
 _DRIVING = (SessionState.OPEN, SessionState.RUNNING, SessionState.FROZEN)
@@ -139,6 +140,8 @@ class ServoManager:
         if io.lifecycle == "unconfigured":
             io.configure()
         self._measurement: Measurement | None = None  # read at the first step (or on demand)
+        if CommandMode.TORQUE in io.supported_modes:
+            load_hybrid_kernel()  # at start-up, not at the first hybrid session's open
         if activate:
             self.activate()
 
@@ -527,50 +530,57 @@ class ServoManager:
         takes the stamp: its trip is latched until reset (``MonitorEvaluator.evaluate``).
         """
         stamp = m.stamp_s
-        arm_inputs: dict[
-            tuple[tuple[str, ...], tuple[str, ...]], tuple[ServoInput, dict[str, float | None]]
-        ] = {}
-        arm_statuses: dict[frozenset[str], tuple[ServoStatus, ...]] = {}
+        # per (joints, F/T sensors, reads snapshots): the signals all such monitors share
+        shared: dict[tuple[tuple[str, ...], tuple[str, ...], bool], ArmSignals] = {}
         for mon in list(self._monitors.values()):
             ev = mon.evaluator
             if ev.trip is not None:  # latched: a later step changes nothing but the stamp
                 ev.stamp_s = stamp
                 continue
-            statuses: tuple[ServoStatus, ...] = ()
-            if ev.needs_statuses:
-                cached = arm_statuses.get(mon.joints)
-                if cached is None:
-                    cached = tuple(
+            needs = ev.needs_statuses
+            key = (mon.sensing.joint_names, mon.sensing.ft_sensors, needs)
+            signals = shared.get(key)
+            if signals is None:
+                statuses: tuple[ServoStatus, ...] = ()
+                if needs:
+                    statuses = tuple(
                         self._monitor_status(s)
                         for s in self._active
                         if not mon.joints.isdisjoint(s.joints)
                     )
-                    if all(st.state is not SessionState.FAILED for st in cached):
-                        arm_statuses[mon.joints] = cached  # (a failed snapshot: rebuild)
-                statuses = cached
-            names = mon.sensing.joint_names
-            key = (names, mon.sensing.ft_sensors)
-            shared = arm_inputs.get(key)
-            if shared is None:
-                i = mon.index
-                inp = ServoInput(
-                    stamp,
-                    self.dt_s,
-                    names,
-                    m.q[i],
-                    m.dq[i],
-                    m.tau[i],
-                    m.tau_commanded[i],
-                    m.wrenches,
-                )
-                forces: dict[str, float | None] = {}
-                for name in mon.sensing.ft_sensors:
-                    w = m.wrenches.get(name)
-                    forces[name] = (
-                        None if w is None else math.sqrt(w[0] ** 2 + w[1] ** 2 + w[2] ** 2)
-                    )
-                shared = arm_inputs[key] = (inp, forces)
-            ev.evaluate(ArmSignals(shared[0], statuses, shared[1]))
+                other = shared.get((key[0], key[1], not needs))
+                if other is not None:
+                    signals = ArmSignals(other.inp, statuses, other.measured_forces_n)
+                else:
+                    signals = self._arm_signals(m, mon, statuses)
+                if all(st.state is not SessionState.FAILED for st in statuses):
+                    shared[key] = signals  # (a failed snapshot: rebuild for the next monitor)
+            ev.evaluate(signals)
+
+    def _arm_signals(
+        self, m: Measurement, mon: _Monitor, statuses: tuple[ServoStatus, ...]
+    ) -> ArmSignals:
+        """One step's signals of a monitor's arm: its joints and its F/T sensors' forces."""
+        i = mon.index
+        inp = ServoInput(
+            m.stamp_s,
+            self.dt_s,
+            mon.sensing.joint_names,
+            m.q[i],
+            m.dq[i],
+            m.tau[i],
+            m.tau_commanded[i],
+            m.wrenches,
+        )
+        forces: dict[str, float | None] = {}
+        for name in mon.sensing.ft_sensors:
+            w = m.wrenches.get(name)
+            if w is None:
+                forces[name] = None
+            else:
+                fx, fy, fz = w[:3].tolist()
+                forces[name] = math.sqrt(fx * fx + fy * fy + fz * fz)
+        return ArmSignals(inp, statuses, forces)
 
     def _monitor_status(self, s: _Session) -> ServoStatus:
         """The status monitors read: the full snapshot when built, else the kind's cheaper

@@ -157,6 +157,7 @@ class ImpedanceDrive:
         self._modes: np.ndarray | None = None
         self._masks = (self._last_modes == _POS, self._last_modes == _VEL, self._last_modes == _TRQ)
         self._all_torque = False
+        self._no_velocity = True
 
     @property
     def target(self) -> np.ndarray:
@@ -177,11 +178,22 @@ class ImpedanceDrive:
             self._modes_now = modes.copy()
             self._masks = (modes == _POS, modes == _VEL, modes == _TRQ)
             self._all_torque = bool(self._masks[2].all())
-        if self._all_torque and self._last_modes is self._modes_now:
+            self._no_velocity = not self._masks[1].any()
+        steady = self._last_modes is self._modes_now  # no joint changed mode this period
+        if steady and self._all_torque:
             # every joint in torque mode since the previous period: the general case below
             # gives target = q and tau = values (clipped), computed directly
             self._target = np.array(q, dtype=float)
             self._tau = np.minimum(np.maximum(values, self._tau_min), self._tau_max)
+            self._data.ctrl[self._ctrl] = self._tau
+            return
+        if steady and self._no_velocity:
+            # position and torque joints only (e.g. one arm squeezing, the other holding): the
+            # general case's arithmetic per joint, with its no-op selections left out
+            trq = self._masks[2]
+            self._target = np.where(trq, q, values)
+            tau = np.where(trq, values, self._K * (self._target - q) + self._D * (0.0 - dq))
+            self._tau = np.minimum(np.maximum(tau, self._tau_min), self._tau_max)
             self._data.ctrl[self._ctrl] = self._tau
             return
         pos, vel, trq = self._masks

@@ -34,19 +34,15 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
-from scipy.linalg.lapack import dposv as _posv
-from scipy.linalg.lapack import dsyevd as _syevd
 
 from ambidex.errors import SkillError
 from ambidex.servo import CommandMode, ServoInput
-from skills.control.identity import identity
 from skills.control.observer import MomentumObserver, ObserverParams
 from skills.control.orientation import skew
-from skills.kinematics.model import DynamicsTerms
 
 
 class DynamicsModel(Protocol):
@@ -56,9 +52,11 @@ class DynamicsModel(Protocol):
     def neutral(self) -> np.ndarray: ...
     def frame_pose(self, q: np.ndarray, frame: str) -> np.ndarray: ...
     def with_frame(self, name: str, frame: str, T_frame_new: np.ndarray) -> DynamicsModel: ...
-    def dynamics_terms(
-        self, q: np.ndarray, dq: np.ndarray, frames: Sequence[str] = (), gravity: bool = True
-    ) -> DynamicsTerms: ...
+    def frame_id(self, frame: str) -> int: ...
+    def gravity(self, q: np.ndarray) -> np.ndarray: ...
+    def servo_terms(
+        self, q: np.ndarray, dq: np.ndarray, frame_id: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]: ...
 
 
 class HybridParams(BaseModel):
@@ -126,7 +124,8 @@ class HybridParams(BaseModel):
 
 
 def cosine_step(s: float) -> float:
-    """0 for s <= 0, 1 for s >= 1, ``1/2 (1 - cos(pi s))`` between."""
+    """0 for s <= 0, 1 for s >= 1, ``1/2 (1 - cos(pi s))`` between (the servo step runs the
+    compiled copy, ``skills.control.hybrid_kernel.cosine_step``)."""
     s = min(1.0, max(0.0, s))
     return 0.5 * (1.0 - math.cos(math.pi * s))
 
@@ -148,8 +147,7 @@ def shift_jacobian(J_tip: np.ndarray, r_world: np.ndarray) -> np.ndarray:
     return J
 
 
-@dataclass(frozen=True)
-class TaskInertia:
+class TaskInertia(NamedTuple):
     """Task-space quantities of one configuration (slowly varying; refreshed every few steps).
 
     Attributes:
@@ -169,32 +167,27 @@ def task_inertia(M: np.ndarray, J: np.ndarray, regularisation: float = 1e-6) -> 
     """Cartesian inertia, its square root, the null-space projector and ``(J^T)^+``.
 
     Args:
-        M: joint-space mass matrix (n, n), symmetric positive definite.
+        M: joint-space mass matrix (n, n), symmetric positive definite (its upper triangle
+            is read).
         J: task Jacobian (6, n) (``J_cr``, eq. 1).
         regularisation: ``mu`` added to ``J M^-1 J^T`` so a singular J keeps Lambda finite.
 
-    One eigendecomposition of ``Lambda^-1`` gives both ``Lambda`` and ``Lambda^1/2``; the two
-    SPD solves go through Cholesky (LAPACK ``posv``) and the eigendecomposition through LAPACK
-    ``syevd`` on the lower triangle, what ``numpy.linalg.eigh`` calls, without its wrapper's
-    Python overhead.
+    The compiled :func:`skills.control.hybrid_kernel.task_inertia_into` (one eigendecomposition
+    of ``Lambda^-1`` gives both ``Lambda`` and ``Lambda^1/2``; the SPD solves by Cholesky), as
+    the controller's servo step runs it.
+
+    Raises:
+        SkillError: M is not positive definite.
     """
-    _, Minv_Jt, info = _posv(M, J.T)
-    if info != 0:
-        raise SkillError(f"hybrid: the mass matrix is not positive definite (LAPACK info {info})")
-    A = J.dot(Minv_Jt)
-    A.flat[::7] += regularisation
-    w, V, info = _syevd(A, lower=1, overwrite_a=1)
-    if info != 0:
-        raise SkillError(f"hybrid: J M^-1 J^T has no eigendecomposition (LAPACK info {info})")
-    Lam = (V / w).dot(V.T)
-    Lam_sqrt = (V / np.sqrt(w)).dot(V.T)
-    N = identity(M.shape[0]) - J.T.dot(Lam.dot(Minv_Jt.T))
-    JJt = J.dot(J.T)
-    JJt.flat[::7] += 1e-8
-    _, J_pinv_t, info = _posv(JJt, J)
-    if info != 0:
-        J_pinv_t = np.linalg.solve(JJt, J)
-    return TaskInertia(Lam, Lam_sqrt, N, J_pinv_t)
+    from skills.control.hybrid_kernel import task_inertia_into  # numba: on first use
+
+    n = M.shape[0]
+    out = TaskInertia(np.empty((6, 6)), np.empty((6, 6)), np.empty((n, n)), np.empty((6, n)))
+    M = np.ascontiguousarray(M, dtype=float)
+    J = np.ascontiguousarray(J, dtype=float)
+    if not task_inertia_into(M, J, regularisation, *out):
+        raise SkillError("hybrid: the mass matrix is not positive definite")
+    return out
 
 
 def impedance_wrench(
@@ -209,10 +202,10 @@ def impedance_wrench(
 ) -> list[float]:
     """``F_imp = -K_C e - D_C v`` (eq. 2-6) as 6 floats: force [N] then torque [N m], world axes.
 
-    ``R diag(k_t, k_t, k_z) R^T = k_t I + (k_z - k_t) z z^T`` (``z`` the tip's z axis, the third
-    column of R), so ``K_C`` and ``K_C^1/2`` act on a vector through dot products with ``z``;
-    ``D_C v = zeta (A K^1/2 v + K^1/2 A v)`` with ``A = Lambda^1/2`` (symmetric). On plain
-    floats: at servo rate a small numpy operation costs more than this arithmetic.
+    The compiled :func:`skills.control.hybrid_kernel.impedance_into` the servo step runs:
+    ``R diag(k_t, k_t, k_z) R^T = k_t I + (k_z - k_t) z z^T`` (``z`` the tip's z axis, the
+    third column of R), so ``K_C`` and ``K_C^1/2`` act on a vector through dot products with
+    ``z``; ``D_C v = zeta (A K^1/2 v + K^1/2 A v)`` with ``A = Lambda^1/2`` (symmetric).
 
     Args:
         inertia_sqrt: ``Lambda^1/2`` (6, 6). v: twist error (6,) [m/s, rad/s].
@@ -220,36 +213,22 @@ def impedance_wrench(
         k_t_k_z: stiffness across and along z [N/m]. k_r: rotational stiffness [N m/rad].
         zeta: damping ratio [1].
     """
-    k_t, k_z = k_t_k_z
-    s_t, s_r = math.sqrt(k_t), math.sqrt(k_r)
-    c = math.sqrt(k_z) - s_t
-    zx, zy, zz = z
-    v0, v1, v2, v3, v4, v5 = v.tolist()
-    cz = c * (zx * v0 + zy * v1 + zz * v2)
-    # A [v, K^1/2 v] in one product, as rows [v; K^1/2 v] A (A is symmetric)
-    (a0, a1, a2, a3, a4, a5), (b0, b1, b2, b3, b4, b5) = (
-        np.array(
-            [
-                *(v0, v1, v2, v3, v4, v5),
-                *(s_t * v0 + cz * zx, s_t * v1 + cz * zy, s_t * v2 + cz * zz),
-                *(s_r * v3, s_r * v4, s_r * v5),
-            ]
-        )
-        .reshape(2, 6)
-        .dot(inertia_sqrt)
-        .tolist()
+    from skills.control.hybrid_kernel import impedance_into  # numba: on first use
+
+    F = np.empty(6)
+    impedance_into(
+        np.ascontiguousarray(inertia_sqrt, dtype=float),
+        np.ascontiguousarray(v, dtype=float),
+        np.array(e_p, dtype=float),
+        np.array(e_o, dtype=float),
+        np.array(z, dtype=float),
+        float(k_t_k_z[0]),
+        float(k_t_k_z[1]),
+        float(k_r),
+        float(zeta),
+        F,
     )
-    ca = c * (zx * a0 + zy * a1 + zz * a2)
-    ex, ey, ez = e_p
-    ce = (k_z - k_t) * (zx * ex + zy * ey + zz * ez)
-    return [
-        -zeta * (b0 + s_t * a0 + ca * zx) - (k_t * ex + ce * zx),
-        -zeta * (b1 + s_t * a1 + ca * zy) - (k_t * ey + ce * zy),
-        -zeta * (b2 + s_t * a2 + ca * zz) - (k_t * ez + ce * zz),
-        -zeta * (b3 + s_r * a3) - k_r * e_o[0],
-        -zeta * (b4 + s_r * a4) - k_r * e_o[1],
-        -zeta * (b5 + s_r * a5) - k_r * e_o[2],
-    ]
+    return F.tolist()
 
 
 @dataclass
@@ -266,6 +245,8 @@ class HybridStatus:
         frame_positions_m: the point of interest's position [m] (for workspace guards).
         tip_rotation: the tip frame's orientation (3, 3), world (the point's orientation).
         orientation_error_rad: angle of ``R R_d^T``, the point's turn from its target [rad].
+        point_pose: the point of interest's pose (4x4), world [m], read-only; the array
+            ``frame_positions_m`` and ``tip_rotation`` are views of (fresh every step).
     """
 
     stamp_s: float = float("nan")
@@ -279,6 +260,7 @@ class HybridStatus:
     frame_positions_m: tuple[np.ndarray, ...] = ()
     tip_rotation: np.ndarray | None = None
     orientation_error_rad: float = float("nan")
+    point_pose: np.ndarray | None = None
 
 
 class HybridForceImpedance:
@@ -299,6 +281,12 @@ class HybridForceImpedance:
         tip_frame: the tip frame (z axis pointing out of the tip, into the object).
         params: controller parameters.
         """
+        # the compiled step, imported here: importing numba and loading the machine code costs
+        # about a CPU-second, which processes that import this module without running a
+        # hybrid controller (every tree load) do not pay
+        from skills.control import hybrid_kernel
+
+        self._kernel = hybrid_kernel
         self.params = params or HybridParams()
         self._model = model
         self._idx = model.joint_index(tuple(joint_names))
@@ -318,22 +306,24 @@ class HybridForceImpedance:
             T_tip_point[:3, 3] = self._r_tip
             self._tip = f"{tip_frame}_point_of_interest"
             self._model = model.with_frame(self._tip, tip_frame, T_tip_point)
-        self._tip_frames = (self._tip,)
+        self._fid = self._model.frame_id(self._tip)
         self._in_order = bool(np.array_equal(self._idx, np.arange(self._n)))
         self._target: np.ndarray | None = None
-        self._target_rows: list[list[float]] | None = None  # _target.tolist()
         self._target_velocity = np.zeros(6)
-        self._target_moving = False  # whether _target_velocity is nonzero
-        self._contact: np.ndarray | None = None
+        self._contact = np.full(3, np.nan)  # NaN: the target's position
         self._force_n = self.params.force_n
         self._force_enabled = True
-        self._integral_n = 0.0
-        self._last_ef: float | None = None
+        self._force_state = np.zeros(len(hybrid_kernel.FORCE_STATE))
         self._q_null: np.ndarray | None = None
         self._steps = 0
-        self._inertia = TaskInertia(np.eye(6), np.eye(6), np.eye(self._n), np.zeros((6, self._n)))
-        self._nullspace_map = (np.zeros((self._n, 2 * self._n)), np.zeros(self._n))
-        self.observer = MomentumObserver(self._n, self.params.observer)
+        n = self._n
+        self._inertia = TaskInertia(np.eye(6), np.eye(6), np.eye(n), np.zeros((6, n)))
+        p = self.params
+        self._gains = np.array([getattr(p, name) for name in hybrid_kernel.GAINS], dtype=float)
+        self._gravity = p.gravity_compensation
+        self._no_gravity = np.zeros(n)
+        self._status_values = np.zeros(len(hybrid_kernel.STATUS_FIELDS))
+        self.observer = MomentumObserver(n, p.observer)
         self.status = HybridStatus()
 
     def set_target(self, T_world_point: np.ndarray, velocity_m_s: np.ndarray | None = None) -> None:
@@ -348,20 +338,19 @@ class HybridForceImpedance:
         if T.shape != (4, 4):
             raise SkillError(f"hybrid: target must be a 4x4 pose, got shape {T.shape}")
         if velocity_m_s is None:
-            self._target_velocity[:] = 0.0
-            self._target_moving = False
+            self._target_velocity[:3] = 0.0
         else:
             v = np.asarray(velocity_m_s, dtype=float)
             if v.shape != (3,) or not all(map(math.isfinite, v.tolist())):
                 raise SkillError(f"hybrid: target velocity must be 3 finite values, got {v!r}")
             self._target_velocity[:3] = v
-            self._target_moving = True
         self._target = T
-        self._target_rows = T.tolist()
 
     def set_contact(self, point_world_m: np.ndarray | None) -> None:
         """Pin the contact point rho_frc measures from (world, [m]); None: the target's position."""
-        self._contact = None if point_world_m is None else np.array(point_world_m, dtype=float)
+        self._contact = (
+            np.full(3, np.nan) if point_world_m is None else np.array(point_world_m, dtype=float)
+        )
 
     @property
     def target(self) -> np.ndarray | None:
@@ -385,7 +374,7 @@ class HybridForceImpedance:
         self._force_n = float(force_n)
         self._force_enabled = bool(enabled)
         if not enabled:
-            self._integral_n = 0.0
+            self._force_state[0] = 0.0  # the integral
 
     def point_pose(self, q: np.ndarray) -> np.ndarray:
         """Pose of the point of interest at arm configuration ``q``."""
@@ -396,111 +385,78 @@ class HybridForceImpedance:
         qf[self._idx] = q
         return qf
 
-    def _nullspace_torque_map(self, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(W, c)`` with ``W [q; dq] + c = N (-k_n (q - q_null) - d_n dq)`` (n x 2n, n)."""
-        p = self.params
-        W = np.concatenate((-p.nullspace_stiffness_nm_rad * N, -p.nullspace_damping_nms_rad * N), 1)
-        q_null = self._q_null if self._q_null is not None else np.zeros(self._n)
-        return W, p.nullspace_stiffness_nm_rad * N.dot(q_null)
-
     def step(self, inp: ServoInput) -> np.ndarray:
-        """One servo period: joint torques [N m] in ``inp.joint_names`` order."""
-        p = self.params
+        """One servo period: joint torques [N m] in ``inp.joint_names`` order.
+
+        Pinocchio gives M, C, the point's pose and ``J_cr`` (eq. 1); the compiled
+        :func:`skills.control.hybrid_kernel.hybrid_step` does the rest of the step.
+        """
+        n = self._n
         if self._in_order:
             q = np.asarray(inp.q, dtype=float)
             dq = np.asarray(inp.dq, dtype=float)
             tau_prev = np.asarray(inp.tau_commanded, dtype=float)
         else:
-            q, dq, tau_prev = (np.empty(self._n) for _ in range(3))
+            q, dq, tau_prev = (np.empty(n) for _ in range(3))
             q[self._idx], dq[self._idx], tau_prev[self._idx] = inp.q, inp.dq, inp.tau_commanded
-        gravity = p.gravity_compensation
+        if q.shape != (n,) or dq.shape != (n,) or tau_prev.shape != (n,):
+            raise SkillError(
+                f"hybrid: q, dq and tau_commanded must have shape ({n},), got "
+                f"{q.shape}, {dq.shape}, {tau_prev.shape}"
+            )
+        U, C, T, J = self._model.servo_terms(q, dq, self._fid)
         # the drive adds g itself (gravity_compensation False): neither the command nor the
         # observer needs g (the observer's tau - g is then the commanded torque)
-        terms = self._model.dynamics_terms(q, dq, self._tip_frames, gravity=gravity)
-        M, g = terms.mass_matrix, terms.gravity
-        T_tip = terms.kinematics.poses[0]
-        R = T_tip[:3, :3]  # the point's pose: the tip's axes at the point
-        (r00, r01, r02, px), (r10, r11, r12, py), (r20, r21, r22, pz), _ = T_tip.tolist()
-        zx, zy, zz = r02, r12, r22  # the tip's z axis
-        x = T_tip[:3, 3]
-        J = terms.kinematics.jacobian  # J_cr (eq. 1), (6, n)
-        tau_net = tau_prev if g is None else tau_prev - g
-        r = self.observer.update_net(M, terms.coriolis, dq, tau_net, inp.dt_s)
+        g = self._model.gravity(q) if self._gravity else self._no_gravity
         if self._target is None:
             self._target = np.eye(4)
-            self._target[:3, :3] = R
-            self._target[:3, 3] = x
+            self._target[:3] = T[:3]
         if self._q_null is None:
-            self._q_null = q.copy()
-        if self._target_rows is None:
-            self._target_rows = self._target.tolist()
-        # R R_d^T on floats (its entries e_ij = row i of R . row j of R_d)
-        (d00, d01, d02, dx), (d10, d11, d12, dy), (d20, d21, d22, dz), _ = self._target_rows
-        e00 = r00 * d00 + r01 * d01 + r02 * d02
-        e11 = r10 * d10 + r11 * d11 + r12 * d12
-        e22 = r20 * d20 + r21 * d21 + r22 * d22
-        e_o = (
-            0.5 * ((r20 * d10 + r21 * d11 + r22 * d12) - (r10 * d20 + r11 * d21 + r12 * d22)),
-            0.5 * ((r00 * d20 + r01 * d21 + r02 * d22) - (r20 * d00 + r21 * d01 + r22 * d02)),
-            0.5 * ((r10 * d00 + r11 * d01 + r12 * d02) - (r00 * d10 + r01 * d11 + r02 * d12)),
-        )
-        z_t = (zx, zy, zz)
-        e_p = (ex, ey, ez) = (px - dx, py - dy, pz - dz)
-        dist = math.sqrt(ex * ex + ey * ey + ez * ez)
-        r_imp = (
-            rho_imp(abs(ex * zx + ey * zy + ez * zz), p.delta_imp_m) if self._force_enabled else 1.0
-        )
-        if self._contact is None:
-            d_contact = dist
-        else:
-            cx, cy, cz = self._contact.tolist()
-            d_contact = math.sqrt((px - cx) ** 2 + (py - cy) ** 2 + (pz - cz) ** 2)
-        r_frc = rho_frc(d_contact, p.delta_frc_m) if self._force_enabled else 0.0
-        if self._steps % p.inertia_update_steps == 0:
-            self._inertia = task_inertia(M, J)
-            self._nullspace_map = self._nullspace_torque_map(self._inertia.nullspace)
+            self._q_null = np.array(q, dtype=float)
+        refresh = self._steps % self.params.inertia_update_steps == 0
         self._steps += 1
-        inertia = self._inertia
-        wrench = inertia.jacobian_pinv_t.dot(r)  # the observer's contact wrench, eq. 10
-        v = J.dot(dq)
-        if self._target_moving:
-            v -= self._target_velocity
-        F = impedance_wrench(
-            inertia.inertia_sqrt,
-            v,
-            e_p,
-            e_o,
-            z_t,
-            (p.translational_stiffness_n_m, r_imp * p.translational_stiffness_n_m),
-            p.rotational_stiffness_nm_rad,
-            p.damping_ratio,
-        )
-        wx, wy, wz, _, _, _ = wrench.tolist()
-        f_contact = -(wx * zx + wy * zy + wz * zz)
-        f_cmd = 0.0
-        if r_frc > 0.0:
-            ef = self._force_n - f_contact
-            lim = p.integral_limit_n
-            self._integral_n = min(lim, max(-lim, self._integral_n + p.ki * r_frc * ef * inp.dt_s))
-            d_ef = 0.0 if self._last_ef is None else (ef - self._last_ef) / inp.dt_s
-            self._last_ef = ef
-            f_cmd = r_frc * (self._force_n + p.kp * ef + self._integral_n + p.kd * d_ef)
-        else:
-            self._last_ef = None
-        F[0] += f_cmd * zx
-        F[1] += f_cmd * zy
-        F[2] += f_cmd * zz
-        # J^T F + N (-k_n (q - q_null) - d_n dq), the null-space part as W [q; dq] + c
-        W, c = self._nullspace_map
-        tau = np.dot(F, J) + W.dot(np.concatenate((q, dq))) + c
-        if g is not None:
-            tau += g
+        status = self._status_values
+        try:
+            tau, wrench = self._kernel.hybrid_step(
+                U,
+                C,
+                T,
+                J,
+                q,
+                dq,
+                tau_prev,
+                g,
+                inp.dt_s,
+                self.observer.params.gain_per_s,
+                self.observer.state,
+                self._target,
+                self._target_velocity,
+                self._contact,
+                self._q_null,
+                self._gains,
+                self._force_n,
+                self._force_enabled,
+                refresh,
+                *self._inertia,
+                self._force_state,
+                status,
+            )
+        except ValueError as e:
+            raise SkillError(str(e)) from e
         st = self.status
-        st.stamp_s, st.rho_imp, st.rho_frc = inp.stamp_s, r_imp, r_frc
-        st.contact_force_n, st.wrench_ext, st.position_error_m = f_contact, wrench, dist
-        st.force_command_n = f_cmd
-        st.contact_distance_m = d_contact
-        st.frame_positions_m = (x,)  # a fresh array every step
-        st.tip_rotation = R
-        st.orientation_error_rad = math.acos(min(1.0, max(-1.0, 0.5 * (e00 + e11 + e22 - 1.0))))
+        (
+            st.rho_imp,
+            st.rho_frc,
+            st.contact_force_n,
+            st.position_error_m,
+            st.contact_distance_m,
+            st.force_command_n,
+            st.orientation_error_rad,
+        ) = status.tolist()
+        st.stamp_s = inp.stamp_s
+        st.wrench_ext = wrench
+        T.flags.writeable = False  # fresh every step; the status hands out views of it
+        st.point_pose = T
+        st.frame_positions_m = (T[:3, 3],)
+        st.tip_rotation = T[:3, :3]
         return tau if self._in_order else tau[self._idx]

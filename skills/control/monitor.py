@@ -288,14 +288,20 @@ class JointLimitEvaluator(MonitorEvaluator):
         lo, hi = spec.workspace_lower_m, spec.workspace_upper_m
         self._ws = None if lo is None or hi is None else (np.array(lo), np.array(hi))
         self.needs_statuses = self._ws is not None
+        # per joint (lower, upper) as floats: at servo rate, a loop over a few floats costs
+        # less than the four numpy calls of a vector comparison
+        self._bounds = tuple(zip(self._lo.tolist(), self._hi.tolist(), strict=True))
 
     def _check(self, signals: ArmSignals) -> None:
         inp = signals.inp
         q = inp.q
-        outside = (q < self._lo) | (q > self._hi)
-        if outside.any():
-            bad = np.flatnonzero(outside)
-            k = int(bad[0])
+        bad = [
+            k
+            for k, (x, (lo_k, hi_k)) in enumerate(zip(q.tolist(), self._bounds, strict=True))
+            if x < lo_k or x > hi_k
+        ]
+        if bad:
+            k = bad[0]
             limit = self._lo[k] if q[k] < self._lo[k] else self._hi[k]
             self._latch(
                 "joint_limit",

@@ -51,25 +51,26 @@ def contact_force(J_tip: np.ndarray, tau_ext: np.ndarray, rcond: float = 1e-4) -
 class MomentumObserver:
     """Discrete-time generalized momentum observer (eq. 10), Euler-integrated per servo step.
 
-    Internally ``p(0) + integral`` is kept as one running sum (one vector operation less per
-    step; equal to the two terms to rounding).
+    Internally ``p(0) + integral`` is kept as one running sum (equal to the two terms to
+    rounding). The arithmetic is :func:`skills.control.hybrid_kernel.momentum_update`, the
+    same compiled function the hybrid controller's servo step runs on :attr:`state`.
     """
 
     def __init__(self, n_joints: int, params: ObserverParams | None = None) -> None:
         self.params = params or ObserverParams()
         self._n = int(n_joints)
-        self._base: np.ndarray | None = None  # p(0) + integral_0^t (tau + C^T dq - g + r) ds
-        self._r = np.zeros(self._n)
+        self.state = np.zeros(2 * self._n + 1)
+        """``[base (n), r (n), started]``, updated in place by every step (see
+        ``momentum_update``); all zeros: not started."""
 
     @property
     def residual(self) -> np.ndarray:
         """The latest external-torque estimate r [N m], shape (n,) (a copy)."""
-        return self._r.copy()
+        return self.state[self._n : 2 * self._n].copy()
 
     def reset(self) -> None:
         """Restart: the next update takes the current momentum as p(0)."""
-        self._base = None
-        self._r = np.zeros(self._n)
+        self.state[:] = 0.0
 
     def update(
         self,
@@ -83,14 +84,14 @@ class MomentumObserver:
         """One step with the motor torque ``tau`` applied over the last period; returns r.
 
         Args:
-            M: mass matrix (n, n). C: Coriolis matrix (n, n), pinocchio's factorisation.
-            g: gravity torque (n,). dq: joint velocities (n,). tau: motor torque (n,) [N m].
-            dt_s: step [s].
+            M: mass matrix (n, n) (its upper triangle is read). C: Coriolis matrix (n, n),
+                pinocchio's factorisation. g: gravity torque (n,). dq: joint velocities (n,).
+                tau: motor torque (n,) [N m]. dt_s: step [s].
 
         Returns:
             r [N m], a fresh array (never written by the observer afterwards).
         """
-        return self.update_net(M, C, dq, tau - g, dt_s)
+        return self.update_net(M, C, dq, np.asarray(tau, dtype=float) - g, dt_s)
 
     def update_net(
         self, M: np.ndarray, C: np.ndarray, dq: np.ndarray, tau_net: np.ndarray, dt_s: float
@@ -100,16 +101,15 @@ class MomentumObserver:
         A drive that adds g(q) to the commanded torque itself makes ``tau_net`` the commanded
         torque: the controller then needs no g at all.
         """
-        p = M.dot(dq)
-        if self._base is None:
-            self._base = p.copy()
-            return self._r.copy()
-        step = dq.dot(C)  # C^T dq; in place from here (fresh arrays, fewer allocations)
-        step += tau_net
-        step += self._r
-        step *= dt_s
-        self._base += step
-        p -= self._base
-        p *= self.params.gain_per_s
-        self._r = p
-        return p
+        from skills.control.hybrid_kernel import momentum_update  # numba: on first use
+
+        momentum_update(
+            np.asarray(M, dtype=float),
+            np.asarray(C, dtype=float),
+            np.asarray(dq, dtype=float),
+            np.asarray(tau_net, dtype=float),
+            float(dt_s),
+            self.params.gain_per_s,
+            self.state,
+        )
+        return self.residual

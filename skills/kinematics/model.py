@@ -391,6 +391,23 @@ class RobotModel:
         g = np.array(pin.computeGeneralizedGravity(model, data, q)) if gravity else None
         return DynamicsTerms(M, C, g, kin)
 
+    def servo_terms(
+        self, q: np.ndarray, dq: np.ndarray, frame_id: int
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(M_upper, C, T, J)`` at ``(q, dq)`` for a servo-rate caller: four pinocchio calls.
+
+        ``M_upper`` is ``crba``'s output (world convention), whose upper triangle is M's (the
+        lower one is not filled); ``C`` the Coriolis matrix; ``T`` the pose (4x4) and ``J`` the
+        world-aligned Jacobian (6, nv) of the frame ``frame_id`` (:meth:`frame_id`). Fresh
+        arrays. The shapes of ``q`` and ``dq`` are the caller's to check once (pinocchio
+        raises on a wrong size); :meth:`dynamics_terms` is the checked, symmetric form.
+        """
+        model, data = self._model, self._data
+        U = pin.crba(model, data, q, _WORLD_CONVENTION)
+        C = pin.computeCoriolisMatrix(model, data, q, dq)  # also oMi and J at q
+        T = _frame_placement(model, data, frame_id).homogeneous
+        return U, C, T, pin.getFrameJacobian(model, data, frame_id, _WORLD_ALIGNED)
+
     def with_frame(self, name: str, frame: str, T_frame_new: np.ndarray) -> RobotModel:
         """A copy of this model with one more named frame, rigidly attached to ``frame``.
 

@@ -139,7 +139,6 @@ class HybridSession:
         self._goal: np.ndarray | None = None
         self._goal_limits = (params.smoothing.linear, params.smoothing.angular)
         self._finished = True
-        self._point: np.ndarray | None = None  # the point of interest at the latest step
 
     @property
     def controller(self) -> HybridForceImpedance:
@@ -170,9 +169,7 @@ class HybridSession:
             self._ctl.set_target(self._smoother.update())
             if self._smoother.finished:
                 self._finished = True
-        tau = self._ctl.step(inp)
-        self._point = None
-        return tau
+        return self._ctl.step(inp)
 
     def _stop_motion(self) -> None:
         self._plan = None
@@ -274,16 +271,8 @@ class HybridSession:
             self._ctl.set_target(target)
 
     def _point_pose(self) -> np.ndarray | None:
-        """The point of interest at the latest step (None before the first step)."""
-        if self._point is None:
-            st = self._ctl.status
-            if not st.frame_positions_m or st.tip_rotation is None:
-                return None
-            T = np.eye(4)
-            T[:3, :3] = st.tip_rotation
-            T[:3, 3] = st.frame_positions_m[0]
-            self._point = _read_only(T)
-        return self._point
+        """The point of interest at the latest step, read-only (None before the first step)."""
+        return self._ctl.status.point_pose
 
     def snapshot(
         self, session: str, arm: str, state: SessionState, lifecycle: Lifecycle
@@ -345,6 +334,16 @@ class HybridSession:
             squeeze_force_n=force,
             frame_poses=(point,),
         )
+
+
+def load_compiled() -> None:
+    """Load the hybrid law's compiled servo step (``skills.control.hybrid_kernel``) now.
+
+    A session's controller imports it when it is built (importing numba and loading the
+    machine code costs about a CPU-second per process); a driver that will run hybrid sessions
+    calls this at its start-up so that the first session opened inside a task does not pay it.
+    """
+    import skills.control.hybrid_kernel  # noqa: F401
 
 
 @register_kind(KIND, HybridSessionParams)
