@@ -172,8 +172,9 @@ class EmgEventSource:
             if x.shape[0] == 0:
                 continue
             chain.next_stamp_s = stamp_s + x.shape[0] / chain.rate_hz
-            bad = np.flatnonzero(~np.all(np.isfinite(x), axis=1))
-            if bad.size:
+            finite = np.isfinite(x)
+            bad = np.flatnonzero(~finite.all(axis=1)) if not finite.all() else None
+            if bad is not None:
                 cut = int(bad[-1]) + 1
                 self.invalid_samples += cut
                 logger.warning(

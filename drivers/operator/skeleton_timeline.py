@@ -75,6 +75,11 @@ class ScriptedSkeletonSource:
     seed: int = 0
     _next: int = field(default=0, init=False)
     _rng: np.random.Generator = field(init=False)
+    _pairs: dict[int, tuple[tuple[str, ...], np.ndarray, np.ndarray]] = field(
+        default_factory=dict, init=False
+    )
+    """Per keyframe index i: the joint names of keyframe i and, stacked (n, 3) in that order,
+    its positions and those of keyframe i + 1 (its own where i + 1 lacks a joint)."""
 
     def __post_init__(self) -> None:
         if not self.keyframes:
@@ -102,12 +107,22 @@ class ScriptedSkeletonSource:
             w = (t_s - a.t_s) / (b.t_s - a.t_s) if b.t_s > a.t_s else 1.0
         if a.lost:
             return None
-        joints = {
-            name: (1.0 - w) * a.joints_m[name] + w * b.joints_m.get(name, a.joints_m[name])
-            for name in a.joints_m
-        }
+        names, A, B = self._pair(i, a, b)
+        # one interpolation of the stacked joints (the same arithmetic per joint); rows as joints
+        joints = dict(zip(names, (1.0 - w) * A + w * B, strict=True))
         conf = a.confidence if b.lost else (1.0 - w) * a.confidence + w * b.confidence
         return SkeletonFrame(t_s, joints, dict.fromkeys(joints, conf))
+
+    def _pair(
+        self, i: int, a: SkeletonKeyframe, b: SkeletonKeyframe
+    ) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+        pair = self._pairs.get(i)
+        if pair is None:
+            names = tuple(a.joints_m)
+            A = np.array([a.joints_m[n] for n in names], dtype=float).reshape(-1, 3)
+            B = np.array([b.joints_m.get(n, a.joints_m[n]) for n in names], dtype=float)
+            pair = self._pairs[i] = (names, A, B.reshape(-1, 3))
+        return pair
 
     def read(self, now_s: float) -> list[SkeletonFrame]:
         """Every frame due since the last call, up to ``now_s`` [s], oldest first."""
@@ -121,7 +136,8 @@ class ScriptedSkeletonSource:
             if self.noise_m > 0:
                 names = sorted(frame.joints_m)
                 noise = self._rng.normal(0.0, self.noise_m, size=(len(names), 3))
-                joints = {n: frame.joints_m[n] + noise[k] for k, n in enumerate(names)}
+                stacked = np.array([frame.joints_m[n] for n in names]).reshape(-1, 3)
+                joints = dict(zip(names, stacked + noise, strict=True))
                 frame = SkeletonFrame(t, joints, frame.confidence)
             frames.append(frame)
         return frames

@@ -285,6 +285,18 @@ class TaskSpaceDls:
                 all_frames.append(f)
         self._kin = _StepKinematics(model, all_frames, len(self._frames))
         self._damping_eye = self.params.damping * identity(6 * k)
+        # the representation map blockdiag(I, J_rep_1, I, J_rep_2, ...) (6k x 6k): the position
+        # blocks stay identity, each step writes the J_rep entries (flat indices below) in one go
+        self._rep_map = np.eye(6 * k)
+        self._rep_flat = self._rep_map.reshape(-1)
+        self._rep_index = np.array(
+            [
+                (6 * i + 3 + r) * 6 * k + 6 * i + 3 + c
+                for i in range(k)
+                for r in range(3)
+                for c in range(3)
+            ]
+        )
         self._targets_rows: list[list[list[float]]] = []  # the targets' .tolist()
         self._targets_rows_of: list[np.ndarray] | None = None  # the list they were made of
 
@@ -437,7 +449,10 @@ class TaskSpaceDls:
         if offsets is not None:
             self._last_shifts = offsets
         b, J_reps = self._task_error(poses, self._targets, offsets)
-        dq = _solve_rates(analytic_jacobian(J, J_reps), b, self._damping_eye)  # eq. 3
+        rep_flat = self._rep_flat
+        rep_flat[self._rep_index] = J_reps
+        # J_a = blockdiag(I, J_rep, ...) J: analytic_jacobian in one product
+        dq = _solve_rates(self._rep_map.dot(J), b, self._damping_eye)  # eq. 3
         for pot in self._potentials:
             term = pot.compute(qf, kin)
             if term.value > 0.0:
@@ -445,15 +460,17 @@ class TaskSpaceDls:
         # the poses are fresh arrays of this step's kinematics record: their columns need no copy
         self.status.frame_poses = tuple(poses)
         v_max = self.params.max_joint_speed_rad_s
-        return np.minimum(np.maximum(dq, -v_max), v_max)
+        np.maximum(dq, -v_max, out=dq)
+        return np.minimum(dq, v_max, out=dq)
 
     def _task_error(
         self,
         poses: Sequence[np.ndarray],
         targets: list[np.ndarray],
         offsets: list[tuple[float, float, float]] | None,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """``-K e`` (6 k,) and the ``J_rep`` blocks (k, 3, 3); fills the status errors.
+    ) -> tuple[np.ndarray, list[float]]:
+        """``-K e`` (6 k,) and the ``J_rep`` blocks' entries (9 k, row-major per frame); fills
+        the status errors.
 
         :func:`pose_error` per frame against the (squeeze-shifted) target, on plain floats
         (a small numpy operation costs more than its arithmetic at servo rate): ``R R_d^T``
@@ -479,23 +496,23 @@ class TaskSpaceDls:
             if dist > max_e:
                 scale = max_e / dist
                 dx, dy, dz = dx * scale, dy * scale, dz * scale
-            Re = [
-                [
+            Re = (
+                (
                     r00 * d00 + r01 * d01 + r02 * d02,
                     r00 * d10 + r01 * d11 + r02 * d12,
                     r00 * d20 + r01 * d21 + r02 * d22,
-                ],
-                [
+                ),
+                (
                     r10 * d00 + r11 * d01 + r12 * d02,
                     r10 * d10 + r11 * d11 + r12 * d12,
                     r10 * d20 + r11 * d21 + r12 * d22,
-                ],
-                [
+                ),
+                (
                     r20 * d00 + r21 * d01 + r22 * d02,
                     r20 * d10 + r21 * d11 + r22 * d12,
                     r20 * d20 + r21 * d21 + r22 * d22,
-                ],
-            ]
+                ),
+            )
             eta, ex, ey, ez = quaternion_wxyz(Re)
             b += (-kp * dx, -kp * dy, -kp * dz, -ko * ex, -ko * ey, -ko * ez)
             hx, hy, hz, h = 0.5 * ex, 0.5 * ey, 0.5 * ez, 0.5 * eta
@@ -504,16 +521,19 @@ class TaskSpaceDls:
             ang_err.append(2.0 * math.asin(min(1.0, math.sqrt(ex * ex + ey * ey + ez * ez))))
         self.status.position_error_m = tuple(pos_err)
         self.status.orientation_error_rad = tuple(ang_err)
-        return np.array(b), np.array(J_reps).reshape(len(poses), 3, 3)
+        return np.array(b), J_reps
 
     def step(self, inp: ServoInput) -> np.ndarray:
         """One servo period: integrate the rates into the joint set point [rad]."""
         if self._q_cmd is None:
             self._q_cmd = np.array(inp.q, dtype=float)
         self.status.stamp_s = inp.stamp_s
-        dq = self.compute_rates(self._q_cmd, inp)
-        self._q_cmd = np.minimum(np.maximum(self._q_cmd + dq * inp.dt_s, self._q_min), self._q_max)
-        return self._q_cmd.copy()
+        q = self.compute_rates(self._q_cmd, inp)
+        q *= inp.dt_s
+        q += self._q_cmd
+        np.maximum(q, self._q_min, out=q)
+        self._q_cmd = np.minimum(q, self._q_max, out=q)
+        return q.copy()
 
     def _squeeze_offsets(
         self, qf: np.ndarray, inp: ServoInput | None

@@ -12,6 +12,7 @@ so the analytic Jacobian of the task ``[p; eps]`` is ``[J_v; J_rep J_omega]``.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -19,8 +20,9 @@ import numpy as np
 from ambidex.errors import SkillError
 
 
-def quaternion_wxyz(r: list[list[float]]) -> tuple[float, float, float, float]:
-    """Shepperd's method on a nested-list rotation (plain floats: this runs every servo step)."""
+def quaternion_wxyz(r: Sequence[Sequence[float]]) -> tuple[float, float, float, float]:
+    """Shepperd's method on a nested-sequence rotation (plain floats: this runs every servo
+    step)."""
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r
     tr = r00 + r11 + r22
     if tr > 0.0:
@@ -105,14 +107,33 @@ def rotation_vector(R: np.ndarray) -> np.ndarray:
     return 2.0 * np.arctan2(s, q[0]) * q[1:] / s
 
 
-def matrix_from_rotation_vector(r: np.ndarray) -> np.ndarray:
-    """Rotation matrix of an axis-angle vector [rad] (Rodrigues)."""
-    r = np.asarray(r, dtype=float)
-    angle = float(np.linalg.norm(r))
+def rodrigues_rows(
+    rx: float, ry: float, rz: float
+) -> tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]:
+    """Rows of the rotation matrix of the axis-angle vector ``(rx, ry, rz)`` [rad], on floats.
+
+    ``R = I + sin(a) K + (1 - cos(a)) K^2`` with ``K = [r / a]x`` (Rodrigues), ``K^2 = u u^T - I``
+    written out; ``I + [r]x`` below 1e-12 rad. A smoother converts its rotation vector every
+    servo step: this costs a fraction of the same formula on 3x3 arrays.
+    """
+    angle = math.sqrt(rx * rx + ry * ry + rz * rz)
     if angle < 1e-12:
-        return np.eye(3) + skew(r)
-    K = skew(r / angle)
-    return np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * (K @ K)
+        return ((1.0, -rz, ry), (rz, 1.0, -rx), (-ry, rx, 1.0))
+    x, y, z = rx / angle, ry / angle, rz / angle
+    s, c1 = math.sin(angle), 1.0 - math.cos(angle)
+    sx, sy, sz = s * x, s * y, s * z
+    cxy, cxz, cyz = c1 * x * y, c1 * x * z, c1 * y * z
+    return (
+        (1.0 - c1 * (y * y + z * z), cxy - sz, cxz + sy),
+        (cxy + sz, 1.0 - c1 * (x * x + z * z), cyz - sx),
+        (cxz - sy, cyz + sx, 1.0 - c1 * (x * x + y * y)),
+    )
+
+
+def matrix_from_rotation_vector(r: np.ndarray) -> np.ndarray:
+    """Rotation matrix of an axis-angle vector [rad] (Rodrigues, :func:`rodrigues_rows`)."""
+    rx, ry, rz = np.asarray(r, dtype=float).reshape(3).tolist()
+    return np.array(rodrigues_rows(rx, ry, rz))
 
 
 class PoseDistance(NamedTuple):

@@ -25,6 +25,7 @@ import numpy as np
 
 from ambidex.errors import SkillError
 from skills.operator.skeleton import Skeleton
+from skills.operator.vec3 import norm
 
 _SEGMENTS: Mapping[str, tuple[tuple[str, str], ...]] = {
     "shoulder_width_m": (("left_shoulder", "right_shoulder"),),
@@ -98,7 +99,7 @@ def _length(sk: Skeleton, pairs: tuple[tuple[str, str], ...], side: str) -> floa
         pa, pb = sk.joints_m.get(a), sk.joints_m.get(b)
         if pa is None or pb is None:
             return None
-        total += float(np.linalg.norm(pa - pb))
+        total += norm(pa - pb)
     return total
 
 

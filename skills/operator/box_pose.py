@@ -10,12 +10,17 @@ workspace box and rate-limited; when the hands are not tracked the last command 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from ambidex.errors import SkillError
+from skills.control.orientation import matrix_from_rotation_vector, rotation_vector
+from skills.operator.vec3 import cross, norm
+
+_X, _Y = np.eye(3)[0], np.eye(3)[1]
+"""The operator frame's x and y axes: the roll references after up and the last z."""
 
 
 def _vec3(value: object, name: str) -> np.ndarray:
@@ -97,17 +102,17 @@ def compute_box_pose_operator(
         SkillError: coincident hands, or a reference parallel to the ray.
     """
     ray = np.asarray(left_hand_m, float) - np.asarray(right_hand_m, float)
-    n = float(np.linalg.norm(ray))
+    n = norm(ray)
     if n < 1e-9:
         raise SkillError("hands coincide: the hand-to-hand ray is undefined")
     y = ray / n
     z = np.asarray(z_reference, float) - float(np.asarray(z_reference, float) @ y) * y
-    nz = float(np.linalg.norm(z))
+    nz = norm(z)
     if nz < 1e-9:
         raise SkillError("the roll reference is parallel to the hand-to-hand ray")
     z = z / nz
     T = np.eye(4)
-    T[:3, 0] = np.cross(y, z)
+    T[:3, 0] = cross(y, z)
     T[:3, 1] = y
     T[:3, 2] = z
     T[:3, 3] = 0.5 * (np.asarray(left_hand_m, float) + np.asarray(right_hand_m, float))
@@ -193,16 +198,16 @@ class BoxPoseCommander:
         if (
             left_hand_m is None
             or right_hand_m is None
-            or not (np.all(np.isfinite(left_hand_m)) and np.all(np.isfinite(right_hand_m)))
-            or not np.isfinite(stamp_s)
+            or not (np.isfinite(left_hand_m).all() and np.isfinite(right_hand_m).all())
+            or not math.isfinite(stamp_s)
             or not confidence >= p.min_hand_confidence
-            or float(np.linalg.norm(np.subtract(left_hand_m, right_hand_m))) < p.min_hand_distance_m
+            or norm(np.subtract(left_hand_m, right_hand_m)) < p.min_hand_distance_m
         ):
             return self._hold()
         ray = np.subtract(left_hand_m, right_hand_m)
-        ray = ray / np.linalg.norm(ray)
-        up = p.up_operator / np.linalg.norm(p.up_operator)
-        candidates = (up, self._z_operator, np.eye(3)[0], np.eye(3)[1])
+        ray = ray / norm(ray)
+        up = p.up_operator / norm(p.up_operator)
+        candidates = (up, self._z_operator, _X, _Y)
         z_ref = next(c for c in candidates if abs(float(ray @ c)) <= p.max_ray_up_cos)
         T_op = compute_box_pose_operator(left_hand_m, right_hand_m, z_ref)
         self._z_operator = T_op[:3, 2].copy()
@@ -228,14 +233,15 @@ def _rate_limit(
     T = np.array(T_to, dtype=float)
     limited = False
     dp = T_to[:3, 3] - T_from[:3, 3]
-    dist = float(np.linalg.norm(dp))
+    dist = norm(dp)
     if dist > max_step_m:
         T[:3, 3] = T_from[:3, 3] + dp * (max_step_m / dist)
         limited = True
-    rotvec = Rotation.from_matrix(T_from[:3, :3].T @ T_to[:3, :3]).as_rotvec()
-    angle = float(np.linalg.norm(rotvec))
+    # skills.control.orientation, not scipy's Rotation: 50x cheaper per 30 Hz frame
+    rotvec = rotation_vector(T_from[:3, :3].T @ T_to[:3, :3])
+    angle = norm(rotvec)
     if angle > max_step_rad:
-        step = Rotation.from_rotvec(rotvec * (max_step_rad / angle)).as_matrix()
+        step = matrix_from_rotation_vector(rotvec * (max_step_rad / angle))
         T[:3, :3] = T_from[:3, :3] @ step
         limited = True
     return T, limited

@@ -132,6 +132,7 @@ class ContractionDetector:
         self._span = np.array(
             [th.weak_flexion - th.rest_flexor, th.weak_extension - th.rest_extensor]
         )
+        self._strong_span = th.strong_flexion - th.weak_flexion
         self._smooth_n = p.samples(p.smooth_s)
         self._stride = p.samples(DECISION_PERIOD_S)
         self.contractions = 0
@@ -144,8 +145,10 @@ class ContractionDetector:
         self.phase = Phase.REST
         self._since = 0.0  # start of the current phase condition [s]
         self._onset_s = 0.0
-        self._sum = np.zeros(2)
-        self._sum_activity = np.zeros(2)
+        # running sums over the contraction (flexor, extensor), on floats: the detector decides
+        # every 4 ms and a numpy operation on two values costs more than the arithmetic
+        self._sum = [0.0, 0.0]
+        self._sum_activity = [0.0, 0.0]
         self._count = 0
         self._strong_since: float | None = None
         self._below_since: float | None = None
@@ -173,7 +176,7 @@ class ContractionDetector:
             raise SkillError(f"detector needs an envelope of shape (n, 2), got {env.shape}")
         if env.shape[0] == 0:
             return []
-        if not np.all(np.isfinite(env)):
+        if not np.isfinite(env).all():
             raise SkillError("envelope holds non-finite values; reset the detector after a gap")
         # decide on every ``_stride``-th sample of the stream (4 ms): the smoothed envelope
         # changes over tens of ms, and the phase follows the stream, not the chunking
@@ -184,17 +187,21 @@ class ContractionDetector:
         activity = (levels - self._rest) / self._span
         stamps = stamp_s + picked / self.params.rate_hz
         commands: list[ContractionCommand] = []
-        for t, lv, a in zip(stamps.tolist(), levels, activity, strict=True):
-            command = self._step(float(t), lv, a)
+        for t, lv, a in zip(stamps.tolist(), levels.tolist(), activity.tolist(), strict=True):
+            command = self._step(t, lv, a)
             if command is not None:
                 commands.append(command)
         return commands
 
     def _command(self, t: float, emg_class: EmgClass, confidence: float) -> ContractionCommand:
-        mean = self._sum / max(self._count, 1)
+        n = max(self._count, 1)
         self.phase = Phase.ISSUED
         return ContractionCommand(
-            t, self._onset_s, emg_class, float(np.clip(confidence, 0.0, 1.0)), (mean[0], mean[1])
+            t,
+            self._onset_s,
+            emg_class,
+            min(max(confidence, 0.0), 1.0),
+            (self._sum[0] / n, self._sum[1] / n),
         )
 
     def _weak(self, t: float, end_s: float) -> ContractionCommand | None:
@@ -202,26 +209,34 @@ class ContractionDetector:
         p = self.params
         if end_s - self._onset_s < p.min_duration_s or self._count == 0:
             return None
-        af, ae = self._sum_activity / self._count
+        af, ae = self._sum_activity[0] / self._count, self._sum_activity[1] / self._count
         if ae > p.extension_margin * af:
             return self._command(t, EmgClass.WEAK_EXTENSION, ae - 1.0)
         return self._command(t, EmgClass.WEAK_FLEXION, af - 1.0)
 
-    def _step(self, t: float, lv: np.ndarray, a: np.ndarray) -> ContractionCommand | None:
+    def _add(self, lv: list[float], a: list[float]) -> None:
+        s, sa = self._sum, self._sum_activity
+        s[0] += lv[0]
+        s[1] += lv[1]
+        sa[0] += a[0]
+        sa[1] += a[1]
+        self._count += 1
+
+    def _step(self, t: float, lv: list[float], a: list[float]) -> ContractionCommand | None:
+        """One decision at ``t`` [s]: ``lv`` the smoothed envelope, ``a`` the normalised
+        activity (flexor, extensor)."""
         p, th = self.params, self.thresholds
-        level = float(a.max())
+        level = max(a[0], a[1])
         if self.phase == Phase.REST:
             if level >= p.on_level and t >= self._refractory_until:
                 self.phase, self._since = Phase.ONSET, t
-                self._sum[:], self._sum_activity[:], self._count = lv, a, 1
+                self._sum, self._sum_activity, self._count = list(lv), list(a), 1
             return None
         if self.phase == Phase.ONSET:
             if level < p.on_level:
                 self.phase = Phase.REST
                 return None
-            self._sum += lv
-            self._sum_activity += a
-            self._count += 1
+            self._add(lv, a)
             if t - self._since >= p.on_hold_s:
                 self.phase, self._onset_s = Phase.ACTIVE, self._since
                 self.contractions += 1
@@ -240,15 +255,13 @@ class ContractionDetector:
         self._below_since = None
         if self.phase == Phase.ISSUED:
             return None
-        self._sum += lv
-        self._sum_activity += a
-        self._count += 1
+        self._add(lv, a)
         flexor_leads = a[0] >= a[1]
         if lv[0] >= th.strong_flexion and flexor_leads:
             self._strong_since = t if self._strong_since is None else self._strong_since
             if t - self._strong_since >= p.strong_hold_s:
-                span = th.strong_flexion - th.weak_flexion
-                return self._command(t, EmgClass.STRONG_FLEXION, (lv[0] - th.strong_flexion) / span)
+                confidence = (lv[0] - th.strong_flexion) / self._strong_span
+                return self._command(t, EmgClass.STRONG_FLEXION, confidence)
         else:
             self._strong_since = None
         if t - self._onset_s >= p.weak_max_hold_s:

@@ -14,6 +14,7 @@ import numpy as np
 from scipy import signal
 
 from ambidex.errors import SkillError
+from skills.operator.emg_filter import SosStream
 
 
 @dataclass(frozen=True)
@@ -71,11 +72,12 @@ class EmgEnvelope:
             )
             sos = np.vstack([hp, sos])
         self._sos = sos
+        self._filter = SosStream(sos, n_channels)
         self.reset()
 
     def reset(self) -> None:
         """Zero the filter state (the envelope starts from silence)."""
-        self._zi_sos = np.zeros((self._sos.shape[0], self.n_channels, 2))
+        self._filter.reset()
         self._history = np.zeros((self.n_channels, self.params.window_samples - 1))
 
     def process(self, samples: np.ndarray) -> np.ndarray:
@@ -94,11 +96,18 @@ class EmgEnvelope:
         if x.shape[0] == 0:
             return np.zeros((0, self.n_channels))
         # channel-major so the filters run along the last (contiguous) axis
-        y, self._zi_sos = signal.sosfilt(self._sos, x.T, axis=-1, zi=self._zi_sos)
+        y = self._filter.process(x.T)
         rectified = np.concatenate([self._history, np.abs(y)], axis=1)
         self._history = rectified[:, rectified.shape[1] - self._history.shape[1] :]
-        # each output sums the same window of samples in the same order whatever the chunking
-        windows = np.lib.stride_tricks.sliding_window_view(
-            rectified, self.params.window_samples, axis=1
+        # each output sums the same window of samples in the same order whatever the chunking:
+        # the windows are a strided view of ``rectified`` (C-contiguous: the concatenation's),
+        # (n_channels, n, window) as ``sliding_window_view`` makes it, without its checks
+        w = self.params.window_samples
+        step_c, step_s = rectified.strides
+        windows = np.ndarray(
+            (rectified.shape[0], rectified.shape[1] - w + 1, w),
+            dtype=rectified.dtype,
+            buffer=rectified,
+            strides=(step_c, step_s, step_s),
         )
-        return np.ascontiguousarray((windows.sum(axis=2) / self.params.window_samples).T)
+        return np.ascontiguousarray((windows.sum(axis=2) / w).T)

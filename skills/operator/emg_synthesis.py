@@ -21,6 +21,7 @@ from scipy import signal
 
 from ambidex.errors import SkillError
 from skills.operator.emg_classes import EmgClass
+from skills.operator.emg_filter import SosStream
 
 CLASS_ACTIVATION: Mapping[EmgClass, tuple[float, float]] = {
     EmgClass.REST: (0.0, 0.0),
@@ -131,6 +132,20 @@ class ActivationProfile:
         out[valid] = self.levels[idx[valid]]
         return out
 
+    def sample_increasing(self, t_s: np.ndarray) -> np.ndarray:
+        """:meth:`sample` of increasing times ``t_s`` (n,): one level when they all fall between
+        the same two keyframes (a streaming block of a few ms, nearly always), shape (n, 2)."""
+        n = np.size(t_s)
+        if n == 0:
+            return np.zeros((0, 2))
+        first, last = (np.searchsorted(self.times_s, (t_s[0], t_s[-1]), side="right") - 1).tolist()
+        if first != last:
+            return self.sample(t_s)
+        out = np.zeros((n, 2))
+        if first >= 0:
+            out[:] = self.levels[first]
+        return out
+
 
 class LiveActivationProfile(ActivationProfile):
     """An activation profile extended while it is rendered, starting at rest.
@@ -184,11 +199,13 @@ class EmgSynthesizer:
         impulse = np.zeros(1 << 14)  # about 11 s: the band-pass response has long decayed
         impulse[0] = 1.0
         self._carrier_scale = 1.0 / float(np.sqrt(np.sum(signal.sosfilt(self._sos, impulse) ** 2)))
-        self._zi = np.zeros((self._sos.shape[0], 2, 2))
+        self._carrier = SosStream(self._sos, 2)
         alpha = 1.0 - np.exp(-1.0 / (p.activation_tau_s * p.rate_hz))
-        self._act_b = np.array([alpha])
-        self._act_a = np.array([1.0, alpha - 1.0])
-        self._act_zi = np.zeros((1, 2))
+        # first-order activation dynamics y[n] = alpha x[n] + (1 - alpha) y[n-1] as one section
+        self._activation = SosStream(np.array([[alpha, 0.0, 0.0, 1.0, alpha - 1.0, 0.0]]), 2)
+        self._tonic = np.asarray(p.tonic_activation) if any(p.tonic_activation) else None
+        self._channel_gain = None if p.channel_gain == (1.0, 1.0) else np.asarray(p.channel_gain)
+        self._muscle_scale = p.gain_mv * self._carrier_scale
         self._mix = np.array([[1.0, p.crosstalk], [p.crosstalk, 1.0]])
         self.start_s = start_s
         self.samples_done = 0
@@ -204,18 +221,17 @@ class EmgSynthesizer:
             return np.zeros((0, 2))
         k = self.samples_done + np.arange(n)
         t = self.start_s + k / p.rate_hz
-        target = self.profile.sample(t)
-        if any(p.tonic_activation):
-            target = np.minimum(1.0, target + np.asarray(p.tonic_activation))
-        activation, self._act_zi = signal.lfilter(
-            self._act_b, self._act_a, target, axis=0, zi=self._act_zi
-        )
+        target = self.profile.sample_increasing(t)
+        if self._tonic is not None:
+            target = np.minimum(1.0, target + self._tonic)
+        # channel-major through the filters (their kernel runs along contiguous rows)
+        activation = self._activation.process(target.T).T
         white = self._carrier_rng.standard_normal((n, 2))
-        carrier, self._zi = signal.sosfilt(self._sos, white, axis=0, zi=self._zi)
-        muscle = p.gain_mv * self._carrier_scale * carrier * np.asarray(activation)
+        carrier = self._carrier.process(white.T).T
+        muscle = self._muscle_scale * carrier * activation
         emg = muscle @ self._mix.T
-        if p.channel_gain != (1.0, 1.0):
-            emg = emg * np.asarray(p.channel_gain)
+        if self._channel_gain is not None:
+            emg = emg * self._channel_gain
         emg += p.noise_floor_mv * self._noise_rng.standard_normal((n, 2))
         emg += p.hum_mv * np.sin(2 * np.pi * p.hum_hz * t[:, None] + self._hum_phase[None, :])
         self.samples_done += n

@@ -41,6 +41,7 @@ from ambidex.errors import SkillError
 from skills.operator.body_size import BodySize, BodySizeEstimator
 from skills.operator.skeleton import Skeleton
 from skills.operator.trigger import HysteresisTrigger, TriggerParams
+from skills.operator.vec3 import norm
 
 GESTURE_MEANINGS: Mapping[str, tuple[str, ...]] = {
     "kick": ("start", "exit"),
@@ -260,7 +261,7 @@ class GestureDetection:
 
 
 def _unit(v: np.ndarray) -> np.ndarray | None:
-    n = float(np.linalg.norm(v))
+    n = norm(v)
     return v / n if n > 1e-9 else None
 
 
@@ -299,8 +300,8 @@ def compute_kick_geometry(
     other = "right" if side == "left" else "left"
     hip, knee = sk.position(f"{side}_hip"), sk.position(f"{side}_knee")
     ankle, support = sk.position(f"{side}_ankle"), sk.position(f"{other}_ankle")
-    limb = float(np.linalg.norm(knee - hip) + np.linalg.norm(ankle - knee))
-    straightness = float(np.linalg.norm(ankle - hip)) / limb if limb > 1e-9 else 0.0
+    limb = norm(knee - hip) + norm(ankle - knee)
+    straightness = norm(ankle - hip) / limb if limb > 1e-9 else 0.0
     return KickGeometry(
         lift=float((ankle - support) @ up) / leg_length_m,
         reach=float((ankle - hip) @ facing) / leg_length_m,
@@ -310,7 +311,7 @@ def compute_kick_geometry(
 
 def compute_hand_distance(sk: Skeleton) -> float:
     """Distance between the hands [m]."""
-    return float(np.linalg.norm(sk.position("left_hand") - sk.position("right_hand")))
+    return norm(sk.position("left_hand") - sk.position("right_hand"))
 
 
 class _Track:
@@ -337,7 +338,7 @@ class _Track:
         d = p - p0
         if up is not None:
             d = _horizontal(d, up)
-        return float(np.linalg.norm(d)) / (stamp_s - t0)
+        return norm(d) / (stamp_s - t0)
 
 
 class _Floor:
@@ -453,7 +454,7 @@ class GestureRecogniser:
             forward = min(float((h - pelvis) @ facing) for h in hands) / body.shoulder_width_m
             if height >= p.hands_together_min_height and forward >= p.hands_together_min_forward:
                 together = distance / body.shoulder_width_m
-        reach = min(float(np.linalg.norm(_horizontal(h - neck, up))) for h in hands)
+        reach = min(norm(_horizontal(h - neck, up)) for h in hands)
         span = body.arm_span_m
         level = abs(float((hands[0] - hands[1]) @ up)) <= p.hands_apart_max_height_diff * span
         t = sk.stamp_s

@@ -8,6 +8,7 @@ decoders need not care which tracker produced a frame.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
@@ -220,12 +221,12 @@ def canonical_skeleton(
         p = np.asarray(position, dtype=float).reshape(-1)
         if p.shape != (3,):
             raise SkillError(f"joint '{raw}' position must have 3 values, got {p.shape[0]}")
-        if not np.all(np.isfinite(p)):
+        if not np.isfinite(p).all():
             lost.append(name)
             continue
         c = float(conf_in.get(raw, 1.0))
         joints[name] = p
-        conf[name] = float(np.clip(c, 0.0, 1.0)) if np.isfinite(c) else 0.0
+        conf[name] = min(max(c, 0.0), 1.0) if math.isfinite(c) else 0.0
     for name, parts in _DERIVED:
         if name in joints or not all(p in joints for p in parts):
             continue

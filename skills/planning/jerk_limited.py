@@ -24,7 +24,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from ambidex.errors import SkillError
 from ambidex.servo import CommandMode, ServoInput
-from skills.control.orientation import matrix_from_rotation_vector, rotation_vector
+from skills.control.orientation import rodrigues_rows, rotation_vector
 
 
 @dataclass(frozen=True)
@@ -321,6 +321,7 @@ class CartesianJerkLimited:
         angular: (velocity [rad/s], acceleration [rad/s^2], jerk [rad/s^3]) limits.
         """
         self._R0 = np.array(T_start, dtype=float)[:3, :3]
+        self._R0_rows: list[list[float]] = self._R0.tolist()
         limits = JerkLimits(
             np.array([linear[0]] * 3 + [angular[0]] * 3),
             np.array([linear[1]] * 3 + [angular[1]] * 3),
@@ -332,10 +333,20 @@ class CartesianJerkLimited:
         return np.r_[T[:3, 3], rotation_vector(self._R0.T @ T[:3, :3])]
 
     def _pose(self, x: np.ndarray) -> np.ndarray:
-        T = np.eye(4)
-        T[:3, 3] = x[:3]
-        T[:3, :3] = self._R0 @ matrix_from_rotation_vector(x[3:])
-        return T
+        """``[R0 exp(x[3:]), x[:3]]`` (4x4) on floats: this runs every servo step."""
+        px, py, pz, rx, ry, rz = x.tolist()
+        (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = rodrigues_rows(rx, ry, rz)
+        rows = [
+            [
+                a0 * b00 + a1 * b10 + a2 * b20,
+                a0 * b01 + a1 * b11 + a2 * b21,
+                a0 * b02 + a1 * b12 + a2 * b22,
+                p,
+            ]
+            for (a0, a1, a2), p in zip(self._R0_rows, (px, py, pz), strict=True)
+        ]
+        rows.append([0.0, 0.0, 0.0, 1.0])
+        return np.array(rows)
 
     @property
     def finished(self) -> bool:

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
 
 from skills.control.orientation import (
     matrix_from_quaternion,
@@ -14,6 +15,7 @@ from skills.control.orientation import (
     pose_distance,
     quaternion_from_matrix,
     representation_jacobian,
+    rodrigues_rows,
     rotation_vector,
 )
 
@@ -71,3 +73,12 @@ def test_pose_distance_is_the_origin_distance_and_the_relative_rotation_angle(
     assert d.position_m == pytest.approx(float(np.linalg.norm(p)), abs=1e-12)
     wrapped = angle % (2 * np.pi)
     assert d.angle_rad == pytest.approx(min(wrapped, 2 * np.pi - wrapped), abs=1e-6)
+
+
+@pytest.mark.parametrize(
+    "r", [np.array([0.3, -1.2, 2.0]), np.array([1e-13, 0.0, -2e-13]), np.array([3.1, 0.0, 0.0])]
+)
+def test_rodrigues_on_floats_equals_scipy_rotation_to_rounding(r: np.ndarray) -> None:
+    expected = Rotation.from_rotvec(r).as_matrix()
+    np.testing.assert_allclose(np.array(rodrigues_rows(*r.tolist())), expected, atol=2e-15)
+    np.testing.assert_allclose(matrix_from_rotation_vector(r), expected, atol=2e-15)
