@@ -19,9 +19,11 @@ the depth with Gaussian noise drawn once per look (visual depth acuity). How it 
    brings the hand closer: the operator knows the protocol (``skills.operator.emg_correction``:
    5 cm steps halved at each reversal) and follows its step size, so a seen depth within
    ``tolerance_m`` or within half the next step (a step would overshoot by more than it
-   gains), or ``max_corrections`` made, is a grasp. Not correcting (the "without EMG
-   correction" condition): first ``blind_flexions`` weak flexions that make the tree's standoff
-   without looking at the depth, then grasp.
+   gains), or ``max_corrections`` made, or ``max_unanswered`` commands in a row that the hand
+   did not answer (the correction is at its limit or the arm is stuck: a person stops asking
+   for what does not come), is a grasp. Not correcting (the "without EMG correction"
+   condition): first ``blind_flexions`` weak flexions that the hand answered (the tree's
+   standoff, made without looking at the depth; a lost one is made again), then grasp.
 3. **Contract** for ``weak_s`` / ``strong_s`` at the class's level times a strength drawn around
    1 (a person never contracts exactly as at calibration).
 4. **Watch the response**: wait until the hand has moved ``moved_m`` from where it was when the
@@ -77,6 +79,10 @@ class OperatorParams:
             command is taken as lost [s]. 2.5 s: the decoder issues a weak command ~0.3 s after
             the release and the arm starts within a tick.
         max_corrections: weak contractions after which the operator grasps anyway. 8.
+        max_unanswered: weak commands in a row the hand did not answer after which the
+            operator grasps where the hand is. 2: one lost command is made again (a decoder
+            miss), a second says the hand cannot go on (the correction's offset limit, or an
+            arm blocked by the object).
         correct: whether the operator corrects the depth (False: the no-correction condition).
         blind_flexions: without correction, weak flexions made first without judging the depth
             (the tree's approach stops ``approach_m`` short of the vision's grasp pose; one 5 cm
@@ -97,6 +103,7 @@ class OperatorParams:
     strength_std: float = 0.1
     response_timeout_s: float = 2.5
     max_corrections: int = 8
+    max_unanswered: int = 2
     correct: bool = True
     blind_flexions: int = 1
     steps: CorrectionParams = field(default_factory=CorrectionParams)
@@ -115,10 +122,10 @@ class OperatorParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise SkillError(f"{name} must be a finite number >= 0, got {value!r}")
-        if self.max_corrections < 0 or self.blind_flexions < 0:
+        if self.max_corrections < 0 or self.blind_flexions < 0 or self.max_unanswered < 1:
             raise SkillError(
-                f"max_corrections and blind_flexions must be >= 0, got "
-                f"{self.max_corrections}, {self.blind_flexions}"
+                f"max_corrections and blind_flexions must be >= 0 and max_unanswered >= 1, got "
+                f"{self.max_corrections}, {self.blind_flexions}, {self.max_unanswered}"
             )
 
 
@@ -186,6 +193,7 @@ class EmgOperatorModel:
         self.contractions: list[Contraction] = []
         self._history: deque[_Seen] = deque()
         self._corrections = 0
+        self._unanswered = 0
         self._blind_left = params.blind_flexions
         self._moved = False
         self._still_since_s = -math.inf
@@ -251,10 +259,14 @@ class EmgOperatorModel:
             self._moved = float(np.linalg.norm(now.xyz_m - self._end_xyz_m)) > p.moved_m
             if self._moved:
                 self._still_since_s = seen_s
+                self._unanswered = 0
                 if last.emg_class in ADJUST_DIRECTION:
                     self._step_direction = ADJUST_DIRECTION[last.emg_class]
                     self._steps.apply(self._step_direction)
+                    if not p.correct:
+                        self._blind_left -= 1
             elif seen_s - last.end_s >= p.response_timeout_s:
+                self._unanswered += 1
                 self.phase = Phase.WATCHING
             return
         if self._still(seen_s) and seen_s - p.settle_s >= self._still_since_s:
@@ -270,7 +282,9 @@ class EmgOperatorModel:
             return None
         self._engaged = True
         looked: float | None = None
-        if p.correct:
+        if self._unanswered >= p.max_unanswered:
+            emg_class = EmgClass.STRONG_FLEXION
+        elif p.correct:
             looked = seen.depth_m + float(self._rng.normal(0.0, p.depth_noise_std_m))
             if (
                 abs(looked) <= max(p.tolerance_m, 0.5 * self.next_step_m(looked))
@@ -300,8 +314,6 @@ class EmgOperatorModel:
             self.phase = Phase.DONE
         else:
             self._corrections += 1
-            if not p.correct:
-                self._blind_left -= 1
             self.phase = Phase.CONTRACTING
         return c
 

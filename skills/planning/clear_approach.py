@@ -14,13 +14,14 @@ plan:
    them). Candidates are tried by cost (a 1 cm raise costs ``raise_cost_rad_per_cm`` of turn,
    10 deg); the first whose path keeps every obstacle point at least ``margin_m`` outside the
    boxes of the hand's and wrist's parts (and, at the grasp, of what the closing fingers sweep)
-   is taken; when none is, the clearest one (``clear``
-   False).
-2. **Via poses.** When the direct reach from the hand's start to the pre-grasp is not clear, it
-   first rises from where the hand is (``T_world_rise``: straight up, orientation kept) to the
-   height of ``T_world_above``, the pre-grasp raised so the boxes' lowest corner clears the
-   highest obstacle point by ``margin_m`` (at least ``min_lift_m``), moves across to it at that
-   height, goes straight down to the pre-grasp, then along the approach. Without vias
+   along the approach and along the reach (step 2) is taken; when none is, the one whose
+   smallest clearance along both is largest (``clear`` False).
+2. **Via poses.** For every candidate: when the direct reach from the hand's start to the
+   pre-grasp is not clear, it first rises from where the hand is (``T_world_rise``: straight
+   up, orientation kept) to the height of ``T_world_above``, the pre-grasp raised so the boxes'
+   lowest corner clears the highest obstacle point by ``margin_m`` (at least ``min_lift_m``),
+   moves across to it at that height, goes straight down to the pre-grasp, then along the
+   approach (the via reach is kept when it is clearer than the direct one). Without vias
    ``T_world_rise`` is the start and ``T_world_above`` the pre-grasp.
 
 Paths are checked at poses sampled every ``sample_m`` (positions interpolated linearly,
@@ -28,7 +29,9 @@ orientations by slerp, as the session's jerk-limited smoother moves them within 
 boxes are axis-aligned in the grasp frame (x fingers, y along the object's axis, z approach),
 one per part (``HAND_BOXES_M``: the open fingers, palm, thumb, ``panda_link7``,
 ``panda_link6``). Obstacle points are thinned to one per ``voxel_m`` cube first. The forearm
-(``panda_link5`` and up) is not checked: it stays above and behind the wrist on these reaches.
+(``panda_link5``) is a segment from the wrist towards the shoulder with a radius
+(``forearm_clearance``): the arm's joints are not known here, and on these reaches, to a can
+0.6-0.7 m out, the arm is nearly stretched.
 """
 
 from __future__ import annotations
@@ -121,6 +124,26 @@ class ClearApproachParams(BaseModel):
     boxes_m: dict[str, Box] = Field(
         default_factory=lambda: dict(HAND_BOXES_M),
         description="the hand's and wrist's parts as boxes in the grasp frame (lower, upper) [m]",
+    )
+    wrist_m: tuple[float, float, float] = Field(
+        default=(0.23, 0.0, -0.13),
+        description="where the forearm starts, in the grasp frame [m] (the panda_link6 box's "
+        "centre)",
+    )
+    shoulder_m: tuple[float, float, float] = Field(
+        default=(0.0, 0.0, 0.333),
+        description="the arm's shoulder in the world [m] (Panda joint 2), which the forearm "
+        "points at",
+    )
+    forearm_length_m: float = Field(
+        default=0.30,
+        ge=0.0,
+        le=1.0,
+        description="length of the forearm segment checked from the wrist towards the shoulder "
+        "[m] (0: no forearm check)",
+    )
+    forearm_radius_m: float = Field(
+        default=0.06, ge=0.0, le=0.3, description="the forearm's radius about that segment [m]"
     )
 
 
@@ -220,6 +243,30 @@ def sample_path(
     return out
 
 
+def forearm_clearance(
+    poses: list[np.ndarray], obstacles_m: np.ndarray, params: ClearApproachParams
+) -> float:
+    """Smallest distance [m] from obstacle points (n, 3) to the forearm at any of the poses: a
+    segment of ``forearm_length_m`` from the wrist (``wrist_m`` in the grasp frame) towards the
+    shoulder, of radius ``forearm_radius_m`` (inf without points or with length 0). On these
+    reaches the arm is nearly stretched (the can stands 0.6-0.7 m out), so the forearm lies
+    close to the wrist-shoulder line (seeds 33 and 40: panda_link5 rested on a box 12 cm high
+    beside the can, the elbow 4 cm below the box's top)."""
+    if len(obstacles_m) == 0 or params.forearm_length_m <= 0:
+        return float("inf")
+    Ts = np.asarray(poses, dtype=float)
+    wrist = np.einsum("pij,j->pi", Ts[:, :3, :3], np.asarray(params.wrist_m)) + Ts[:, :3, 3]
+    towards = np.asarray(params.shoulder_m, dtype=float) - wrist
+    length = np.maximum(np.linalg.norm(towards, axis=1), 1e-9)
+    u = towards / length[:, None]
+    reach = np.minimum(length, params.forearm_length_m)
+    rel = obstacles_m[None] - wrist[:, None]  # (poses, n, 3)
+    along = np.clip(np.einsum("pnk,pk->pn", rel, u), 0.0, reach[:, None])
+    closest = wrist[:, None] + along[..., None] * u[:, None]
+    d = np.linalg.norm(obstacles_m[None] - closest, axis=2)
+    return float(d.min()) - params.forearm_radius_m
+
+
 def path_clearance(
     poses: list[np.ndarray],
     obstacles_m: np.ndarray,
@@ -241,6 +288,10 @@ def path_clearance(
         d = float(box_distance(flat, np.asarray(lo, float), np.asarray(hi, float)).min())
         if d < best:
             best, part = d, name
+    if boxes_m is None:
+        d = forearm_clearance(poses, obstacles_m, params)
+        if d < best:
+            best, part = d, "forearm"
     return best - params.voxel_m * np.sqrt(3.0) / 2, part
 
 
@@ -331,6 +382,7 @@ def plan_clear_approach(
     max_raise = max(0.0, min(p.max_raise_m, extent_m / 2 - p.min_grip_m - height))
     candidates = _candidates(p, max_raise)
     best: ClearApproach | None = None
+    start = np.array(T_world_start, dtype=float)
     for count, cand in enumerate(candidates, start=1):
         G, A, P = (
             turned(T, c, a, cand.yaw_rad)
@@ -342,55 +394,62 @@ def plan_clear_approach(
         closing, cpart = path_clearance([G], obstacles, p, p.closing_boxes_m)
         if closing < approach:
             approach, part = closing, cpart
+        reach = _reach(start, P, obstacles, top, up, p)
         plan = ClearApproach(
             cand.yaw_rad,
             G,
             A,
             P,
-            P,
-            np.array(T_world_start, float),
-            approach,
-            False,
+            reach.T_world_above,
+            reach.T_world_rise,
+            min(approach, reach.clearance_m),
+            bool(approach >= p.margin_m and reach.clearance_m >= p.margin_m),
             count,
-            part,
+            part if approach <= reach.clearance_m else reach.closest,
             cand.raise_m,
         )
-        if approach >= p.margin_m:
-            direct, dpart = path_clearance(
-                sample_path([T_world_start, P], p.sample_m, p.sample_rad), obstacles, p
-            )
-            if direct >= p.margin_m:
-                return replace(
-                    plan,
-                    clearance_m=min(approach, direct),
-                    clear=True,
-                    closest=part if approach <= direct else dpart,
-                )
-            lift = max(p.min_lift_m, top + p.margin_m - lowest_box_z(P, p))
-            above = P.copy()
-            above[:3, 3] += up * lift
-            rise = np.array(T_world_start, dtype=float, copy=True)
-            rise[:3, 3] += up * max(
-                0.0,
-                float((above[:3, 3] - rise[:3, 3]) @ up),
-                top + p.margin_m - lowest_box_z(rise, p),
-            )
-            via, vpart = path_clearance(
-                sample_path([T_world_start, rise, above, P], p.sample_m, p.sample_rad),
-                obstacles,
-                p,
-            )
-            plan = replace(
-                plan,
-                T_world_above=above,
-                T_world_rise=rise,
-                clearance_m=min(approach, via),
-                closest=part if approach <= via else vpart,
-            )
-            if via >= p.margin_m:
-                return replace(plan, clear=True)
+        if plan.clear:
+            return plan
         if best is None or plan.clearance_m > best.clearance_m:
             best = plan
     if best is None:
         raise SkillError("clear approach: no candidate turn")
     return replace(best, candidates=len(candidates))
+
+
+class _Reach(NamedTuple):
+    T_world_rise: np.ndarray
+    T_world_above: np.ndarray
+    clearance_m: float
+    closest: str
+
+
+def _reach(
+    start: np.ndarray,
+    P: np.ndarray,
+    obstacles: np.ndarray,
+    top: float,
+    up: np.ndarray,
+    p: ClearApproachParams,
+) -> _Reach:
+    """The reach from the hand's ``start`` to the pre-grasp ``P`` (4x4 each) [m]: direct when
+    it keeps the margin, else via the rise and above poses (the module docstring, step 2), else
+    whichever of the two is clearer."""
+    direct, dpart = path_clearance(sample_path([start, P], p.sample_m, p.sample_rad), obstacles, p)
+    if direct >= p.margin_m:
+        return _Reach(start, P, direct, dpart)
+    lift = max(p.min_lift_m, top + p.margin_m - lowest_box_z(P, p))
+    above = P.copy()
+    above[:3, 3] += up * lift
+    rise = start.copy()
+    rise[:3, 3] += up * max(
+        0.0,
+        float((above[:3, 3] - rise[:3, 3]) @ up),
+        top + p.margin_m - lowest_box_z(rise, p),
+    )
+    via, vpart = path_clearance(
+        sample_path([start, rise, above, P], p.sample_m, p.sample_rad), obstacles, p
+    )
+    if via >= direct:
+        return _Reach(rise, above, via, vpart)
+    return _Reach(start, P, direct, dpart)

@@ -106,7 +106,7 @@ def nominal() -> Run:
 def test_every_tree_file_in_system_c_validates_and_every_timeline_loads() -> None:
     trees = [p for p in sorted(SYSTEM_C.glob("*.yaml")) if "root:" in p.read_text()]
     timelines = [p for p in sorted(SYSTEM_C.glob("*.yaml")) if p.read_text().count("\nemg:")]
-    assert [p.name for p in trees] == ["emg_grasp.yaml", "emg_grasp_planned_reach.yaml"]
+    assert [p.name for p in trees] == ["emg_grasp.yaml", "emg_grasp_straight_reach.yaml"]
     assert len(timelines) == 3
     for path in trees:
         assert load_tree(path).scene == "arm_hand"
@@ -218,7 +218,7 @@ def test_the_reach_turns_around_a_box_in_the_way_and_touches_no_distractor() -> 
     # robot's side (74.8-92.9 N on it, moved 12 cm, before the clear approach); the plan turns
     # the approach 35 deg about the can's axis and the reach to the approach pose touches
     # neither box (contacts sampled after every servo period)
-    tree = load_tree(SYSTEM_C / "emg_grasp_planned_reach.yaml")
+    tree = load_tree(TREE)
     problems = Problems()
     sources = load_timeline(SYSTEM_C / "operator_emg.yaml", 4, problems)
     problems.raise_if_any()

@@ -1,18 +1,24 @@
 # System C: vision + EMG grasping. A position-controlled Panda with an Allegro hand, an
 # eye-to-hand RGB-D camera, a can (23 x 8 cm) and two boxes on a table. The tree segments the
 # scene and ranks antipodal grasp points, turns the best pair into a wrap-grasp hand pose on the
-# arm's side, moves to the pre-grasp 10 cm back, approaches to 5 cm, and lets the operator
-# correct the depth along the hand's approach axis with wrist EMG (weak flexion / extension move
-# 5 cm, halved at each reversal; the arm follows the corrected target). Strong flexion grasps:
-# final approach (1 cm further, stopping at the first touch), close the hand, lift 10 cm and
-# hold, guarded by the hand's contact force; losing the contact (or failing to close on the can)
-# opens the hand and retracts 10 cm up. Without a grasp command the correction times out and the
-# task fails with the hand open and the arm held. Beside the lift: the grasp-success metric
-# (the hand rose >= 8 cm from where it closed, holding something, and stayed there 2 s:
-# measurements only; the tests check the can's own lift in the simulator). Beside the task: the
-# EMG command counts.
+# arm's side, and plans a reach that keeps the hand and wrist 2 cm from the other objects' points
+# (clear_approach: the approach turned about the can's axis, up to 40 deg, and raised up it, up
+# to 4 cm; via poses up, across above everything and down when the straight reach is not clear);
+# moves to the pre-grasp 10 cm back, approaches to 5 cm, and lets the operator correct the depth
+# along the hand's approach axis with wrist EMG (weak flexion / extension move 5 cm, halved at
+# each reversal; the arm follows the corrected target). Strong flexion grasps: final approach
+# (1 cm further, stopping at the first touch), close the hand, lift 10 cm and hold, guarded by the
+# hand's contact force; losing the contact (or failing to close on the can) opens the hand and
+# retracts 10 cm up. Without a grasp command the correction times out and the task fails with the
+# hand open and the arm held. Beside the lift: the grasp-success metric (the hand rose >= 8 cm
+# from where it closed, holding something, and stayed there 2 s: measurements only; the tests
+# check the can's own lift in the simulator). Beside the task: the EMG command counts.
+# emg_grasp_straight_reach.yaml is the same task with the straight reach (no planning), for
+# comparison: on its way its hand and wrist pushed a box with more than 5 N on 12 of 19 seeds.
 # Run it with
 #   ambidex run trees/system_c/emg_grasp.yaml --events trees/system_c/operator_emg.yaml
+# or with the closed-loop operator model (a simulated person, README "Experiments")
+#   ambidex run trees/system_c/emg_grasp.yaml --events trees/system_c/operator_emg_closed_loop.yaml
 name: emg_grasp
 description: "System C: ranked grasp points, pre-grasp, approach, EMG depth correction, grasp, lift"
 scene: arm_hand
@@ -39,11 +45,28 @@ root:
           children:
             - open_hand: {name: open_at_start}
             - rank_grasp_points:  # the can (23 cm seen as ~22 cm) and not the boxes (12 cm at most)
-                {name: rank, pregrasp_m: $pregrasp_m, min_extent_m: $min_object_extent_m}
+                name: rank
+                pregrasp_m: $pregrasp_m
+                min_extent_m: $min_object_extent_m
+                obstacles_key: /grasp/obstacles
             - hand_grasp_pose:
-                {name: hand_poses, approach: robot, pregrasp_m: $pregrasp_m, approach_m: $approach_m}
+                name: hand_poses
+                approach: robot
+                pregrasp_m: $pregrasp_m
+                approach_m: $approach_m
+                hand_grasp_key: /hand/nominal/grasp_pose
+                hand_approach_key: /hand/nominal/approach_pose
+                hand_pregrasp_key: /hand/nominal/pregrasp_pose
+            # the reach around the boxes: the smallest turn of the approach about the can's axis
+            # whose path (up, across above everything, down to the pre-grasp, in to the grasp)
+            # keeps the hand and wrist 2 cm from every point of the other objects
+            - clear_approach: {name: reach_plan, arm: arm}
             - move_to_pose:
-                {name: to_pregrasp, arm: arm, target_key: /hand/pregrasp_pose, timeout_s: 10.0}
+                {name: rise, arm: arm, target_key: /hand/rise_pose, timeout_s: 5.0}
+            - move_to_pose:
+                {name: above_pregrasp, arm: arm, target_key: /hand/above_pose, timeout_s: 10.0}
+            - move_to_pose:
+                {name: to_pregrasp, arm: arm, target_key: /hand/pregrasp_pose, timeout_s: 5.0}
             - move_to_pose:
                 name: approach
                 arm: arm
@@ -84,6 +107,9 @@ root:
                                   arm: arm
                                   target_key: /hand/final_pose
                                   smoothing: {max_speed_m_s: 0.05}
+                                  # half the 1 cm advance is enough to close: the palm against
+                                  # the can stopped seeds 40 and 89 3.9 / 4.3 mm short, untouched
+                                  position_tolerance_m: 0.005
                                   timeout_s: 5.0
                               - wait_for_contact: {name: touch, gripper: hand}
                         - close_hand: {name: grasp, gripper: hand}

@@ -26,14 +26,15 @@ SPEED_M_S = 0.05
 
 
 def run_plant(
-    model: EmgOperatorModel, start_depth_m: float, t_end_s: float = 40.0, lose_first: bool = False
+    model: EmgOperatorModel, start_depth_m: float, t_end_s: float = 40.0, lose_first: int = 0
 ) -> tuple[float, list[float]]:
-    """Close the loop for ``t_end_s``; the final true depth and the depth at each look."""
+    """Close the loop for ``t_end_s``; the final true depth and the depth at each look. The
+    first ``lose_first`` commands never reach the tree."""
     correction = ApproachCorrection()
     target = start_depth_m  # depth still to go at the hand target
     depth = start_depth_m  # the hand's
     pending: list[tuple[float, EmgClass]] = []
-    lost = lose_first
+    lost = int(lose_first)
     t = 0.0
     while t < t_end_s:
         hand_x = start_depth_m - depth  # the hand moves along its approach (world x)
@@ -45,7 +46,7 @@ def run_plant(
             if t >= due:
                 pending.remove((due, k))
                 if lost:
-                    lost = False
+                    lost -= 1
                     continue
                 if k in ADJUST_DIRECTION:
                     target = start_depth_m - correction.apply(ADJUST_DIRECTION[k]).offset_m
@@ -119,6 +120,25 @@ def test_a_lost_command_is_made_again():
     final, looks = run_plant(model, 0.05, lose_first=True)
     assert abs(final) <= model.params.tolerance_m
     assert looks[0] == pytest.approx(0.05) and looks[1] == pytest.approx(0.05)
+
+
+def test_two_unanswered_commands_in_a_row_and_the_operator_grasps_where_the_hand_is():
+    # the first two commands are lost (as when the correction is at its offset limit): the
+    # operator does not keep asking until the tree's timeout, it grasps
+    model = EmgOperatorModel(OperatorParams(depth_noise_std_m=0.0), np.random.default_rng(1))
+    final, _ = run_plant(model, 0.05, lose_first=2)
+    classes = [c.emg_class for c in model.contractions]
+    assert classes == [EmgClass.WEAK_FLEXION, EmgClass.WEAK_FLEXION, EmgClass.STRONG_FLEXION]
+    assert final == pytest.approx(0.05)
+    assert model.contractions[-1].seen_depth_m is None  # decided on the missing answers
+
+
+def test_without_correction_a_lost_blind_flexion_is_made_again():
+    model = EmgOperatorModel(OperatorParams(correct=False), np.random.default_rng(3))
+    final, _ = run_plant(model, 0.05 + 0.012, lose_first=1)
+    classes = [c.emg_class for c in model.contractions]
+    assert classes == [EmgClass.WEAK_FLEXION, EmgClass.WEAK_FLEXION, EmgClass.STRONG_FLEXION]
+    assert final == pytest.approx(0.012, abs=1e-6)
 
 
 def test_without_correction_one_blind_flexion_then_grasp_wherever_the_hand_is():

@@ -10,6 +10,7 @@ from skills.control.hand_grasp import wrap_grasp
 from skills.planning.clear_approach import (
     ClearApproachParams,
     box_distance,
+    forearm_clearance,
     path_clearance,
     plan_clear_approach,
     sample_path,
@@ -111,3 +112,42 @@ def test_bad_inputs_raise() -> None:
         plan_clear_approach(START, START, START, START, CAN, np.zeros(3), np.zeros((0, 3)))
     with pytest.raises(SkillError, match="not finite"):
         plan_clear_approach(START, START, START, START, CAN, AXIS, np.full((1, 3), np.nan))
+
+
+def test_when_no_approach_is_clear_the_reach_still_goes_over_the_boxes_in_its_way() -> None:
+    # tall boxes on every side: no turn or raise keeps the approach clear; a box on the way
+    # from the start: the reach to the pre-grasp still passes over it (it used to be the
+    # unchecked straight line: seed 40's wrist rested on a box, seeds 7 and 13's fingers
+    # pushed one)
+    boxes = np.concatenate([ring(0.08), box_points((0.42, 0.0, 0.36), (0.03, 0.03, 0.06))])
+    p = plan(boxes)
+    assert not p.clear
+    exact = ClearApproachParams(voxel_m=0.0)
+    assert p.T_world_above[2, 3] > p.T_world_pregrasp[2, 3]  # the via is used
+    across = sample_path([START, p.T_world_rise, p.T_world_above], 0.005)
+    assert path_clearance(across, boxes, exact)[0] > 0.0  # over the box, not through it
+    reach = sample_path([START, p.T_world_rise, p.T_world_above, p.T_world_pregrasp], 0.005)
+    direct = sample_path([START, p.T_world_pregrasp], 0.005)
+    assert path_clearance(direct, boxes, exact)[0] < 0.0
+    assert path_clearance(reach, boxes, exact)[0] > path_clearance(direct, boxes, exact)[0]
+
+
+def test_the_forearm_is_a_segment_from_the_wrist_towards_the_shoulder() -> None:
+    g = wrap_grasp(RANKED, CAN, AXIS, ROBOT, 0.10, 0.05, approach="robot")
+    p = ClearApproachParams(voxel_m=0.0)
+    wrist = g.T_world_grasp[:3, :3] @ np.array(p.wrist_m) + g.T_world_grasp[:3, 3]
+    towards = (np.array(p.shoulder_m) - wrist) / np.linalg.norm(np.array(p.shoulder_m) - wrist)
+    # a point on the line 20 cm from the wrist, 5 cm across it (below): inside the 6 cm radius;
+    # none of the hand's boxes reaches it
+    across = np.cross(towards, [0.0, 1.0, 0.0])
+    across /= np.linalg.norm(across)
+    point = (wrist + 0.2 * towards + 0.05 * across)[None]
+    boxes, _ = path_clearance(
+        [g.T_world_grasp], point, p.model_copy(update={"forearm_length_m": 0})
+    )
+    assert boxes > 0.05
+    assert forearm_clearance([g.T_world_grasp], point, p) == pytest.approx(-0.01)
+    assert path_clearance([g.T_world_grasp], point, p) == (pytest.approx(-0.01), "forearm")
+    # beyond the segment's end the distance is to its end point
+    far = (wrist + 0.5 * towards)[None]
+    assert forearm_clearance([g.T_world_grasp], far, p) == pytest.approx(0.2 - 0.06)

@@ -1,13 +1,9 @@
-# System C with a planned reach around the other objects (issue 13; not the shipped system C
-# tree yet: on seeds 1-100 its via moves timed out on about a quarter of the seeds, where the
-# plain reach of emg_grasp.yaml succeeds; see README "Experiments"). Otherwise as emg_grasp.yaml.
 # System C: vision + EMG grasping. A position-controlled Panda with an Allegro hand, an
 # eye-to-hand RGB-D camera, a can (23 x 8 cm) and two boxes on a table. The tree segments the
 # scene and ranks antipodal grasp points, turns the best pair into a wrap-grasp hand pose on the
-# arm's side, turned about the can's axis to a side whose reach clears the other objects; moves
-# up, across above everything and down to the pre-grasp 10 cm back, approaches to 5 cm, and lets
-# the operator correct the depth along the hand's approach axis with wrist EMG (weak flexion /
-# extension move 5 cm, halved at each reversal; the arm follows the corrected target). Strong flexion grasps:
+# arm's side, moves to the pre-grasp 10 cm back, approaches to 5 cm, and lets the operator
+# correct the depth along the hand's approach axis with wrist EMG (weak flexion / extension move
+# 5 cm, halved at each reversal; the arm follows the corrected target). Strong flexion grasps:
 # final approach (1 cm further, stopping at the first touch), close the hand, lift 10 cm and
 # hold, guarded by the hand's contact force; losing the contact (or failing to close on the can)
 # opens the hand and retracts 10 cm up. Without a grasp command the correction times out and the
@@ -15,10 +11,12 @@
 # (the hand rose >= 8 cm from where it closed, holding something, and stayed there 2 s:
 # measurements only; the tests check the can's own lift in the simulator). Beside the task: the
 # EMG command counts.
+# This is the straight reach (no collision-free planning), kept for comparison with the shipped
+# tree emg_grasp.yaml, which plans its reach around the boxes.
 # Run it with
-#   ambidex run trees/system_c/emg_grasp_planned_reach.yaml --events trees/system_c/operator_emg.yaml
-name: emg_grasp_planned_reach
-description: "System C: ranked grasp points, pre-grasp, approach, EMG depth correction, grasp, lift"
+#   ambidex run trees/system_c/emg_grasp_straight_reach.yaml --events trees/system_c/operator_emg.yaml
+name: emg_grasp_straight_reach
+description: "System C, straight reach: ranked grasp points, pre-grasp, approach, EMG depth correction, grasp, lift"
 scene: arm_hand
 parameters:
   min_object_extent_m: {default: 0.17, description: "shortest object (along its main axis) to grasp [m]"}
@@ -43,28 +41,11 @@ root:
           children:
             - open_hand: {name: open_at_start}
             - rank_grasp_points:  # the can (23 cm seen as ~22 cm) and not the boxes (12 cm at most)
-                name: rank
-                pregrasp_m: $pregrasp_m
-                min_extent_m: $min_object_extent_m
-                obstacles_key: /grasp/obstacles
+                {name: rank, pregrasp_m: $pregrasp_m, min_extent_m: $min_object_extent_m}
             - hand_grasp_pose:
-                name: hand_poses
-                approach: robot
-                pregrasp_m: $pregrasp_m
-                approach_m: $approach_m
-                hand_grasp_key: /hand/nominal/grasp_pose
-                hand_approach_key: /hand/nominal/approach_pose
-                hand_pregrasp_key: /hand/nominal/pregrasp_pose
-            # the reach around the boxes: the smallest turn of the approach about the can's axis
-            # whose path (up, across above everything, down to the pre-grasp, in to the grasp)
-            # keeps the hand and wrist 2 cm from every point of the other objects
-            - clear_approach: {name: reach_plan, arm: arm}
+                {name: hand_poses, approach: robot, pregrasp_m: $pregrasp_m, approach_m: $approach_m}
             - move_to_pose:
-                {name: rise, arm: arm, target_key: /hand/rise_pose, timeout_s: 5.0}
-            - move_to_pose:
-                {name: above_pregrasp, arm: arm, target_key: /hand/above_pose, timeout_s: 10.0}
-            - move_to_pose:
-                {name: to_pregrasp, arm: arm, target_key: /hand/pregrasp_pose, timeout_s: 5.0}
+                {name: to_pregrasp, arm: arm, target_key: /hand/pregrasp_pose, timeout_s: 10.0}
             - move_to_pose:
                 name: approach
                 arm: arm
