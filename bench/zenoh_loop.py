@@ -14,7 +14,13 @@ executive. Prints one JSON line per figure:
 - ``raw_put_sub_rtt``: the floor, bare zenoh on the same machine in the same run: a put to an
   echo process (``--echo``: a plain session whose subscriber callback puts the payload back), the
   reply seen by a subscriber callback that wakes the waiting thread through a condition (the
-  mechanics of the command path, without any ambidex work); interleaved with the commands.
+  mechanics of the command path before wire version 3, without any ambidex work); interleaved
+  with the commands.
+- ``raw_put_recv_rtt``: the floor of today's command path: the same echo, but the waiting
+  thread blocks in the subscriber channel's ``recv`` (``drivers/zenoh/sequencing.py``,
+  ``AckChannel``): one thread wake fewer. ``over_floor_p50`` of ``command_status_rtt`` is
+  against this floor, ``over_callback_floor_p50`` against the callback one (the figure of
+  earlier runs).
 - ``lockstep_rtf``: system A's task (``trees/system_a/box_task.yaml`` with the demo timeline)
   in-process and over zenoh in lock-step, same seed, same machine, one after the other;
   ``remote_over_local`` = remote real-time factor / local real-time factor (= local wall time
@@ -119,19 +125,28 @@ class WorldProcess:
         self._pump.join(10)
 
 
-ECHO_PING, ECHO_PONG = "bench/echo/ping", "bench/echo/pong"
+ECHO_PING, ECHO_PONG = "bench/echo/{mode}/ping", "bench/echo/{mode}/pong"
+"""Keys of the floor's echo, per waiting mode (``RawPingPong``)."""
 
 
 def echo(endpoint: str) -> None:
     """``--echo ENDPOINT``: a bare zenoh peer listening on ``endpoint`` that puts every payload
-    on ``ECHO_PING`` back on ``ECHO_PONG`` from its subscriber callback, until stdin closes."""
+    on ``ECHO_PING`` back on ``ECHO_PONG`` (same mode) from its subscriber callback, as the
+    world serves a command, until stdin closes."""
     with open_link("world", listen=[endpoint]) as session:
-        pub = session.declare_publisher(ECHO_PONG, **_RELIABLE_NOW)
-        sub = session.declare_subscriber(ECHO_PING, lambda sample: pub.put(sample.payload))
+        declared: list[Any] = []
+        for mode in ("callback", "recv"):
+            pub = session.declare_publisher(ECHO_PONG.format(mode=mode), **_RELIABLE_NOW)
+
+            def back(sample: zenoh.Sample, pub: Any = pub) -> None:
+                pub.put(sample.payload)
+
+            sub = session.declare_subscriber(ECHO_PING.format(mode=mode), back)
+            declared += [sub, pub]
         print("serving world echo", flush=True)
         sys.stdin.read()
-        sub.undeclare()
-        pub.undeclare()
+        for d in declared:
+            d.undeclare()
 
 
 class EchoProcess(WorldProcess):
@@ -149,23 +164,41 @@ class EchoProcess(WorldProcess):
 
 
 class RawPingPong:
-    """The floor: a put to the echo peer until its put back is seen (callback + condition)."""
+    """The floor: a put to the echo peer until its put back is seen, by a subscriber callback
+    that wakes this thread through a condition (``mode="callback"``) or by this thread blocked
+    in the subscriber channel's ``recv`` (``mode="recv"``)."""
 
-    def __init__(self, endpoint: str) -> None:
-        self._link = open_link("executive", connect=[endpoint])
-        session = self._link.__enter__()
+    def __init__(self, session: zenoh.Session, mode: str) -> None:
+        self._mode = mode
         self._cond = threading.Condition()
         self._seen = 0
-        self._sub = session.declare_subscriber(ECHO_PONG, self._on_pong)
-        self._pub = session.declare_publisher(ECHO_PING, **_RELIABLE_NOW)
+        pong = ECHO_PONG.format(mode=mode)
+        self._sub: Any  # a callback subscriber, or one with a channel to ``recv`` from
+        if mode == "callback":
+            self._sub = session.declare_subscriber(pong, self._on_pong)
+        else:
+            self._sub = session.declare_subscriber(pong, zenoh.handlers.RingChannel(16))
+        self._pub = session.declare_publisher(ECHO_PING.format(mode=mode), **_RELIABLE_NOW)
         self._payload = bytes(300)  # about a command's acknowledgement
         deadline = time.monotonic() + 10.0
-        while self._seen == 0:  # the echo's subscriber may not be known yet: ping until seen
+        while not self._answered(0.1):  # the echo's subscriber may not be known yet: ping
             if time.monotonic() > deadline:
                 raise RuntimeError("the echo peer did not answer within 10 s")
             self._pub.put(self._payload)
+        time.sleep(0.2)
+        while self._mode == "recv" and self._sub.try_recv() is not None:  # late answers
+            pass
+
+    def _answered(self, timeout_s: float) -> bool:
+        if self._mode == "callback":
             with self._cond:
-                self._cond.wait(0.1)
+                return self._seen > 0 or (self._cond.wait(timeout_s) and self._seen > 0)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if self._sub.try_recv() is not None:
+                return True
+            time.sleep(0.005)
+        return False
 
     def _on_pong(self, sample: object) -> None:
         with self._cond:
@@ -174,6 +207,11 @@ class RawPingPong:
 
     def once(self) -> float:
         """One round trip [s]."""
+        if self._mode == "recv":
+            t0 = time.perf_counter()
+            self._pub.put(self._payload)
+            self._sub.recv()  # the echo answers each ping: no timeout needed in a bench
+            return time.perf_counter() - t0
         with self._cond:
             want = self._seen + 1
         t0 = time.perf_counter()
@@ -185,20 +223,24 @@ class RawPingPong:
         return time.perf_counter() - t0
 
     def close(self) -> None:
-        """Undeclare and close the session."""
+        """Undeclare."""
         self._pub.undeclare()
         self._sub.undeclare()
-        self._link.__exit__(None, None, None)
 
 
 def command_status_rtt(samples: int, seed: int) -> list[dict[str, object]]:
     """p50 / p99 [us] of a command until the status shows it (put + acknowledgement, and the
     query for comparison) and of the raw put/subscriber floor, interleaved."""
-    times: dict[str, list[float]] = {"put": [], "query": [], "raw": []}
+    times: dict[str, list[float]] = {"put": [], "query": [], "raw": [], "recv": []}
     c0 = time.process_time()
-    with WorldProcess("dual_panda", seed, "bench_rtt") as wp, EchoProcess() as ep:
+    with (
+        WorldProcess("dual_panda", seed, "bench_rtt") as wp,
+        EchoProcess() as ep,
+        open_link("executive", connect=[ep.endpoint]) as echo_session,
+    ):
         world = connect_world(wp.name, [wp.endpoint])
-        raw = RawPingPong(ep.endpoint)
+        raw = RawPingPong(echo_session, "callback")
+        recv = RawPingPong(echo_session, "recv")
         try:
             handle = world.robot.arms["left"].hold()
             cmd_key = keys.session_cmd(wp.name, "left", handle._wire_id)
@@ -218,11 +260,14 @@ def command_status_rtt(samples: int, seed: int) -> list[dict[str, object]]:
                 if (state is SessionState.FROZEN) != frozen:
                     raise RuntimeError(f"status shows {state} after {type(command).__name__}")
                 floor = raw.once()
+                floor_recv = recv.once()
                 if k >= 100:  # warm-up
                     times[path].append(dt * 1e6)
                     times["raw"].append(floor * 1e6)
+                    times["recv"].append(floor_recv * 1e6)
         finally:
             raw.close()
+            recv.close()
             world.close()
     cpu_s = time.process_time() - c0
 
@@ -241,10 +286,20 @@ def command_status_rtt(samples: int, seed: int) -> list[dict[str, object]]:
         },
         {
             "bench": "zenoh_loop",
+            "figure": "raw_put_recv_rtt",
+            "p50_us": pct("recv", 50),
+            "p99_us": pct("recv", 99),
+            "over_callback_floor_p50": round(pct("recv", 50) / pct("raw", 50), 2),
+            "samples": len(times["recv"]),
+            "load_1min": load,
+        },
+        {
+            "bench": "zenoh_loop",
             "figure": "command_status_rtt",
             "p50_us": pct("put", 50),
             "p99_us": pct("put", 99),
-            "over_floor_p50": round(pct("put", 50) / pct("raw", 50), 2),
+            "over_floor_p50": round(pct("put", 50) / pct("recv", 50), 2),
+            "over_callback_floor_p50": round(pct("put", 50) / pct("raw", 50), 2),
             "query_p50_us": pct("query", 50),
             "query_p99_us": pct("query", 99),
             "samples": len(times["put"]),

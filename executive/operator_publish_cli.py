@@ -13,6 +13,13 @@ events and commands over zenoh (``drivers/zenoh/operator_link.py``); ``ambidex r
   YAML file holding an ``emg:`` section's content.
 - ``keyboard``: event lines typed on stdin (``start``, ``+``, ``grasp``...).
 
+A closed-loop operator (a timeline's ``emg_operator:`` section, system C) watches the world:
+``--world NAME`` names the served world whose truth it reads (``ambidex/<NAME>/truth``, read-only,
+the one key of a world an operator identity may read; ``drivers/zenoh/truth_link.py``). Each poll
+at ``t`` waits for the world's truth at ``t``, so in lock-step the operator sees what the
+in-process one sees and the run records the same ticks; when the world stops stepping (its run
+ended) the operator ends normally. ``emg FILE`` also takes such a timeline file.
+
 The process polls its sources at ``t = k / --rate`` s of its own clock and after each poll
 sends a watermark (everything up to ``t`` was sent); a normal end sends an end mark. The clock
 starts at 0 when publishing starts: with ``--wait-executive`` when a run that listens to this
@@ -40,7 +47,7 @@ import contextlib
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -52,6 +59,7 @@ from ambidex.events import EventSource
 if TYPE_CHECKING:
     from drivers.operator.line_reader import LineReader
     from drivers.zenoh.operator_link import OperatorPublisher
+    from drivers.zenoh.truth_link import RemoteTruth
 
 DEFAULT_RATE_HZ = 100.0
 """How often the sources are polled [Hz] (the run's default tick rate)."""
@@ -91,6 +99,11 @@ def add_publish_arguments(p: argparse.ArgumentParser, required: bool) -> None:
     p.add_argument(
         "--identity", help="certificate identity (default operator-NAME of --publish NAME)"
     )
+    p.add_argument(
+        "--world",
+        metavar="NAME",
+        help="the served world a closed-loop operator (emg_operator:) watches (its truth)",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of synthetic noise")
     p.add_argument("--rate", type=float, default=DEFAULT_RATE_HZ, metavar="HZ")
     p.add_argument("--duration", type=float, metavar="SECONDS", help="stop after [s]")
@@ -128,7 +141,7 @@ def build_sources(args: argparse.Namespace) -> tuple[list[EventSource], float | 
     path: Path = args.file
     if not path.is_file():
         raise ConfigError(f"operator {args.tracker}: {path} is not a file")
-    if args.tracker == "timeline":
+    if args.tracker == "timeline" or (args.tracker == "emg" and _is_closed_loop(path)):
         problems = Problems()
         sources = load_timeline(path, args.seed, problems)
         problems.raise_if_any()
@@ -157,6 +170,50 @@ def build_sources(args: argparse.Namespace) -> tuple[list[EventSource], float | 
     return sources, last_s
 
 
+def _is_closed_loop(path: Path) -> bool:
+    """Whether ``path`` is a YAML timeline with an ``emg_operator:`` section."""
+    if path.suffix.lower() not in YAML_SUFFIXES:
+        return False
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (OSError, yaml.YAMLError) as e:
+        raise ConfigError(f"operator emg: cannot read {path}: {e}") from e
+    return isinstance(data, dict) and "emg_operator" in data
+
+
+def watch_worlds(
+    sources: Sequence[EventSource], session: Any, args: argparse.Namespace
+) -> list[EventSource]:
+    """``sources`` with each world observer (a closed-loop operator) bound to the truth of
+    ``--world NAME`` and polled once that truth reached the poll's time.
+
+    Raises:
+        ConfigError: an observer without ``--world``, or the world's truth cannot be read.
+    """
+    from drivers.interfaces import WorldObserver
+    from drivers.zenoh.truth_link import RemoteTruth, TruthSyncedSource
+
+    if not any(isinstance(s, WorldObserver) for s in sources):
+        return list(sources)
+    if args.world is None:
+        raise ConfigError(
+            f"operator {args.tracker}: its emg_operator: section watches the world; give "
+            "--world NAME (the world served by `ambidex serve ... --name NAME`)"
+        )
+    try:
+        truth = RemoteTruth(session, args.world, 1.0 / args.rate)
+    except AmbidexError as e:
+        raise ConfigError(f"operator {args.tracker} --world {args.world}: {e}") from e
+    bound: list[EventSource] = []
+    for source in sources:
+        if isinstance(source, WorldObserver):
+            source.bind_world(truth)  # type: ignore[arg-type]
+            bound.append(TruthSyncedSource(truth, source))
+        else:
+            bound.append(source)
+    return bound
+
+
 SourceBuilder = Callable[[argparse.Namespace], tuple[list[EventSource], float | None]]
 """Builds the sources to publish and, when they are all scripted, the last entry's time [s]."""
 
@@ -170,6 +227,7 @@ def run_publish(args: argparse.Namespace, build: SourceBuilder | None = None) ->
     """
     from drivers.zenoh import keys
     from drivers.zenoh.operator_link import OperatorPublisher
+    from drivers.zenoh.truth_link import TruthSyncedSource, WorldStoppedError
 
     if not (1.0 <= args.rate <= 10_000.0):
         raise ConfigError(f"--rate: {args.rate:g} Hz is outside 1 .. 10000 Hz")
@@ -190,10 +248,12 @@ def run_publish(args: argparse.Namespace, build: SourceBuilder | None = None) ->
             where = ", ".join(args.connect or args.listen)
             print(f"operator '{args.publish}': session open ({where})", flush=True)
             sources, last_s = (build or build_sources)(args)
+            sources = watch_worlds(sources, session, args)
+            synced = any(isinstance(s, TruthSyncedSource) for s in sources)
             end_s = args.duration
             if end_s is None and last_s is not None:
                 end_s = last_s + LINGER_S
-            if args.unpaced and end_s is None:
+            if args.unpaced and end_s is None and not synced:  # a watched world bounds it
                 raise ConfigError(
                     f"operator {args.tracker} --unpaced: its sources have no end, so it would "
                     "publish without bound as fast as it can; give --duration SECONDS (at "
@@ -229,7 +289,14 @@ def run_publish(args: argparse.Namespace, build: SourceBuilder | None = None) ->
                 + (f" for {end_s:g} s" if end_s is not None else ""),
                 flush=True,
             )
-            _publish_loop(sources, publisher, 1.0 / args.rate, end_s, paced=not args.unpaced)
+            truths = [s.truth for s in sources if isinstance(s, TruthSyncedSource)]
+            try:
+                with _stop_when_the_run_ends(session, args, truths):
+                    _publish_loop(
+                        sources, publisher, 1.0 / args.rate, end_s, paced=not args.unpaced
+                    )
+            except WorldStoppedError as e:  # the watched world's run ended: a normal end
+                print(f"operator '{args.publish}': {e}; done", flush=True)
             print(
                 f"operator '{args.publish}': {publisher.items} event(s) and command(s) sent, "
                 f"{publisher.sent} message(s) with watermarks",
@@ -276,6 +343,34 @@ def _publish_loop(
         if typed_all or (end_s is not None and t >= end_s):
             return
         k += 1
+
+
+@contextlib.contextmanager
+def _stop_when_the_run_ends(
+    session: Any, args: argparse.Namespace, truths: Sequence[RemoteTruth]
+) -> Iterator[None]:
+    """With ``--wait-executive`` and a watched world: when the run that listens to this
+    operator withdraws its token (the run ended), the world steps no more, so stop waiting for
+    its truth (the operator then ends at once instead of after the truth timeout)."""
+    if args.wait_executive is None or not truths:
+        yield
+        return
+    import zenoh
+
+    from drivers.zenoh import keys
+
+    def on_token(sample: Any) -> None:
+        if sample.kind == zenoh.SampleKind.DELETE:
+            for truth in truths:
+                truth.stop(f"the run listening to operator '{args.publish}' ended")
+
+    subscriber = session.liveliness().declare_subscriber(
+        keys.executive_listens_any(args.publish), on_token
+    )
+    try:
+        yield
+    finally:
+        subscriber.undeclare()
 
 
 def _line_readers(sources: Sequence[EventSource]) -> list[LineReader]:

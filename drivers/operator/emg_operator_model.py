@@ -11,14 +11,21 @@ makes of the signal. Each decided contraction is also published as an ``operator
 (what the person meant, the depth seen and the true one) for the recording; no leaf reads it.
 
 The source needs the world: the runner calls ``bind_world`` before the first poll
-(``drivers.interfaces.WorldObserver``).
+(``drivers.interfaces.WorldObserver``). It reads only ``WatchedWorld``'s part of it, which an
+in-process or remote ``World`` has, and so does an operator process's read-only view of a served
+world's truth (``drivers.zenoh.truth_link.RemoteTruth``).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Protocol
+
+import numpy as np
+
 from ambidex.errors import ConfigError, DriverError
 from ambidex.events import Event, EventSink
-from drivers.interfaces import Arm, GroundTruth, World
+from drivers.interfaces import GroundTruth
 from drivers.operator.emg_events import EmgEventSource
 from drivers.operator.emg_synthetic import SyntheticEmgSource
 from skills.operator.emg_calibration import EmgThresholds
@@ -34,6 +41,33 @@ from skills.operator.hand_object_offset import HandObjectOffset, hand_object_off
 
 INTENT_EVENT = "operator_intent"
 """Event published for every contraction the model decides (recording and metrics only)."""
+
+
+class WatchedArm(Protocol):
+    """What the operator reads of an arm: its frames by role and their true poses."""
+
+    @property
+    def frames(self) -> Mapping[str, str]: ...
+    def frame_pose(self, frame: str) -> np.ndarray:
+        """``T_world_frame`` [m] of a named frame now."""
+
+
+class WatchedRobot(Protocol):
+    """What the operator reads of a robot: its arms."""
+
+    @property
+    def arms(self) -> Mapping[str, WatchedArm]: ...
+
+
+class WatchedWorld(Protocol):
+    """What the operator reads of a world (a ``drivers.interfaces.World`` has it)."""
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def robot(self) -> WatchedRobot: ...
+    @property
+    def ground_truth(self) -> GroundTruth | None: ...
 
 
 class ClosedLoopEmgOperator:
@@ -84,10 +118,10 @@ class ClosedLoopEmgOperator:
         self.last_offset: HandObjectOffset | None = None
         """The latest true offset given to the model."""
         self._truth: GroundTruth | None = None
-        self._arm: Arm | None = None
+        self._arm: WatchedArm | None = None
         self._frame = ""
 
-    def bind_world(self, world: World) -> None:
+    def bind_world(self, world: WatchedWorld) -> None:
         """Watch ``world``: its ground truth for the object, its arm for the hand.
 
         Raises:
@@ -97,9 +131,9 @@ class ClosedLoopEmgOperator:
         truth = world.ground_truth
         if truth is None:
             raise ConfigError(
-                f"emg_operator: world '{world.name}' has no ground truth (a real or remote "
-                "world); the closed-loop operator model needs a simulated world, or use a "
-                "scripted 'emg:' timeline"
+                f"emg_operator: world '{world.name}' has no ground truth (a real robot); the "
+                "closed-loop operator model needs a simulated world (in-process or served by "
+                "ambidex serve), or use a scripted 'emg:' timeline"
             )
         if self.object_name not in truth.objects:
             raise ConfigError(

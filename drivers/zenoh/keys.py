@@ -18,6 +18,7 @@ key expression                                     how      what
 ``ambidex/<world>/state``                          query    measurement now (read lazily)
 ``ambidex/<world>/camera/<name>``                  query    snapshot, then fetch one frame
 ``ambidex/<world>/gripper/<name>``                 query    open / close / move a gripper
+``ambidex/<world>/truth``                          put/qry  true object and frame poses (sim)
 ``ambidex/executive/<name>/alive``                 token    liveliness of an executive
 ``ambidex/executive/<name>/listens/<operator>``    token    a run takes operator's events now
 ``ambidex/operator/<name>/events``                 put      typed events and commands (JSON)
@@ -131,6 +132,12 @@ def session_status_any(world: str) -> str:
     return f"{_world(world)}/*/session/*/status"
 
 
+def ack_wake(world: str) -> str:
+    """Put, within the executive's own session only: an empty sample that matches
+    ``session_status_any`` and ends a wait for an acknowledgement (``sequencing.AckChannel``)."""
+    return f"{_world(world)}/_ack_wake/session/_/status"
+
+
 def monitor(world: str, arm: str, op: str) -> str:
     """Query: monitor operation ``op`` (``attach``, ``report``, ``reset``, ``detach``)."""
     return f"{_world(world)}/{check_name(arm, 'arm name')}/monitor/{check_name(op, 'operation')}"
@@ -153,6 +160,17 @@ def world_state(world: str) -> str:
     when a sample is first read, so reading eagerly would change the draws of a seeded run.
     """
     return f"{_world(world)}/state"
+
+
+def world_truth(world: str) -> str:
+    """Put after each step while someone subscribes, and query: a simulation's true object
+    poses and arm frame poses (a closed-loop operator's eyes; ``drivers/zenoh/truth_link.py``)."""
+    return f"{_world(world)}/truth"
+
+
+def world_truth_any() -> str:
+    """The truth keys of every world (what an operator identity may read)."""
+    return f"{ROOT}/*/truth"
 
 
 def world_keepalive(world: str) -> str:

@@ -55,6 +55,16 @@ def apply_lease(config: zenoh.Config, lease_s: float = LEASE_S) -> zenoh.Config:
     return config
 
 
+def has_subscribers(publisher: zenoh.Publisher) -> bool:
+    """Whether a subscriber matching ``publisher``'s key is known here.
+
+    zenoh 1.x's ``matching_status`` is a ``MatchingStatus`` (its stub says ``bool``), and the
+    object itself is always truthy: read its ``matching`` field.
+    """
+    status: object = publisher.matching_status
+    return bool(getattr(status, "matching", status))
+
+
 class LivelinessToken:
     """This process's liveliness token on ``key`` (context manager; undeclared on exit).
 

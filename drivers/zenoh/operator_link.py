@@ -71,7 +71,12 @@ from ambidex.events import Command, Event, EventSink
 from drivers.operator.inbox import Inbox
 from drivers.operator.stream_clock import StreamClock
 from drivers.zenoh import keys
-from drivers.zenoh.liveliness import LivelinessToken, LivelinessWatcher, apply_lease
+from drivers.zenoh.liveliness import (
+    LivelinessToken,
+    LivelinessWatcher,
+    apply_lease,
+    has_subscribers,
+)
 from drivers.zenoh.security import config_for
 
 log = logging.getLogger("ambidex.zenoh.operator")
@@ -271,7 +276,7 @@ class OperatorPublisher:
 
         listener = self._publisher.declare_matching_listener(on_status)
         try:
-            return bool(self._publisher.matching_status) or matched.wait(timeout_s)
+            return has_subscribers(self._publisher) or matched.wait(timeout_s)
         finally:
             listener.undeclare()
 

@@ -32,7 +32,6 @@ from pydantic import ValidationError
 
 from ambidex import errors
 from ambidex.errors import DriverError, SessionError
-from ambidex.events import EventSource
 from ambidex.servo import CommandMode
 from ambidex.session import (
     ControllerSpec,
@@ -43,20 +42,20 @@ from ambidex.session import (
     SessionCommand,
     SessionState,
 )
+from drivers.arm_description import ArmDescription, DescribedArm
 from drivers.interfaces import (
     ArmState,
     CameraIntrinsics,
-    EmgSource,
     GripperState,
     JointLimits,
     RGBDFrame,
-    SkeletonSource,
 )
+from drivers.world_streams import NoOperatorStreams
 from drivers.zenoh import keys
 from drivers.zenoh.clock_map import WorldClockMap
 from drivers.zenoh.liveliness import LivelinessToken, LivelinessWatcher
 from drivers.zenoh.security import config_for
-from drivers.zenoh.sequencing import STREAMED_COMMANDS, AckBox
+from drivers.zenoh.sequencing import STREAMED_COMMANDS, AckChannel
 from drivers.zenoh.wire import (
     decode_frame,
     decode_message,
@@ -399,66 +398,27 @@ class RemoteMonitorHandle:
         self.detach()
 
 
-class RemoteArm:
-    """A joint group of a remote world (``drivers.interfaces.Arm``)."""
+class RemoteArm(DescribedArm):
+    """A joint group of a remote world (``drivers.interfaces.Arm``), described by the world's
+    ``info`` reply."""
 
     def __init__(
         self, world: RemoteWorld, name: str, info: Mapping[str, Any], io_joints: Sequence[str]
     ):
         self._world = world
-        self._name = name
-        self._joints = tuple(info["joint_names"])
         lim = info["limits"]
-        self._limits = JointLimits(
-            **{k: _ro(lim[k]) for k in ("q_min", "q_max", "dq_max", "tau_max")}
+        self.description = ArmDescription(
+            name=name,
+            joint_names=tuple(info["joint_names"]),
+            limits=JointLimits(**{k: _ro(lim[k]) for k in ("q_min", "q_max", "dq_max", "tau_max")}),
+            mode=CommandMode(info["mode"]),
+            servo_rate_hz=float(info["servo_rate_hz"]),
+            frames=info["frames"],
+            home=info["home"],
+            ft_sensors=tuple(info["ft_sensors"]),
         )
-        self._mode = CommandMode(info["mode"])
-        self._rate = float(info["servo_rate_hz"])
-        self._frames = MappingProxyType(dict(info["frames"]))
-        self._home = _ro(info["home"])
-        self._ft = tuple(info["ft_sensors"])
         position = {n: k for k, n in enumerate(io_joints)}
-        self._index = np.array([position[j] for j in self._joints], dtype=int)
-
-    @property
-    def name(self) -> str:
-        """Group name."""
-        return self._name
-
-    @property
-    def joint_names(self) -> tuple[str, ...]:
-        """Joint names, base to tip."""
-        return self._joints
-
-    @property
-    def limits(self) -> JointLimits:
-        """Joint limits."""
-        return self._limits
-
-    @property
-    def mode(self) -> CommandMode:
-        """The robot's native command mode."""
-        return self._mode
-
-    @property
-    def servo_rate_hz(self) -> float:
-        """Servo rate [Hz]."""
-        return self._rate
-
-    @property
-    def frames(self) -> Mapping[str, str]:
-        """Frame name by role."""
-        return self._frames
-
-    @property
-    def ft_sensors(self) -> tuple[str, ...]:
-        """Names of this group's F/T sensors."""
-        return self._ft
-
-    @property
-    def home(self) -> np.ndarray:
-        """Home position [rad] (read-only)."""
-        return self._home
+        self._index = np.array([position[j] for j in self.joint_names], dtype=int)
 
     def state(self) -> ArmState:
         """The measured joint state of the latest step."""
@@ -469,7 +429,7 @@ class RemoteArm:
     def wrenches(self) -> dict[str, np.ndarray]:
         """Wrench per F/T sensor of this group (sensors that dropped out: absent)."""
         measured = self._world.measured().measurement["wrenches"]
-        return {n: measured[n].copy() for n in self._ft if n in measured}
+        return {n: measured[n].copy() for n in self.ft_sensors if n in measured}
 
     def wrench(self) -> np.ndarray | None:
         """The group's largest wrist wrench, world axes [N, N m], or None."""
@@ -489,10 +449,10 @@ class RemoteArm:
             SessionError: the world's refusal.
         """
         reply = self._world.call(
-            keys.arm_open(self._world.name, self._name), {"spec": spec_to_plain(spec)}
+            keys.arm_open(self._world.name, self.name), {"spec": spec_to_plain(spec)}
         )
         return RemoteControllerHandle(
-            self._world, reply["session"], reply["wire_id"], spec.kind, self._name
+            self._world, reply["session"], reply["wire_id"], spec.kind, self.name
         )
 
     def attach_monitor(self, spec: MonitorSpec) -> RemoteMonitorHandle:
@@ -502,9 +462,9 @@ class RemoteArm:
             SessionError: the world's refusal.
         """
         reply = self._world.call(
-            keys.monitor(self._world.name, self._name, "attach"), {"spec": plain(spec)}
+            keys.monitor(self._world.name, self.name, "attach"), {"spec": plain(spec)}
         )
-        return RemoteMonitorHandle(self._world, self._name, reply["monitor_id"])
+        return RemoteMonitorHandle(self._world, self.name, reply["monitor_id"])
 
     def hold(self) -> RemoteControllerHandle:
         """Hold the measured position."""
@@ -528,7 +488,7 @@ class RemoteArm:
             params = ConstantParams(mode=mode, values=flat)
         except ValidationError as e:
             raise SessionError(
-                self._name, "", f"{mode.value} command {list(flat)} must be finite: {e}"
+                self.name, "", f"{mode.value} command {list(flat)} must be finite: {e}"
             ) from e
         return self.open_session(ControllerSpec("constant", params))
 
@@ -619,7 +579,7 @@ class RemoteCamera:
 
     def snapshot(self, depth: bool = True) -> RemoteSnapshot:
         """Have the world take a frame now (one round trip); render it later, on any thread."""
-        reply = self._world.call(self._key, {"op": "snapshot", "depth": depth})
+        reply = self._world.call(self._key, {"op": "snapshot", "depth": depth}, flush=False)
         stamp_s = self._world.cache.run_time(float(reply["stamp_s"]))
         return RemoteSnapshot(self._world, self._key, reply["snapshot_id"], stamp_s)
 
@@ -675,7 +635,7 @@ class RemoteRobot:
         return self._model
 
 
-class RemoteWorld:
+class RemoteWorld(NoOperatorStreams):
     """A world served over zenoh (``drivers.interfaces.World``).
 
     The executive declares its liveliness token ``ambidex/executive/<executive>/alive`` and
@@ -704,10 +664,15 @@ class RemoteWorld:
         self.link = WorldLink(session, name, timeout_s)
         self._name = name
         self.cache = _Cache()
-        self.acks = AckBox()
         self._unsynced: dict[str, int] = {}  # wire id -> last setpoint seq not yet stepped
-        self._acks_sub = session.declare_subscriber(keys.session_status_any(name), self._on_ack)
-        self.liveness = LivelinessWatcher(session, keys.world_alive(name), what=f"world '{name}'")
+        self._carried: list[tuple[str, str, int, Mapping[str, Any]]] = []  # lock-step setpoints
+        self.acks = AckChannel(session, keys.session_status_any(name), keys.ack_wake(name))
+        self.liveness = LivelinessWatcher(
+            session,
+            keys.world_alive(name),
+            on_change=lambda change: self.acks.wake(),  # a lost world ends a wait at once
+            what=f"world '{name}'",
+        )
         self._token = LivelinessToken(session, keys.executive_alive(executive))
         try:
             if not self.liveness.wait_alive(timeout_s):
@@ -717,7 +682,7 @@ class RemoteWorld:
                 )
             info = self.link.request(keys.world_info(name), {})
         except BaseException:
-            self._acks_sub.undeclare()
+            self.acks.close()
             self.liveness.close()
             self._token.close()
             raise
@@ -753,41 +718,22 @@ class RemoteWorld:
         return self._robot
 
     @property
-    def skeleton(self) -> SkeletonSource | None:
-        """Operator streams stay on the executive's side (timeline files)."""
-        return None
-
-    @property
-    def emg(self) -> EmgSource | None:
-        """Operator streams stay on the executive's side (timeline files)."""
-        return None
-
-    @property
-    def event_sources(self) -> Sequence[EventSource]:
-        """None: the world contributes no events."""
-        return ()
-
-    @property
     def ground_truth(self) -> RemoteGroundTruth | None:
         """The served simulation's true object poses (sent with every step), or None from a
         world that sends none."""
         return self._truth
 
-    def call(self, key: str, message: Mapping[str, Any]) -> dict[str, Any]:
-        """One request; the reply's statuses (and state, if any) refresh the cache."""
+    def call(self, key: str, message: Mapping[str, Any], flush: bool = True) -> dict[str, Any]:
+        """One request; the reply's statuses (and state, if any) refresh the cache. ``flush``:
+        put the setpoints the next ``step`` would carry first (False for a request whose
+        answer no setpoint changes: a camera snapshot copies the physical state, which only a
+        step moves)."""
+        if flush:
+            self._flush_setpoints()
         reply = self.link.request(key, message)
         if "lifecycle" in reply:
             self.cache.update(reply)
         return reply
-
-    def _on_ack(self, sample: zenoh.Sample) -> None:
-        """An acknowledgement put by the world (a zenoh thread: stored, nothing else)."""
-        key = str(sample.key_expr)
-        try:
-            reply = decode_message(sample.payload.to_bytes(), key)
-            self.acks.deliver(key.split("/")[4], reply)
-        except (errors.AmbidexError, KeyError, TypeError, ValueError) as e:
-            logging.getLogger("ambidex.zenoh").warning("undecodable acknowledgement %s: %s", key, e)
 
     def _lost(self) -> str | None:
         return self.liveness.lost_reason()
@@ -804,6 +750,7 @@ class RemoteWorld:
         lost = self._lost()
         if lost is not None:
             raise SessionError("", "", f"{lost}; {key} was not sent")
+        self._flush_setpoints()
         self._publisher(key).put(encode_message(message))
         reply = check_reply(self.acks.wait(wire_id, seq, self.link.timeout_s, self._lost, key))
         if "lifecycle" in reply:
@@ -811,7 +758,9 @@ class RemoteWorld:
         return reply
 
     def put_setpoint(self, key: str, wire_id: str, seq: int, message: Mapping[str, Any]) -> None:
-        """Put a setpoint (no reply); lock-step's next ``step`` waits until it has arrived.
+        """Send a setpoint (no reply). Lock-step: carried by the next ``step`` (one message
+        per tick instead of one more per setpoint), or put before any other request that
+        reaches the world first; real time: a put now.
 
         Raises:
             SessionError: the world is lost.
@@ -819,8 +768,19 @@ class RemoteWorld:
         lost = self._lost()
         if lost is not None:
             raise SessionError("", "", f"{lost}; {key} was not sent")
-        self._publisher(key).put(encode_message(message))
-        self._unsynced[wire_id] = seq
+        if self.realtime:
+            self._publisher(key).put(encode_message(message))
+        else:
+            self._carried.append((key, wire_id, seq, message))
+
+    def _flush_setpoints(self) -> None:
+        """Put the setpoints a lock-step ``step`` would carry, before another request: the
+        world then applies them in the order an in-process world does (the next ``step``
+        names their ``seq`` and waits for them)."""
+        carried, self._carried = self._carried, []
+        for key, wire_id, seq, message in carried:
+            self._publisher(key).put(encode_message(message))
+            self._unsynced[wire_id] = seq
 
     def _publisher(self, key: str) -> Any:
         """The declared publisher of ``key`` (a session's cmd or setpoint key)."""
@@ -867,6 +827,9 @@ class RemoteWorld:
             "keepalive": self._keepalive_pending,
             "duration_s": duration_s,
         }
+        if self._carried:
+            message["setpoints"] = [[wire_id, m] for _, wire_id, _, m in self._carried]
+            self._carried = []
         if self._unsynced:
             message["sent"] = self._unsynced
             self._unsynced = {}
@@ -889,7 +852,7 @@ class RemoteWorld:
         for pub in self._publishers.values():
             pub.undeclare()
         self._publishers.clear()
-        self._acks_sub.undeclare()
+        self.acks.close()
         self.liveness.close()
         self._token.close()
         if self._owned_session:

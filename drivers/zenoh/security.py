@@ -23,7 +23,8 @@ executive       everything under ``ambidex/**`` (open sessions, commands, setpoi
                 keep-alive, cameras, state, liveliness) except publishing as an operator
 operator-NAME   put and hold liveliness tokens under ``ambidex/operator/NAME/**`` only (its
                 own name); watch (not hold) executives' liveliness tokens
-                ``ambidex/executive/**``; nothing else
+                ``ambidex/executive/**``; read (subscribe, query) a simulation's truth
+                ``ambidex/*/truth`` (a closed-loop operator's eyes); nothing else
 world           nothing over a link: the world publishes from its own session
 ==============  ========================================================================
 """
@@ -48,7 +49,7 @@ from drivers.zenoh.certificates import (
     operator_name,
     read_identities,
 )
-from drivers.zenoh.keys import ROOT, check_name
+from drivers.zenoh.keys import ROOT, check_name, world_truth_any
 from drivers.zenoh.liveliness import apply_lease
 
 ROLES: tuple[str, ...] = ("executive", "world", "operator")
@@ -193,6 +194,20 @@ def access_control_for(identities: Sequence[Identity]) -> dict[str, Any]:
             "messages": ["liveliness_token", "reply"],
             "key_exprs": [EXECUTIVE_KEYS],
         },
+        {
+            "id": "operator_ask_world_truth",
+            "permission": "allow",
+            "flows": ["ingress"],
+            "messages": ["declare_subscriber", "query"],
+            "key_exprs": [world_truth_any()],
+        },
+        {
+            "id": "operator_receive_world_truth",
+            "permission": "allow",
+            "flows": ["egress"],
+            "messages": ["put", "reply"],
+            "key_exprs": [world_truth_any()],
+        },
     ]
     subjects: list[dict[str, Any]] = []
     policies: list[dict[str, Any]] = []
@@ -202,7 +217,12 @@ def access_control_for(identities: Sequence[Identity]) -> dict[str, Any]:
             {"rules": ["executive_all", "executive_not_operator"], "subjects": ["executives"]}
         )
     for identity in operators:
-        own = ["operator_watch_executives", "operator_see_executive_tokens"]
+        own = [
+            "operator_watch_executives",
+            "operator_see_executive_tokens",
+            "operator_ask_world_truth",
+            "operator_receive_world_truth",
+        ]
         name = operator_name(identity)
         if name is not None:
             keys = [operator_keys(name)]

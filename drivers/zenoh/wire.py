@@ -3,7 +3,7 @@
 Three payload families, each starting with its version:
 
 - **Session messages** (requests, replies, commands, specs, statuses, monitor reports): UTF-8
-  JSON objects with ``"v": 2``. Records are dicts with their class name in ``"type"`` (as
+  JSON objects with ``"v": 3``. Records are dicts with their class name in ``"type"`` (as
   ``ambidex.session.to_message`` writes them; a field at its default of None or an empty
   container is left out), arrays as nested lists; a float array of more than
   ``BINARY_MIN_VALUES`` values (a sampled plan: 2,001 poses) as ``{"$f64": base64 of its
@@ -37,9 +37,9 @@ from enum import StrEnum
 from typing import Any, Literal, get_args, get_origin, get_type_hints
 
 import numpy as np
-from pydantic import BaseModel
 
 from ambidex.errors import DriverError
+from ambidex.plain import FieldTable, plain_encoder
 from ambidex.session import (
     COMMAND_TYPES,
     MONITOR_TYPES,
@@ -50,8 +50,9 @@ from ambidex.session import (
 )
 from drivers.interfaces import CameraIntrinsics, RGBDFrame
 
-WIRE_VERSION = 2
-"""Version of every payload family; a peer with another version is refused by name."""
+WIRE_VERSION = 3
+"""Version of every payload family; a peer with another version is refused by name (3: a
+lock-step ``step`` carries the tick's setpoints, ``"setpoints": [[wire_id, message], ...]``)."""
 
 RgbEncoding = Literal["raw", "png"]
 DepthEncoding = Literal["f32", "mm16"]
@@ -73,14 +74,12 @@ class WireError(DriverError):
     """A payload that cannot be decoded (wrong version, truncated, unknown record type)."""
 
 
-_SCALARS = (float, int, str, bool)
 BINARY_MIN_VALUES = 64
 """Float arrays with more values than this travel as base64 float64 bytes, not JSON lists."""
 _EMPTY = (tuple, list, dict)
-_FIELDS: dict[type, tuple[tuple[str, bool, bool], ...]] = {}
 
 
-def _fields_of(cls: type) -> tuple[tuple[str, bool, bool], ...]:
+def _fields_of(cls: type) -> FieldTable:
     """Per field of a record class: its name, whether its default is None, whether it is an
     empty container (such a field at its default is left out: the decoder restores it)."""
     out = []
@@ -91,52 +90,24 @@ def _fields_of(cls: type) -> tuple[tuple[str, bool, bool], ...]:
     return tuple(out)
 
 
-def plain(value: Any) -> Any:
-    """``value`` as JSON-ready Python data (records as dicts with ``"type"``; a field at its
-    default of None or an empty container is left out), floats kept exactly (NaN and
-    infinities included)."""
-    t = type(value)
-    if value is None or t in _SCALARS:
-        return value
-    if t is tuple or t is list:
-        return [v if v is None or type(v) in _SCALARS else plain(v) for v in value]
-    if t is dict:
-        return {
-            str(k): v if v is None or type(v) in _SCALARS else plain(v) for k, v in value.items()
-        }
-    if t is np.ndarray:
-        if value.size > BINARY_MIN_VALUES and value.dtype.kind == "f":
-            raw = np.ascontiguousarray(value, dtype="<f8").tobytes()
-            return {"$f64": base64.b64encode(raw).decode("ascii"), "shape": list(value.shape)}
-        return value.tolist()
-    if isinstance(value, StrEnum):
-        return value.value
-    fields = _FIELDS.get(t)
-    if fields is None and dataclasses.is_dataclass(value) and not isinstance(value, type):
-        fields = _FIELDS[t] = _fields_of(t)
-    if fields is not None:
-        out: dict[str, Any] = {"type": t.__name__}
-        for name, none_default, empty_default in fields:
-            v = getattr(value, name)
-            if v is None:
-                if not none_default:
-                    out[name] = None
-            elif type(v) in _SCALARS:
-                out[name] = v
-            elif not (empty_default and type(v) in _EMPTY and not v):
-                out[name] = plain(v)
-        return out
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, BaseModel):
-        return plain(value.model_dump(mode="python"))
-    if isinstance(value, Mapping):
-        return {str(k): plain(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [plain(v) for v in value]
-    if isinstance(value, np.floating | np.integer | np.bool_):
-        return value.item()
-    return value
+def _encode_array(value: np.ndarray) -> Any:
+    """A float array of more than ``BINARY_MIN_VALUES`` values as base64 float64 bytes, any
+    other array as nested lists."""
+    if value.size > BINARY_MIN_VALUES and value.dtype.kind == "f":
+        raw = np.ascontiguousarray(value, dtype="<f8").tobytes()
+        return {"$f64": base64.b64encode(raw).decode("ascii"), "shape": list(value.shape)}
+    return value.tolist()
+
+
+plain = plain_encoder(strict=False, fields_of=_fields_of, array=_encode_array)
+"""``plain(value)``: ``value`` as JSON-ready Python data (records as dicts with ``"type"``; a
+field at its default of None or an empty container is left out), floats kept exactly (NaN and
+infinities included), large float arrays as base64 (``_encode_array``).
+
+The walk of ``ambidex.session.to_message`` (``ambidex.plain.plain_encoder``) with the wire's
+version-2 extras; it differs from that strict-JSON one on purpose: a float arrives bit for bit
+(NaN before a status's first step must survive the trip), and messages are smaller and cheaper.
+"""
 
 
 _ENCODER = json.JSONEncoder(separators=(",", ":"))
@@ -146,6 +117,13 @@ _ENCODER = json.JSONEncoder(separators=(",", ":"))
 def encode_message(message: Mapping[str, Any]) -> bytes:
     """A session message as versioned JSON bytes (``"v"`` added)."""
     return _ENCODER.encode({"v": WIRE_VERSION, **plain(message)}).encode()
+
+
+def encode_plain_message(message: Mapping[str, Any]) -> bytes:
+    """A session message that is JSON-ready already (built of :func:`plain` output, strings and
+    numbers) as versioned JSON bytes, without :func:`plain`'s walk (a command's
+    acknowledgement: the walk cost as much as the JSON encoding)."""
+    return _ENCODER.encode({"v": WIRE_VERSION, **message}).encode()
 
 
 def decode_message(payload: bytes | None, what: str) -> dict[str, Any]:

@@ -16,6 +16,8 @@ MuJoCo world with its servo manager) and serves it on a zenoh session::
     camera/<name> (query) snapshot now (ordered with the steps), then fetch the rendered frame
     gripper/<name> (query) open / close / move
     <arm>/state (put)  measured joint state, every ``state_every`` servo periods
+    truth     (put, query) true object and frame poses after each step while an operator
+                       process subscribes (``drivers/zenoh/truth_link.py``)
     alive     (token)  liveliness
 
 Queries (steps, opens, cameras, monitors) are queued by zenoh's callbacks and served by one
@@ -60,11 +62,16 @@ from drivers.managed_arm import ManagedArm
 from drivers.mujoco.world import MujocoWorld
 from drivers.servo_manager import sensing_of
 from drivers.zenoh import keys
+from drivers.zenoh.kind_warmup import warm_controller_kinds
+from drivers.zenoh.liveliness import has_subscribers
 from drivers.zenoh.sequencing import STREAMED_COMMANDS, SetpointFilter
+from drivers.zenoh.servo_watch import ServoWatch
+from drivers.zenoh.truth_link import truth_message
 from drivers.zenoh.wire import (
     decode_message,
     encode_frame,
     encode_message,
+    encode_plain_message,
     encode_state,
     plain,
     record_from_plain,
@@ -169,6 +176,8 @@ class WorldServer:
         """Real time: ``step`` replies sent after ``PROGRESS_WAIT_S`` without a new servo step."""
         self.refusals: list[str] = []
         """Messages of the requests refused so far (also logged)."""
+        self.servo_watch = ServoWatch(name, world.servo_dt_s)
+        """Real time: servo stalls and the requests that held the lock longer than a period."""
 
     @property
     def stale_setpoints(self) -> int:
@@ -179,6 +188,11 @@ class WorldServer:
         """Declare the queryables, subscribers and the liveliness token; start the real-time
         loop when asked. Returns self."""
         s, w = self._session, self.name
+        warm = warm_controller_kinds(self.world.robot.arms)  # no import under the lock later
+        log.info(
+            "world %s: controller kinds %s imported and built on %d arm(s) in %.0f ms of CPU",
+            w, ", ".join(warm.kinds), len({arm for arm, _ in warm.built}), warm.cpu_s * 1e3,
+        )  # fmt: skip
         serve: list[tuple[str, Callable[[zenoh.Query], dict[str, Any] | bytes | None]]] = [
             (keys.world_info(w), self._info),
             (keys.world_step(w), self._step),
@@ -188,14 +202,20 @@ class WorldServer:
             (keys.session_status_any(w), self._status_query),
             (keys.monitor_any(w), self._monitor),
             (keys.gripper_any(w), self._gripper),
+            (keys.world_truth(w), self._truth_query),
         ]
+        # a closed-loop operator's view of the world: never dropped (a lock-step operator
+        # waits for the truth of each step)
+        self._truth_pub = s.declare_publisher(
+            keys.world_truth(w), congestion_control=zenoh.CongestionControl.BLOCK, express=True
+        )
+        self._declared.append(self._truth_pub)
         self._worker = threading.Thread(target=self._work, name="world-requests")
         self._worker.start()
-        post = self._post
+        post, short = self._post, self._inline
         for key, handler in serve:
             self._declared.append(s.declare_queryable(key, post(self._handler(handler))))
         self._declared.append(s.declare_queryable(keys.camera_any(w), post(self._camera)))
-        short = self._inline
         self._declared.append(s.declare_subscriber(keys.world_keepalive(w), short(self._keepalive)))
         self._declared.append(
             s.declare_subscriber(keys.session_setpoint_any(w), short(self._setpoint))
@@ -217,6 +237,7 @@ class WorldServer:
         self._stop.set()
         if self._thread is not None:
             self._thread.join()
+            log.info("world %s: servo loop %s", self.name, self.servo_watch.summary())
         with self._pubs_lock:
             declared = [*self._ack_pubs.values(), *self._declared]
             self._declared.clear()
@@ -241,7 +262,14 @@ class WorldServer:
         """A zenoh callback that queues ``fn(message)`` for the request thread and returns at
         once: zenoh's own threads never wait for the world (a callback that ran a long request
         -- opening a DLS session builds its model, 0.25 s -- kept zenoh from reading the link,
-        and a loaded machine then lost the link to its 0.5 s lease)."""
+        and a loaded machine then lost the link to its 0.5 s lease).
+
+        Like every callback here it is zenoh-python's default (indirect) one, run on a Python
+        thread of its own. A callback on zenoh's own thread (``indirect=False``) would save a
+        thread wake per message but waits there for the GIL; tried at load 20 on 2 cores, the
+        lock-step identity runs of systems B and C then lost the link to the executive at its
+        lease (B with zenoh's low-latency transport in 2 of 2 runs, C in 1 of 2), so not
+        used."""
 
         def enqueue(message: Any) -> None:
             with self._count:
@@ -252,10 +280,10 @@ class WorldServer:
 
     def _inline(self, fn: Callable[[Any], None]) -> Callable[[Any], None]:
         """A zenoh callback that serves a short put (``fn`` takes the world's turn itself) at
-        once on zenoh's thread when nothing is queued before it and the world's lock comes
-        within ``INLINE_WAIT_S``; else queues it as ``_post`` does. Arrival order holds: a
-        message that arrives while one is served inline finds the lock taken (or the queue not
-        empty) and queues behind it."""
+        once on the callback's thread when nothing is queued before it and the world's lock
+        comes within ``INLINE_WAIT_S``; else queues it as ``_post`` does. Arrival order holds:
+        a message that arrives while one is served inline finds the lock taken (or the queue
+        not empty) and queues behind it."""
         queued = self._post(fn)
 
         def serve(message: Any) -> None:
@@ -294,23 +322,30 @@ class WorldServer:
             del item, fn, message
 
     @contextlib.contextmanager
-    def _turn(self) -> Iterator[None]:
-        """Hold the world's lock for one request, ahead of the real-time loop's next step."""
+    def _turn(self, what: str = "a request") -> Iterator[None]:
+        """Hold the world's lock for one request (``what``: its key), ahead of the real-time
+        loop's next step; in real time a hold longer than one servo period is logged
+        (``servo_watch``)."""
         with self._count:
             self._waiting += 1
         with self._lock:
             with self._count:
                 self._waiting -= 1
+            start, cpu = time.perf_counter(), time.thread_time()
             try:
                 yield
             finally:
+                if self.realtime:
+                    self.servo_watch.held(
+                        what, time.perf_counter() - start, time.thread_time() - cpu
+                    )
                 self._served.notify_all()
 
     def _handler(
         self, fn: Callable[[zenoh.Query], dict[str, Any] | bytes | None]
     ) -> Callable[[zenoh.Query], None]:
         def handle(query: zenoh.Query) -> None:
-            with self._turn():
+            with self._turn(str(query.key_expr)):
                 self.requests += 1
                 try:
                     reply = fn(query)
@@ -438,6 +473,8 @@ class WorldServer:
 
     def _step(self, query: zenoh.Query) -> dict[str, Any] | None:
         req = self._request(query)
+        for wire_id, message in req.get("setpoints", ()):  # lock-step: the tick's setpoints
+            self._apply_setpoint(str(wire_id), message, str(query.key_expr))
         if not self._may_step(req, time.monotonic() + PROGRESS_WAIT_S):
             self._held_steps.append((query, req, time.monotonic() + PROGRESS_WAIT_S))
             return None
@@ -479,15 +516,24 @@ class WorldServer:
             self.world.advance(float(duration))
             self._periods_since_state += round(float(duration) / self.world.servo_dt_s)
             self._publish_state()
+        if has_subscribers(self._truth_pub):  # an operator process watches the world
+            self._truth_pub.put(encode_message(truth_message(self.world, self.realtime)))
         return {**self._statuses(), "now_s": self.world.now_s(), "state": self._state()}
+
+    def _truth_query(self, query: zenoh.Query) -> dict[str, Any]:
+        """The truth now (``drivers/zenoh/truth_link.py``; later ones follow every step)."""
+        return truth_message(self.world, self.realtime)
 
     def _publish_state(self) -> None:
         if self._periods_since_state < self._state_every:
             return
         self._periods_since_state = 0
         for name, arm in self.world.robot.arms.items():
+            pub = self._state_pubs[name]
+            if not has_subscribers(pub):  # nobody watches (a lock-step run): 2 us, not 30
+                continue
             st = arm.state()
-            self._state_pubs[name].put(encode_state(st.stamp_s, (st.q, st.dq, st.tau_measured)))
+            pub.put(encode_state(st.stamp_s, (st.q, st.dq, st.tau_measured)))
 
     def _free_run(self) -> None:
         """Advance one servo period per period of wall time. A stall is not caught up in a
@@ -508,6 +554,7 @@ class WorldServer:
                     start, k = time.perf_counter(), 0
             with self._lock:
                 self.world.advance(dt)
+                self.servo_watch.stepped(time.perf_counter(), time.process_time())
                 self._periods_since_state += 1
                 self._publish_state()
                 self._release_steps()
@@ -517,7 +564,7 @@ class WorldServer:
                     self._served.wait(0.005)
 
     def _keepalive(self, sample: zenoh.Sample) -> None:
-        with self._turn():
+        with self._turn("keepalive"):
             self.world.keepalive()
 
     def _open(self, query: zenoh.Query) -> dict[str, Any]:
@@ -576,25 +623,35 @@ class WorldServer:
         """A streamed command: applied unless a newer one of its type was (no reply; a refusal
         is logged, and the session's next status shows why)."""
         key = str(sample.key_expr)
-        with self._turn():
-            self.requests += 1
+        with self._turn(key):
             try:
-                wire_id = key.split("/")[4]
-                sid = self._sid(wire_id)
                 req = decode_message(sample.payload.to_bytes(), key)
-                seq = int(req["seq"])
-                command = req["command"]
-                self._setpoints.received(wire_id, seq)
-                if str(command.get("type")) not in self._streamed:
-                    raise SessionError(
-                        "", wire_id, f"{command.get('type')!r} is not a setpoint; send it on cmd"
-                    )
-                if self._setpoints.fresh(wire_id, str(command["type"]), seq):
-                    self.setpoints += 1
-                    self.world.manager.send(sid, record_from_plain(command))
-            except (AmbidexError, KeyError, TypeError, ValueError) as e:
+            except AmbidexError as e:
+                self.requests += 1
                 self._refuse(key, e)
+            else:
+                self._apply_setpoint(key.split("/")[4], req, key)
             self._release_steps()
+
+    def _apply_setpoint(self, wire_id: str, req: Mapping[str, Any], what: str) -> None:
+        """Apply one setpoint message (``seq``, ``command``) of session ``wire_id`` unless a
+        newer one of its type was; a refusal is logged under ``what`` (its key). Under the
+        lock: from a setpoint put, or carried by a lock-step ``step``."""
+        self.requests += 1
+        try:
+            sid = self._sid(wire_id)
+            seq = int(req["seq"])
+            command = req["command"]
+            self._setpoints.received(wire_id, seq)
+            if str(command.get("type")) not in self._streamed:
+                raise SessionError(
+                    "", wire_id, f"{command.get('type')!r} is not a setpoint; send it on cmd"
+                )
+            if self._setpoints.fresh(wire_id, str(command["type"]), seq):
+                self.setpoints += 1
+                self.world.manager.send(sid, record_from_plain(command))
+        except (AmbidexError, KeyError, TypeError, ValueError, AttributeError) as e:
+            self._refuse(what, e)
 
     def _cmd_put(self, sample: zenoh.Sample) -> None:
         """An acknowledged command sent as a put: apply it, then put the acknowledgement (the
@@ -603,7 +660,7 @@ class WorldServer:
         chunks = key.split("/")
         reply: dict[str, Any]
         seq = 0
-        with self._turn():
+        with self._turn(key):
             self.requests += 1
             try:
                 wire_id = chunks[4]
@@ -621,7 +678,8 @@ class WorldServer:
         if seq:  # an undecodable message has no seq to acknowledge: the sender times out
             self.acknowledged += 1
             reply["ack"] = seq
-            self._ack_publisher("/".join([*chunks[:-1], "status"])).put(encode_message(reply))
+            ack = encode_plain_message(reply)  # statuses and refusals are plain data already
+            self._ack_publisher("/".join([*chunks[:-1], "status"])).put(ack)
 
     def _ack_publisher(self, status_key: str) -> Any:
         """The publisher of a session's acknowledgements (declared on its first one)."""
@@ -687,7 +745,7 @@ class WorldServer:
             req = self._request(query)
             name = key.split("/")[3]
             if req.get("op") == "snapshot":
-                with self._turn():
+                with self._turn(key):
                     self.requests += 1
                     cameras = self.world.robot.cameras
                     if name not in cameras:

@@ -24,6 +24,8 @@ from executive.loader import load_tree
 from executive.runner import Outcome, Runner, RunOptions
 
 REPO = Path(__file__).resolve().parents[2]
+START_TIMEOUT_S = 60.0
+"""Bound on ``ambidex serve``'s start [s] (it imports, builds the scene, warms the kinds)."""
 
 TOKEN_PROCESS = """
 import sys, threading, zenoh, json
@@ -381,7 +383,8 @@ def _serve_world(scene: str, name: str) -> tuple[subprocess.Popen[str], str]:
         ready.set()
 
     threading.Thread(target=pump, daemon=True).start()
-    if not ready.wait(25.0) or proc.poll() is not None:
+    # bound on the start: imports, the scene, the controller kinds (10-30 s on 2 loaded cores)
+    if not ready.wait(START_TIMEOUT_S) or proc.poll() is not None:
         proc.kill()
         proc.wait(timeout=10)
         raise RuntimeError(f"ambidex serve {scene} did not start")

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import socket
 import time
 from collections.abc import Iterator
@@ -27,6 +28,7 @@ from ambidex.session import JointLimitMonitor
 from drivers.scenes import build_world
 from drivers.zenoh.clock_map import WorldClockMap
 from drivers.zenoh.remote_world import connect_world
+from drivers.zenoh.servo_watch import ServoWatch
 from drivers.zenoh.world_server import WorldServer
 from executive.cli import main as ambidex
 from executive.loader import load_tree
@@ -124,8 +126,38 @@ def test_system_a_runs_in_real_time_over_zenoh(tmp_path: Path) -> None:
     summary = json.loads((tmp_path / "s.json").read_text())
     ticks = (tmp_path / "run" / "ticks.jsonl").read_text()
     assert "not evaluated" not in ticks
+    # a session open costs a few ms of CPU under the world's lock, never an import (the first
+    # dls open imported scipy and ruckig there: 462 ms of CPU, the servo loop held 2.7 s)
+    opens = [OPEN_HOLD.search(line) for line in served.lines]
+    costs = {m.group(1): float(m.group(2)) for m in opens if m is not None}
+    assert all(cpu_ms < 50.0 for cpu_ms in costs.values()), costs
+    assert any(line.startswith("ambidex.zenoh.world: INFO: world rta: servo loop") for line in
+               served.lines), "the world did not report its servo stalls"  # fmt: skip
     assert "watchdog holds" not in ticks, "the executive was too slow for deadman_s (load?)"
     assert summary["outcome"] == "max_time", summary
+
+
+OPEN_HOLD = re.compile(r"(ambidex/\S+/open) held the servo loop for [\d.]+ ms, ([\d.]+) ms of CPU")
+"""A session open the world logged as holding its servo loop longer than one servo period."""
+
+
+def test_the_servo_watch_tells_a_request_s_own_cost_from_the_machine_s_load() -> None:
+    watch = ServoWatch("w", 0.002)
+    watch.held("ambidex/w/step", 0.0015, 0.0015)  # within a period: not counted
+    watch.held("ambidex/w/step", 0.004, 0.0005)  # waited for the CPU while holding the lock
+    watch.held("ambidex/w/both/open", 0.3, 0.25)  # its own cost
+    assert (watch.long_holds, watch.costly_holds) == (2, 1)
+    assert watch.longest_hold == ("ambidex/w/both/open", 0.3)
+    watch.stepped(1.000, 10.0)
+    watch.stepped(1.002, 10.001)  # on time
+    watch.held("ambidex/w/both/open", 0.01, 0.009)
+    watch.stepped(1.013, 10.012)  # 11 ms late, a request held the lock meanwhile
+    watch.stepped(1.033, 10.0125)  # 20 ms, 0.5 ms of CPU: the process was not scheduled
+    summary = watch.summary()
+    assert (summary["stalls"], summary["stalls_by_requests"], summary["starved"]) == (2, 1, 1)
+    assert summary["longest_gap_ms"] == pytest.approx(20.0)
+    assert summary["stall_wall_s"] == pytest.approx(0.031)
+    assert watch.stall_cpu_s == pytest.approx(0.0115)
 
 
 class _Watchdogged:
