@@ -6,7 +6,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 DEBS := libgl1 libgomp1 libusb-1.0-0 libosmesa6 graphviz chromium
 STAMP := $(VENV)/.installed
-UV = $(BIN)/uv pip install --python $(BIN)/python -q
+UV = $(BIN)/uv pip install --python $(BIN)/python -q --compile-bytecode
 export MUJOCO_GL ?= osmesa
 export PYOPENGL_PLATFORM ?= osmesa
 
@@ -54,10 +54,25 @@ unit: setup
 	$(BIN)/python -m pytest -n 2 --dist worksteal -m "not serial"
 	$(BIN)/python -m pytest -m serial
 
-test: lint typecheck unit
+test: lint lint-js typecheck unit
+
+# the live viewer's JavaScript: ESLint's recommended rules (syntax errors, undeclared globals,
+# unused variables...) for browser ES modules; ESLint from tools/jslint's lock file, installed
+# with the machine's Node.js and npm
+JSLINT := tools/jslint
+.PHONY: lint-js
+lint-js: $(JSLINT)/node_modules/.installed
+	$(JSLINT)/node_modules/.bin/eslint --config $(JSLINT)/eslint.config.js --max-warnings 0 \
+	  executive/viewer/static/js
+
+$(JSLINT)/node_modules/.installed: $(JSLINT)/package.json $(JSLINT)/package-lock.json
+	@command -v npm >/dev/null || { echo "make lint-js needs Node.js >= 20.19 and npm" \
+	  "(Debian: apt-get install nodejs npm)"; exit 2; }
+	cd $(JSLINT) && npm ci --no-audit --no-fund --loglevel=error
+	@touch $@
 
 bench: setup
 	@for b in bench/*.py; do $(BIN)/python $$b; done
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache $(JSLINT)/node_modules

@@ -7,6 +7,7 @@ model), sends typed :data:`SessionCommand` messages through the returned handle 
 manager evaluates at servo rate and latches. The same messages are passed by call in-process and
 serialised by remote drivers (``drivers/zenoh/wire.py``: ``plain`` / ``record_from_plain``, floats
 kept exactly); ``to_message`` below gives strict JSON (non-finite as null) for records and logs.
+Both are walks of ``ambidex.plain``.
 
 Frames and units: every pose is a 4x4 homogeneous matrix ``T_world_<frame>`` [m]; forces [N];
 times are seconds on the run's clock (simulated or wall).
@@ -25,6 +26,7 @@ import numpy as np
 from pydantic import BaseModel
 
 from ambidex.frozen import fast_init
+from ambidex.plain import plain_encoder
 
 DEFAULT_DEADMAN_S = 0.1
 """The servo watchdog's default ``deadman_s`` [s]: without a keep-alive from the executive for
@@ -471,38 +473,28 @@ class MonitorHandle(Protocol):
         """Stop evaluating the monitor (idempotent)."""
 
 
+_STRICT = plain_encoder(strict=True)
+
+
 def to_message(record: Any) -> dict[str, Any]:
-    """A JSON-serialisable dict of a command, monitor spec, status or controller spec.
+    """A strict-JSON dict of a command, monitor spec, status or controller spec.
 
-    Arrays become nested lists, enums their values, pydantic models ``model_dump()``; the
-    record's class name goes in ``"type"``. Non-finite floats become None (strict JSON).
+    Arrays become nested lists, enums their values, pydantic models their JSON-mode fields;
+    the record's class name goes in ``"type"``; every field is written. Non-finite floats
+    become None: recordings, logs and the live viewer's browser read strict JSON.
+
+    This and ``drivers.zenoh.wire.plain`` are one walk (``ambidex.plain.plain_encoder``); the
+    wire's differs on purpose: it keeps floats exactly (NaN before a status's first step must
+    survive the trip), leaves fields at a None or empty default out and sends large float
+    arrays as base64 bytes.
+
+    Raises:
+        TypeError: ``record`` is not a record (a dataclass instance).
     """
-    out: dict[str, Any] = {"type": type(record).__name__}
-    for f in dataclasses.fields(record):
-        out[f.name] = _plain(getattr(record, f.name))
-    if isinstance(record, ControllerSpec) and record.params is not None:
-        out["params"] = record.params.model_dump(mode="json")
-    return out
-
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        return _plain(value.tolist())
-    if isinstance(value, StrEnum):
-        return value.value
-    if isinstance(value, BaseModel):
-        return value.model_dump(mode="json")
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return to_message(value)
-    if isinstance(value, Mapping):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_plain(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, np.floating | np.integer | np.bool_):
-        return _plain(value.item())
-    return value
+    if not dataclasses.is_dataclass(record) or isinstance(record, type):
+        raise TypeError(f"to_message takes a record (a dataclass), got {type(record).__name__}")
+    message: dict[str, Any] = _STRICT(record)
+    return message
 
 
 COMMAND_TYPES: Mapping[str, type] = {

@@ -66,6 +66,7 @@ import numpy as np
 
 from executive.plots import read_signals
 from executive.replay import Recording
+from executive.run_arguments import RunArguments
 from executive.sweep import SweepSpec, default_workers, read_rows, run_sweep
 from executive.sweep_stats import rate, t_interval
 from executive.sweep_trial import TrialRow
@@ -366,14 +367,13 @@ def sweep_rows(name: str, args: argparse.Namespace) -> list[TrialRow]:
         return read_rows(out)
     system = SYSTEMS[name] if name in SYSTEMS else CONDITIONS[name]
     spec = SweepSpec(
-        tree=system.tree,
+        RunArguments(
+            tree=system.tree, events=system.events, max_time_s=system.max_time_s, cwd=str(ROOT)
+        ),
         seeds=tuple(range(args.seed, args.seed + args.trials)),
         out_dir=out,
-        events=system.events,
-        max_time_s=system.max_time_s,
         workers=args.workers,
         trial_timeout_s=1800.0,
-        cwd=str(ROOT),
         warm=not args.cold,
     )
     return run_sweep(spec, derive=derive_truth_metrics).rows

@@ -15,6 +15,7 @@ from pydantic import ValidationError
 from ambidex.errors import SessionError
 from ambidex.servo import CommandMode, SessionContext
 from ambidex.session import ControllerSpec, MonitorSpec
+from drivers.arm_description import ArmDescription, DescribedArm
 from drivers.interfaces import ArmState, JointIO, JointLimits
 from drivers.servo_manager import ServoManager, sensing_of
 from drivers.session_handles import LocalControllerHandle, LocalMonitorHandle
@@ -22,7 +23,7 @@ from skills.control.kinds.hold import ConstantParams
 from skills.kinematics.model import RobotModel
 
 
-class ManagedArm:
+class ManagedArm(DescribedArm):
     """A joint group (an arm, the torso, or several together) on a robot's servo manager.
 
     Args:
@@ -55,64 +56,20 @@ class ManagedArm:
         model: RobotModel,
         home: np.ndarray,
     ) -> None:
-        self._name = name
-        self._joints = joint_names
+        ft_sensors = tuple(
+            ft_sensor_by_frame[f] for role, f in frames.items() if role.split("_")[0] == "ft"
+        )
+        self.description = ArmDescription(
+            name, joint_names, limits, mode, 1.0 / io.dt_s, frames, home, ft_sensors
+        )
         self._manager = manager
         self._io = io
         position = {n: k for k, n in enumerate(io.joint_names)}
         self._index = np.array([position[j] for j in joint_names], dtype=int)
-        self._limits = limits
-        self._mode = mode
-        self._frames = MappingProxyType(dict(frames))
         self._ft_by_frame = MappingProxyType(dict(ft_sensor_by_frame))
-        self._ft_sensors = tuple(
-            ft_sensor_by_frame[f] for role, f in frames.items() if role.split("_")[0] == "ft"
-        )
         self._frame_pose = frame_pose
         self._q_model = q_model
         self._model = model
-        self._home = np.array(home, dtype=float)
-        self._home.setflags(write=False)
-
-    @property
-    def name(self) -> str:
-        """Group name."""
-        return self._name
-
-    @property
-    def joint_names(self) -> tuple[str, ...]:
-        """Joint names, base to tip (the order of every array of this arm)."""
-        return self._joints
-
-    @property
-    def limits(self) -> JointLimits:
-        """Joint limits."""
-        return self._limits
-
-    @property
-    def mode(self) -> CommandMode:
-        """The robot's native command mode."""
-        return self._mode
-
-    @property
-    def servo_rate_hz(self) -> float:
-        """Servo rate [Hz]."""
-        return 1.0 / self._io.dt_s
-
-    @property
-    def frames(self) -> Mapping[str, str]:
-        """Frame name by role."""
-        return self._frames
-
-    @property
-    def ft_sensors(self) -> tuple[str, ...]:
-        """Names of this group's F/T sensors."""
-        return self._ft_sensors
-
-    @property
-    def home(self) -> np.ndarray:
-        """Home position from the robot file [rad] (read-only)."""
-        return self._home
 
     def state(self) -> ArmState:
         """The latest measured joint state (with the configured noise and latency)."""
@@ -134,7 +91,7 @@ class ManagedArm:
     def wrenches(self) -> dict[str, np.ndarray]:
         """Wrench per F/T sensor of this group by sensor name (sensors that dropped out: absent)."""
         measured = self._io.read().wrenches
-        return {n: measured[n].copy() for n in self._ft_sensors if n in measured}
+        return {n: measured[n].copy() for n in self.ft_sensors if n in measured}
 
     def frame_pose(self, frame: str) -> np.ndarray:
         """``T_world_frame`` of a named frame (or link) at the measured configuration."""
@@ -142,11 +99,12 @@ class ManagedArm:
 
     def context(self) -> SessionContext:
         """What a controller kind is built with on this group now."""
-        lim = self._limits
+        d = self.description
+        lim = d.limits
         return SessionContext(
-            arm=self._name,
-            joint_names=self._joints,
-            frames=self._frames,
+            arm=d.name,
+            joint_names=d.joint_names,
+            frames=d.frames,
             ft_sensors=self._ft_by_frame,
             model=self._model,
             q_full=self._q_model(),
@@ -207,6 +165,6 @@ class ManagedArm:
             params = ConstantParams(mode=mode, values=flat)
         except ValidationError as e:
             raise SessionError(
-                self._name, "", f"{mode.value} command {list(flat)} must be finite: {e}"
+                self.name, "", f"{mode.value} command {list(flat)} must be finite: {e}"
             ) from e
         return self.open_session(ControllerSpec("constant", params))

@@ -2,8 +2,8 @@
 
 ::
 
-    spec = SweepSpec(tree="trees/system_b/pick_large_box.yaml", seeds=parse_seeds("1-100"),
-                     out_dir=Path("runs/sweep-b"), events="trees/system_b/events.yaml")
+    run = RunArguments("trees/system_b/pick_large_box.yaml", events="trees/system_b/events.yaml")
+    spec = SweepSpec(run, seeds=parse_seeds("1-100"), out_dir=Path("runs/sweep-b"))
     rows = run_sweep(spec)                 # local: trials forked from a warm server
     rows = run_sweep(spec, ray="local")    # the same trials as Ray tasks (executive.sweep_ray)
 
@@ -30,10 +30,11 @@ import threading
 from collections import Counter
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from ambidex.errors import ConfigError
+from executive.run_arguments import RunArguments
 from executive.sweep_trial import RowDeriver, TrialRow, TrialSpec, run_trial
 
 MAX_SEEDS = 100_000
@@ -47,55 +48,38 @@ class SweepSpec:
     """A sweep: the ``ambidex run`` arguments shared by every trial and the seeds.
 
     Attributes:
-        tree: tree file, as the children see it from ``cwd``.
+        run: the tree, the ``ambidex run`` options and the children's working directory.
         seeds: one trial per seed, in this order.
-        out_dir: the sweep's directory (run directories, logs, tables).
-        scene, events, overrides, scene_options, max_time_s, rate_hz: as ``ambidex run``'s.
+        out_dir: the sweep's directory (run directories, logs, tables), relative to ``run.cwd``
+            or absolute.
         workers: trials run at once (>= 1).
         trial_timeout_s: wall-clock limit of each trial [s]; a trial over it is killed and is
             a ``crashed`` row (None: no limit).
-        cwd: working directory of the children.
         warm: fork each trial from the warm server (True) or start a fresh interpreter.
     """
 
-    tree: str
+    run: RunArguments
     seeds: tuple[int, ...]
     out_dir: Path
-    scene: str | None = None
-    events: str | None = None
-    overrides: tuple[str, ...] = ()
-    scene_options: tuple[str, ...] = ()
-    max_time_s: float | None = None
-    rate_hz: float | None = None
     workers: int = field(default_factory=lambda: default_workers())
     trial_timeout_s: float | None = None
-    cwd: str = "."
     warm: bool = True
 
     def trials(self) -> list[TrialSpec]:
         """One :class:`TrialSpec` per seed (absolute paths: a Ray task may start elsewhere)."""
-        out = []
-        cwd = Path(self.cwd).resolve()
+        cwd = Path(self.run.cwd).resolve()
+        run = replace(self.run, cwd=str(cwd))
         out_dir = self.out_dir if self.out_dir.is_absolute() else cwd / self.out_dir
-        for seed in self.seeds:
-            tag = f"seed-{seed:04d}"
-            out.append(
-                TrialSpec(
-                    tree=self.tree,
-                    seed=seed,
-                    run_dir=str(out_dir / "trials" / tag),
-                    log_path=str(out_dir / "logs" / f"{tag}.log"),
-                    scene=self.scene,
-                    events=self.events,
-                    overrides=self.overrides,
-                    scene_options=self.scene_options,
-                    max_time_s=self.max_time_s,
-                    rate_hz=self.rate_hz,
-                    timeout_s=self.trial_timeout_s,
-                    cwd=str(cwd),
-                )
+        return [
+            TrialSpec(
+                run,
+                seed,
+                run_dir=str(out_dir / "trials" / f"seed-{seed:04d}"),
+                log_path=str(out_dir / "logs" / f"seed-{seed:04d}.log"),
+                timeout_s=self.trial_timeout_s,
             )
-        return out
+            for seed in self.seeds
+        ]
 
     def builds_world(self) -> bool:
         """Whether the trials build a world (a ``scene`` here or in the tree file).
@@ -103,11 +87,12 @@ class SweepSpec:
         Raises:
             TreeLoadError: the tree does not load (``ambidex sweep`` checked it already).
         """
-        if self.scene is not None:
+        if self.run.scene is not None:
             return True
         from executive.loader import load_tree
 
-        return load_tree(Path(self.cwd) / self.tree, list(self.overrides)).scene is not None
+        tree = load_tree(Path(self.run.cwd) / self.run.tree, list(self.run.overrides))
+        return tree.scene is not None
 
 
 def default_workers() -> int:

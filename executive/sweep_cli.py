@@ -73,6 +73,7 @@ def add_sweep_parser(sub: Any) -> None:
 def run_sweep_command(args: argparse.Namespace) -> int:
     """Handler of ``ambidex sweep``; exit code."""
     from executive.loader import load_tree
+    from executive.run_arguments import RunArguments
     from executive.sweep import SweepSpec, default_workers, parse_seeds, run_sweep
     from executive.sweep_table import write_tables
     from executive.sweep_truth import derive_truth_metrics
@@ -88,16 +89,19 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     tree = load_tree(args.tree, args.overrides)  # a bad tree is exit 2 before any trial
     out = args.out or Path("runs") / f"sweep-{tree.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     _prepare_out(out, args.overwrite)
-    spec = SweepSpec(
+    run = RunArguments(
         tree=str(args.tree),
-        seeds=seeds,
-        out_dir=out,
         scene=args.scene,
         events=None if args.events is None else str(args.events),
         overrides=tuple(args.overrides),
         scene_options=tuple(args.scene_option),
         max_time_s=args.max_time,
         rate_hz=args.rate,
+    )
+    spec = SweepSpec(
+        run,
+        seeds=seeds,
+        out_dir=out,
         workers=args.workers or default_workers(),
         trial_timeout_s=args.trial_timeout,
         warm=not args.cold,

@@ -38,6 +38,7 @@ from typing import Any, Protocol
 
 from executive.diagnostics import TreeLoadError
 from executive.replay import Recording
+from executive.run_arguments import RunArguments
 
 CHILD_THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 """Thread-count variables set to 1 in each trial's environment unless already set."""
@@ -60,32 +61,18 @@ class TrialSpec:
     """How to run one trial (picklable: sent to Ray tasks as it is).
 
     Attributes:
-        tree: tree file [path].
+        run: the tree, the ``ambidex run`` options and the working directory (the sweep's).
         seed: the run's seed.
-        run_dir: the trial's run directory (``--record``).
-        log_path: file for the child's stdout and stderr.
-        scene: ``--scene`` or None (the tree's).
-        events: ``--events`` timeline file or None.
-        overrides: ``--set NAME=VALUE`` items.
-        scene_options: ``--scene-option KEY=VALUE`` items.
-        max_time_s: ``--max-time`` [s] (simulated) or None.
-        rate_hz: ``--rate`` [Hz] or None (the CLI's default).
+        run_dir: the trial's run directory (``--record``), relative to ``run.cwd`` or absolute.
+        log_path: file for the child's stdout and stderr, relative to ``run.cwd`` or absolute.
         timeout_s: wall-clock limit of the child [s]; it is killed after it (None: no limit).
-        cwd: working directory of the child (relative tree and timeline paths resolve there).
     """
 
-    tree: str
+    run: RunArguments
     seed: int
     run_dir: str
     log_path: str
-    scene: str | None = None
-    events: str | None = None
-    overrides: tuple[str, ...] = ()
-    scene_options: tuple[str, ...] = ()
-    max_time_s: float | None = None
-    rate_hz: float | None = None
     timeout_s: float | None = None
-    cwd: str = "."
 
     def argv(self, python: str = sys.executable) -> list[str]:
         """The command line of a fresh child process: ``python -c CLI_BOOT`` + :meth:`cli_args`."""
@@ -93,21 +80,9 @@ class TrialSpec:
 
     def cli_args(self) -> list[str]:
         """The ``ambidex`` arguments of the trial (``run TREE --seed S --record DIR ...``)."""
-        argv = ["run", self.tree, "--seed", str(self.seed)]
+        argv = ["run", self.run.tree, "--seed", str(self.seed)]
         argv += ["--record", self.run_dir, "--no-plots", "-q"]
-        if self.scene is not None:
-            argv += ["--scene", self.scene]
-        if self.events is not None:
-            argv += ["--events", self.events]
-        for item in self.overrides:
-            argv += ["--set", item]
-        for item in self.scene_options:
-            argv += ["--scene-option", item]
-        if self.max_time_s is not None:
-            argv += ["--max-time", f"{self.max_time_s:g}"]
-        if self.rate_hz is not None:
-            argv += ["--rate", f"{self.rate_hz:g}"]
-        return argv
+        return argv + self.run.cli_options()
 
 
 @dataclass
@@ -248,7 +223,7 @@ def run_trial(
                 stdout=log,
                 stderr=subprocess.STDOUT,
                 stdin=subprocess.DEVNULL,
-                cwd=spec.cwd,
+                cwd=spec.run.cwd,
                 env=trial_env(),
                 start_new_session=True,
             )
@@ -320,7 +295,7 @@ def trial_row(
         derive: extra metrics from the run directory.
         cpu_s: the child's CPU time [s] if known.
     """
-    run_dir = Path(spec.cwd) / spec.run_dir
+    run_dir = Path(spec.run.cwd) / spec.run_dir
     summary = _read_summary(run_dir / "summary.json")
     if summary is None:
         outcome = (
@@ -329,7 +304,7 @@ def trial_row(
             else ("config_error" if exit_code == 2 and not killed_why else "crashed")
         )
         cause = killed_why or _exit_text(exit_code)
-        tail = _log_tail(Path(spec.cwd) / spec.log_path)
+        tail = _log_tail(Path(spec.run.cwd) / spec.log_path)
         return TrialRow(
             spec.seed, outcome, exit_code, 0.0, 0.0, process_wall_s, None,
             f"{cause}: {tail}" if tail else cause, spec.run_dir, cpu_s=cpu_s,

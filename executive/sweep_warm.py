@@ -71,6 +71,7 @@ WORLD_MODULES = (
     "executive.foxglove_cli", "executive.foxglove_images", "drivers.interfaces",
     "drivers.managed_robot", "drivers.mujoco.assembly", "drivers.mujoco.world",
     "drivers.mujoco.render_process", "drivers.scenes", "drivers.mujoco.scenes",
+    "skills.control.hybrid_kernel",
 )  # fmt: skip
 """What a run with a world adds (its heavy imports, from ``python -X importtime`` of system B:
 open3d, MuJoCo with its GL, pinocchio, SciPy, OpenCV; ~2.5 s of CPU). Preloaded only for a sweep
@@ -209,7 +210,7 @@ def run_trial_warm(
     with _lock:
         ctx = _context(world)
         receive, send = ctx.Pipe(duplex=False)
-        where = (os.path.abspath(spec.cwd), os.path.abspath(spec.log_path))  # the server's cwd
+        where = (os.path.abspath(spec.run.cwd), os.path.abspath(spec.log_path))  # server's cwd
         process = ctx.Process(  # differs from ours: give the child absolute paths
             target=_trial_main, args=(spec, *where, env, send), name=f"ambidex-trial-{spec.seed}"
         )

@@ -16,10 +16,9 @@ import mujoco
 import numpy as np
 
 from ambidex.errors import ConfigError, DriverError
-from ambidex.events import EventSource
 from ambidex.session import DEFAULT_DEADMAN_S
 from drivers.descriptions import Description
-from drivers.interfaces import Arm, Camera, EmgSource, Gripper, SkeletonSource
+from drivers.interfaces import Arm, Camera, Gripper
 from drivers.managed_arm import ManagedArm
 from drivers.managed_robot import JointLimit, ManagedRobot, group_limits
 from drivers.mujoco.assembly import actuator_name, driven_joints, joint_gains, look_at
@@ -33,6 +32,7 @@ from drivers.mujoco.joint_io import MujocoJointIO
 from drivers.rigid_gripper import RigidGripper
 from drivers.robot_file import RobotFile
 from drivers.servo_manager import ServoManager
+from drivers.world_streams import NoOperatorStreams
 from skills.kinematics.model import RobotModel
 
 _FATAL_WARNINGS = (
@@ -42,7 +42,7 @@ _FATAL_WARNINGS = (
 )
 
 
-class MujocoWorld:
+class MujocoWorld(NoOperatorStreams):
     """A simulated robot plus its surroundings.
 
     Args:
@@ -202,21 +202,6 @@ class MujocoWorld:
     def robot(self) -> ManagedRobot:
         """The robot's drivers."""
         return self._robot
-
-    @property
-    def skeleton(self) -> SkeletonSource | None:
-        """No operator skeleton stream in the bare scene (timelines add sources)."""
-        return None
-
-    @property
-    def emg(self) -> EmgSource | None:
-        """No EMG stream in the bare scene (timelines add sources)."""
-        return None
-
-    @property
-    def event_sources(self) -> Sequence[EventSource]:
-        """None: the simulation contributes no events."""
-        return ()
 
     @property
     def objects(self) -> tuple[str, ...]:

@@ -40,7 +40,6 @@ from typing import Any, Self
 import numpy as np
 
 from ambidex.errors import ConfigError, DriverError
-from ambidex.events import EventSource
 from ambidex.servo import SessionContext
 from ambidex.session import (
     DEFAULT_DEADMAN_S,
@@ -54,10 +53,8 @@ from drivers.interfaces import (
     Arm,
     Camera,
     CameraIntrinsics,
-    EmgSource,
     JointIO,
     RGBDFrame,
-    SkeletonSource,
 )
 from drivers.managed_arm import ManagedArm
 from drivers.managed_robot import JointLimit, ManagedRobot, group_limits, joint_limits
@@ -74,6 +71,7 @@ from drivers.robotraconteur.robot_spec import (
 )
 from drivers.servo_manager import ServoManager
 from drivers.session_handles import LocalControllerHandle, LocalMonitorHandle
+from drivers.world_streams import NoOperatorStreams
 from skills.control.monitor import ArmSensing
 from skills.kinematics.model import RobotModel
 
@@ -377,7 +375,7 @@ class RrLiveness:
         return self._io.wait_lost(timeout_s)
 
 
-class RobotRaconteurWorld:
+class RobotRaconteurWorld(NoOperatorStreams):
     """The World of a robot behind a standard Robot service (see the module docstring).
 
     Args:
@@ -515,21 +513,6 @@ class RobotRaconteurWorld:
     def robot(self) -> ManagedRobot:
         """Arms (the robot file's groups), rigid palms, the cameras served beside the robot."""
         return self._robot
-
-    @property
-    def skeleton(self) -> SkeletonSource | None:
-        """None (operators come through the run's event sources)."""
-        return None
-
-    @property
-    def emg(self) -> EmgSource | None:
-        """None."""
-        return None
-
-    @property
-    def event_sources(self) -> Sequence[EventSource]:
-        """None."""
-        return ()
 
     @property
     def ground_truth(self) -> None:

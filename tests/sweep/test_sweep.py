@@ -16,6 +16,7 @@ import pytest
 
 from ambidex.errors import ConfigError
 from executive.cli import main
+from executive.run_arguments import RunArguments
 from executive.sweep import SweepSpec, parse_seeds, read_rows, run_sweep
 from executive.sweep_ray import LOCAL_START_ENV
 from executive.sweep_table import write_tables
@@ -77,8 +78,9 @@ def test_sweep_cli_runs_trials_on_two_workers_and_tables_each_failure_with_its_c
 
 def test_a_killed_trial_is_a_crashed_row_with_its_cause(tmp_path: Path) -> None:
     spec = TrialSpec(
-        tree=str(HELLO), seed=4, run_dir=str(tmp_path / "run"), log_path=str(tmp_path / "log"),
-        overrides=("wait_s=1000000",), timeout_s=1.0,  # killed before it ends
+        RunArguments(str(HELLO), overrides=("wait_s=1000000",)), seed=4,
+        run_dir=str(tmp_path / "run"), log_path=str(tmp_path / "log"),
+        timeout_s=1.0,  # killed before it ends
     )  # fmt: skip
     row = run_trial(spec)
     assert row.outcome == "crashed" and row.exit_code < 0
@@ -89,8 +91,8 @@ def test_a_killed_trial_is_a_crashed_row_with_its_cause(tmp_path: Path) -> None:
 
 def test_ctrl_c_keeps_the_rows_of_finished_trials_and_names_the_rest(tmp_path: Path) -> None:
     spec = SweepSpec(
-        tree=str(HELLO), seeds=(1, 2, 3), out_dir=tmp_path, workers=1,
-        overrides=("wait_s=0.1",), trial_timeout_s=TRIAL_LIMIT_S,
+        RunArguments(str(HELLO), overrides=("wait_s=0.1",)), seeds=(1, 2, 3), out_dir=tmp_path,
+        workers=1, trial_timeout_s=TRIAL_LIMIT_S,
     )  # fmt: skip
 
     pressed: list[int] = []
@@ -132,7 +134,7 @@ def test_ray_backend_runs_the_same_trials_on_a_local_instance(
         )
     try:
         spec = SweepSpec(
-            tree=str(DOOR), seeds=(5, 6), out_dir=tmp_path, workers=2,
+            RunArguments(str(DOOR)), seeds=(5, 6), out_dir=tmp_path, workers=2,
             trial_timeout_s=TRIAL_LIMIT_S,
         )  # fmt: skip
         result = run_sweep(spec, ray="local")

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from executive.run_arguments import RunArguments
 from executive.sweep_trial import TrialRow, TrialSpec, run_trial
 from executive.sweep_warm import run_trial_warm, server_pid, server_threads, warm_up
 
@@ -29,10 +30,14 @@ def server() -> int:
     return warm_up(world=False, timeout_s=300.0)
 
 
-def _spec(tmp_path: Path, name: str, tree: Path, seed: int, **kw: object) -> TrialSpec:
+def _spec(
+    tmp_path: Path, name: str, tree: Path, seed: int, timeout_s: float,
+    overrides: tuple[str, ...] = (),
+) -> TrialSpec:  # fmt: skip
     return TrialSpec(
-        tree=str(tree), seed=seed, run_dir=str(tmp_path / name / "run"),
-        log_path=str(tmp_path / name / "log"), **kw,  # type: ignore[arg-type]
+        RunArguments(str(tree), overrides=overrides), seed=seed,
+        run_dir=str(tmp_path / name / "run"), log_path=str(tmp_path / name / "log"),
+        timeout_s=timeout_s,
     )  # fmt: skip
 
 

@@ -315,7 +315,7 @@ function applyTick(m, began = performance.now()) {
 async function injectButtons() {
   const box = $("inject-buttons");
   clear(box);
-  let names = [];
+  let names;
   try { names = (await getJson("/api/inject")).names ?? []; } catch (err) { report(err); return; }
   if (names.length) box.append(el("span", { class: "muted" }, "inject:"));
   for (const name of names) {
