@@ -15,13 +15,7 @@ import mujoco
 import numpy as np
 
 from ambidex.errors import ConfigError
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    # np.cross costs ~30 us per call (axis handling); this runs on every servo step.
-    return np.array(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
+from skills.operator.vec3 import cross
 
 
 class WristFtSensor:
@@ -61,5 +55,5 @@ class WristFtSensor:
         # balances it together with the hand's weight.
         out = np.empty(6)
         out[:3] = -(R @ d.sensordata[self._f]) - weight
-        out[3:] = -(R @ d.sensordata[self._t]) - _cross(R @ self._com_in_site, weight)
+        out[3:] = -(R @ d.sensordata[self._t]) - cross(R @ self._com_in_site, weight)
         return out

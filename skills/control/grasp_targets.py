@@ -13,6 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ambidex.errors import SkillError
+from skills.operator.vec3 import cross
 
 FACE_NORMALS: dict[str, np.ndarray] = {
     "+x": np.array([1.0, 0.0, 0.0]),
@@ -47,10 +48,8 @@ def face_target(
         if np.linalg.norm(x) < 1e-6:
             x = np.cross(z, [0.0, 1.0, 0.0])
     x = x / np.linalg.norm(x)
-    (zx, zy, zz), (xx, xy, xz) = z.tolist(), x.tolist()
-    y = (zy * xz - zz * xy, zz * xx - zx * xz, zx * xy - zy * xx)  # z x x (np.cross: ~20 us)
     T = np.eye(4)
-    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, y, z, centre
+    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, cross(z, x), z, centre
     return T
 
 

@@ -41,7 +41,7 @@ from ambidex.errors import SkillError
 from skills.operator.body_size import BodySize, BodySizeEstimator
 from skills.operator.skeleton import Skeleton
 from skills.operator.trigger import HysteresisTrigger, TriggerParams
-from skills.operator.vec3 import norm
+from skills.operator.vec3 import cross, norm
 
 GESTURE_MEANINGS: Mapping[str, tuple[str, ...]] = {
     "kick": ("start", "exit"),
@@ -272,7 +272,7 @@ def _horizontal(v: np.ndarray, up: np.ndarray) -> np.ndarray:
 def facing_direction(sk: Skeleton, up: np.ndarray) -> np.ndarray | None:
     """Horizontal unit vector the operator faces (perpendicular to the hip line and to up)."""
     across = sk.position("left_hip") - sk.position("right_hip")
-    return _unit(_cross(across, up))
+    return _unit(cross(across, up))
 
 
 @dataclass(frozen=True)
@@ -369,13 +369,6 @@ def _finite_names(sk: Skeleton) -> set[str]:
     return {n for n, good in zip(names, ok, strict=True) if good}
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product of two 3-vectors (np.cross costs ~20 us per call)."""
-    return np.array(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
-
-
 class GestureRecogniser:
     """Runs the gesture triggers on a skeleton stream; ``update`` once per frame.
 
@@ -447,7 +440,7 @@ class GestureRecogniser:
         distance = compute_hand_distance(sk)
         trunk = float((neck - pelvis) @ up)
         across = sk.position("left_shoulder") - sk.position("right_shoulder")
-        facing = _unit(_cross(across, up))
+        facing = _unit(cross(across, up))
         together = float("inf")
         if trunk > 1e-6 and facing is not None:
             height = min(float((h - pelvis) @ up) for h in hands) / trunk

@@ -1,10 +1,11 @@
 """Norm and cross product of one 3-vector, at a fraction of numpy's per-call cost.
 
-The operator's decoders run at the tracker's frame rate over a dozen joints; ``np.linalg.norm``
-costs 2-5 us and ``np.cross`` about 20 us per call in dispatch alone. :func:`norm` is
-``np.linalg.norm``'s own formula for a real vector (``sqrt(x . x)``, the same dot product), so
-it returns the same float; :func:`cross` is the cross product's three differences of products,
-as ``np.cross`` computes them.
+For code that runs per frame or per servo step: the operator's decoders (a dozen joints at the
+tracker's frame rate), the wrist F/T sensor's tool compensation, grasp targets.
+``np.linalg.norm`` costs 2-5 us and ``np.cross`` about 20 us per call in dispatch alone.
+:func:`norm` is ``np.linalg.norm``'s own formula for a real vector (``sqrt(x . x)``, the same
+dot product), so it returns the same float; :func:`cross` is the cross product's three
+differences of products, as ``np.cross`` computes them.
 """
 
 from __future__ import annotations
