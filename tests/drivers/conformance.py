@@ -207,10 +207,15 @@ def check_watchdog(h: Harness) -> None:
         manager.step()
         h.period()
     last = io.read().stamp_s
-    while manager.lifecycle is Lifecycle.ACTIVE:
+    while True:
+        # the stamp this step sees (on wall-clock hardware the harness may be descheduled
+        # between periods: judge the watchdog by the stamps it stepped at, not by a later one)
+        seen = io.read().stamp_s
         manager.step()
+        if manager.lifecycle is not Lifecycle.ACTIVE:
+            break
+        assert seen - last < 0.1 + 3 * io.dt_s, "the watchdog did not fire"
         h.period()
-        assert io.read().stamp_s - last < 0.1 + 3 * io.dt_s, "the watchdog did not fire"
     _periods(h, manager, h.settle_s)
     q = io.read().q.copy()
     _periods(h, manager, 0.2)
