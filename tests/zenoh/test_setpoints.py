@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import socket
 import threading
+import time
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
@@ -66,6 +67,10 @@ def _targets_moved(pose: np.ndarray, dz_m: float) -> SetTargets:
     return SetTargets((T,))
 
 
+LATE_PUT_TIMEOUT_S = 5.0
+"""How long a put sent after a step's last awaited setpoint may take to reach the world [s]."""
+
+
 def test_a_stale_setpoint_is_dropped_and_the_latest_wins(
     panda: tuple[WorldServer, RemoteWorld],
 ) -> None:
@@ -83,6 +88,10 @@ def test_a_stale_setpoint_is_dropped_and_the_latest_wins(
         world.link.session.put(key, encode_message(message))
     world._unsynced[handle._wire_id] = 10  # as put_setpoint records it: the step waits for 10
     world.advance(0.01)
+    # the step waited for 10 only: the late 9, put after it, may still be in flight (bounded)
+    deadline = time.monotonic() + LATE_PUT_TIMEOUT_S
+    while server.stale_setpoints == 0 and time.monotonic() < deadline:
+        time.sleep(0.005)
     assert server.setpoints == 1 and server.stale_setpoints == 1
     setpoint = handle.status().setpoints[0]
     assert setpoint[2, 3] == pytest.approx(start[2, 3] + 0.02, abs=1e-9)
