@@ -15,6 +15,11 @@ compare:
 - ``startup_cpu_ms_p50`` / ``startup_ms_p50``: median CPU / wall time of a trial of the same tree
   halted after its first tick (``--max-time 0.01``): start (exec or fork), imports, tree load,
   world build, node setup, one tick, recording closed [ms];
+- ``loop_cpu_s_per_trial`` / ``overhead_cpu_ms_per_trial``: the split of ``cpu_s_per_trial``
+  into the tick loop (the full trial's CPU less a start-up trial's) and everything else (the
+  start-up trial's: what a sweep pays per trial besides the task itself) [s, ms];
+- ``server_cpu_ms_per_trial``: CPU the warm server spent per trial after its imports (the fork)
+  [ms] (0 cold);
 - ``server_warmup_cpu_s``: CPU the warm server spent importing, once per sweep [s] (0 cold);
   ``server_threads``: its threads after the imports (1: it forks from a single thread);
 - ``sweep_process_cpu_s``: CPU of the sweep process itself (its threads, the ground-truth
@@ -22,7 +27,8 @@ compare:
 - ``extrapolated_100_trials_s``: 100 trials on 2 otherwise idle cores from the CPU figures:
   (100 x (cpu_s_per_trial + sweep_process_cpu_s / trials) + server_warmup_cpu_s) / 2 [s].
 
-Usage: ``python bench/sweep_speed.py [--trials 10] [--seed 1] [--workers 2] [--out DIR]``
+Usage: ``python bench/sweep_speed.py [--trials 10] [--startup 4] [--seed 1] [--workers 2]
+[--modes cold,warm] [--out DIR]``
 """
 
 from __future__ import annotations
@@ -46,7 +52,7 @@ from executive.run_arguments import RunArguments
 from executive.sweep import SweepSpec, default_workers, run_sweep
 from executive.sweep_trial import TrialRow
 from executive.sweep_truth import derive_truth_metrics
-from executive.sweep_warm import server_pid, server_threads
+from executive.sweep_warm import server_pid, server_threads, warm_up
 
 ROOT = Path(__file__).resolve().parents[1]
 TREE = "trees/system_b/pick_large_box.yaml"
@@ -97,17 +103,23 @@ def _median(values: Sequence[float | None]) -> float | None:
 def measure(mode: str, args: argparse.Namespace) -> dict[str, Any]:
     """One mode's figures: start-up trials first (the warm server starts with them)."""
     seeds = range(args.seed, args.seed + args.trials)
-    short = range(args.seed, args.seed + STARTUP_TRIALS)
+    short = range(args.seed, args.seed + args.startup)
     out = args.out / mode
+    warm = mode == "warm"
+    if warm:  # the server's imports apart from the start-up trials' forks
+        warm_up(world=True)
+    warmup_cpu_s = _process_cpu_s(server_pid()) if warm else 0.0
     first, _, _ = _sweep(mode, short, out / "startup", args.workers, STARTUP_MAX_TIME_S)
-    warmup_cpu_s = _process_cpu_s(server_pid()) if mode == "warm" else 0.0
+    server_before = _process_cpu_s(server_pid()) if warm else 0.0
     pid = server_pid()
-    threads = server_threads(pid) if mode == "warm" and pid is not None else None
+    threads = server_threads(pid) if warm and pid is not None else None
     rows, wall_s, sweep_cpu_s = _sweep(mode, seeds, out / "full", args.workers, MAX_TIME_S)
+    server_ms = 1000 * (_process_cpu_s(server_pid()) - server_before) / len(rows) if warm else 0
     cpu = [r.cpu_s for r in rows if r.cpu_s is not None]
     cpu_per_trial = sum(cpu) / len(cpu) if cpu else None
     startup_cpu = _median([r.cpu_s for r in first])
     startup_wall = _median([r.process_wall_s for r in first])
+    loop_cpu = None if cpu_per_trial is None or startup_cpu is None else cpu_per_trial - startup_cpu
     extrapolated = (
         None
         if cpu_per_trial is None
@@ -122,6 +134,9 @@ def measure(mode: str, args: argparse.Namespace) -> dict[str, Any]:
         "workers": args.workers,
         "wall_s": round(wall_s, 1),
         "cpu_s_per_trial": None if cpu_per_trial is None else round(cpu_per_trial, 2),
+        "loop_cpu_s_per_trial": None if loop_cpu is None else round(loop_cpu, 2),
+        "overhead_cpu_ms_per_trial": _ms(startup_cpu),
+        "server_cpu_ms_per_trial": round(server_ms, 1),
         "startup_cpu_ms_p50": None if startup_cpu is None else round(1000 * startup_cpu),
         "startup_ms_p50": None if startup_wall is None else round(1000 * startup_wall),
         "outside_loop_ms_p50": _ms(_median([r.process_wall_s - r.wall_time_s for r in rows])),
@@ -141,14 +156,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Measure each mode and print its JSON line."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--trials", type=int, default=10, help="full trials per mode (default 10)")
+    p.add_argument(
+        "--startup", type=int, default=STARTUP_TRIALS, help="start-up trials per mode (default 4)"
+    )
     p.add_argument("--seed", type=int, default=1, help="first seed (default 1)")
     p.add_argument("--workers", type=int, default=default_workers(), help="trials at once")
     p.add_argument("--modes", default="cold,warm", help="which, in order (default cold,warm)")
     p.add_argument("--out", type=Path, default=ROOT / "runs" / "bench-sweep")
     args = p.parse_args(argv)
     modes = args.modes.split(",")
-    if args.trials < 1 or args.workers < 1 or set(modes) - {"cold", "warm"}:
-        p.error("--trials and --workers must be >= 1; --modes takes cold and/or warm")
+    if args.trials < 1 or args.startup < 1 or args.workers < 1 or set(modes) - {"cold", "warm"}:
+        p.error("--trials, --startup and --workers must be >= 1; --modes takes cold and/or warm")
     for mode in modes:
         print(json.dumps(measure(mode, args)), flush=True)
     return 0

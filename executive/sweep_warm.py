@@ -11,12 +11,14 @@ takes its whole process group), and runs the same code as ``ambidex run``:
 ``executive.cli.main(spec.cli_args())`` with its stdout and stderr in the trial's log.
 
 Fork safety: the server only imports (it never runs a tree, opens a GL context, a zenoh
-session or a thread), and forks from its single thread; the server and its children have the
-math libraries limited to one thread (``CHILD_THREAD_ENV``) so BLAS starts no thread pool at
-import either. MuJoCo's osmesa GL is loaded by ``import mujoco`` but its contexts are created
-per world, in the child (or in the world's spawned render process). Modules read their import-
-time environment (``MUJOCO_GL``) when the server starts; each child's ``os.environ`` is the
-sweep's at the time the trial starts.
+session or a thread), freezes what it imported (``executive.sweep_server_freeze``: collections in
+the children skip the inherited heap, whose pages stay shared), and forks from its single
+thread; the server and its children have the math libraries limited to one thread
+(``CHILD_THREAD_ENV``) so BLAS starts no thread pool at import either. MuJoCo's osmesa GL is
+loaded by ``import mujoco`` but its contexts are created per world, in the child (or in the
+world's spawned render process). Modules read their import-time environment (``MUJOCO_GL``)
+when the server starts; each child's ``os.environ`` is the sweep's at the time the trial
+starts.
 
 The server lives as long as the process that started it (one per sweep process, shared by its
 worker threads; one per Ray worker process under ``--ray``) and is restarted if it died.
@@ -27,6 +29,7 @@ from __future__ import annotations
 import atexit
 import contextlib
 import gc
+import importlib.util
 import multiprocessing
 import multiprocessing.connection
 import multiprocessing.context
@@ -60,10 +63,17 @@ CORE_MODULES = (
     "numpy", "yaml", "py_trees", "ambidex.session", "executive.cli", "executive.loader",
     "executive.runner", "executive.recorder", "executive.sweep_truth", "executive.certs_cli",
     "executive.operator_cli", "executive.serve_cli", "executive.view_cli", "executive.sweep_cli",
-    "executive.timeline", "executive.views",
+    "executive.timeline", "executive.views", "executive.foxglove_live",
+    "executive.operator_publish_cli", "drivers.zenoh.link",
 )  # fmt: skip
-"""Modules every run imports (the CLI, the runner, the recorder), besides every ``behaviours``
-module (loading any tree imports them all)."""
+"""Modules every run imports (the CLI, the runner, the recorder; the last three: the parser of
+``ambidex run`` builds every subcommand's options, and those import zenoh and the Foxglove
+server: 25 ms of CPU per trial when they were not preloaded), besides every ``behaviours``
+module (loading any tree imports them all) and every module of :data:`CORE_PACKAGES`."""
+
+CORE_PACKAGES = ("drivers.operator", "skills.operator")
+"""Packages imported whole: a timeline's operator sections (skeleton, EMG, the closed-loop
+operator model) import their modules while the trial loads its events (systems A and C)."""
 
 WORLD_MODULES = (
     "scipy.linalg", "scipy.spatial", "scipy.signal", "scipy.optimize", "pinocchio", "mujoco",
@@ -71,7 +81,7 @@ WORLD_MODULES = (
     "executive.foxglove_cli", "executive.foxglove_images", "drivers.interfaces",
     "drivers.managed_robot", "drivers.mujoco.assembly", "drivers.mujoco.world",
     "drivers.mujoco.render_process", "drivers.scenes", "drivers.mujoco.scenes",
-    "skills.control.hybrid_kernel",
+    "skills.control.hybrid_kernel", "OpenGL.arrays.numpymodule",
 )  # fmt: skip
 """What a run with a world adds (its heavy imports, from ``python -X importtime`` of system B:
 open3d, MuJoCo with its GL, pinocchio, SciPy, OpenCV; ~2.5 s of CPU). Preloaded only for a sweep
@@ -80,6 +90,13 @@ world sweep in the same process forks from that server and imports them in each 
 optional one (open3d) is skipped; a module a trial needs that is not preloaded is imported by the
 trial, as a fresh process would."""
 
+WORLD_PACKAGES = ("drivers.descriptions", "skills.control.kinds")
+"""Packages imported whole for a world: the robot descriptions (the scene's) and every
+controller kind (a trial imports a kind's module when it first opens one)."""
+
+FREEZE_MODULE = "executive.sweep_server_freeze"
+"""Imported last by the server: freezes what the imports made (see its docstring)."""
+
 PROJECT_PACKAGES = ("ambidex", "behaviours", "skills", "drivers", "executive")
 """Packages whose modules already imported by the caller (its tree's) are imported too."""
 
@@ -87,7 +104,9 @@ WARM_TIMEOUT_S = 600.0
 """Longest wait for the server's imports [s] (~10 s of CPU; minutes on a loaded machine)."""
 
 _POLL_S = 0.05
-"""How often a waiting sweep thread looks whether its forked trial has ended [s]."""
+"""How often a sweep thread looks whether its forked trial has ended when it cannot wait on the
+trial's status pipe (closed) [s]; otherwise the pipe wakes it when the server writes the exit
+status."""
 
 _lock = threading.Lock()
 """Serialises the sweep threads' use of ``multiprocessing`` (starting a process, reading an
@@ -97,14 +116,28 @@ _preload_set = False
 
 
 def warm_modules(world: bool = True) -> list[str]:
-    """What the server imports: :data:`CORE_MODULES`, :data:`WORLD_MODULES` if ``world``, every
-    ``behaviours`` module and the project modules the calling process has imported."""
+    """What the server imports: :data:`CORE_MODULES` and the modules of :data:`CORE_PACKAGES`,
+    :data:`WORLD_MODULES` and :data:`WORLD_PACKAGES` if ``world``, every ``behaviours`` module,
+    the project modules the calling process has imported, and last :data:`FREEZE_MODULE`."""
     import behaviours
 
     names = list(CORE_MODULES) + (list(WORLD_MODULES) if world else [])
     names += [i.name for i in pkgutil.walk_packages(behaviours.__path__, prefix="behaviours.")]
+    for package in (*CORE_PACKAGES, *(WORLD_PACKAGES if world else ())):
+        names += package_modules(package)
     names += sorted(m for m in sys.modules if m.split(".")[0] in PROJECT_PACKAGES)
-    return list(dict.fromkeys(names))
+    names = [n for n in dict.fromkeys(names) if n != FREEZE_MODULE]
+    return [*names, FREEZE_MODULE]
+
+
+def package_modules(package: str) -> list[str]:
+    """``package`` and its modules, found without importing it (the sweep process does not
+    need them: only the server imports them); [] when it is not installed."""
+    spec = importlib.util.find_spec(package)
+    if spec is None or spec.submodule_search_locations is None:
+        return []
+    found = pkgutil.iter_modules(spec.submodule_search_locations, prefix=f"{package}.")
+    return [package, *(i.name for i in found)]
 
 
 def server_pid() -> int | None:
@@ -268,9 +301,18 @@ class _ForkedTrial:
             return self._process.exitcode
 
     def wait(self, timeout_s: float) -> int | None:
+        """The exit code once the trial has ended, waiting up to ``timeout_s`` [s] (None: still
+        running). Woken by the status pipe (the server writes the exit status to it), so the
+        sweep sees the end at once instead of on the next poll."""
         end = time.monotonic() + timeout_s
-        while (code := self.poll()) is None and time.monotonic() < end:
-            time.sleep(min(_POLL_S, max(0.0, end - time.monotonic())))
+        while (code := self.poll()) is None:
+            left = end - time.monotonic()
+            if left <= 0:
+                return None
+            try:
+                multiprocessing.connection.wait([self._process.sentinel], left)
+            except (OSError, ValueError):  # the pipe is closed: poll() reports the end
+                time.sleep(min(left, _POLL_S))
         return code
 
     def signal_group(self, sig: int) -> None:

@@ -21,6 +21,19 @@ and the servo thread's step are serialised by one lock (:class:`SynchronizedServ
 controllers use their own copy of the kinematic model; ``robot.model`` and ``frame_pose`` belong
 to the tick thread.
 
+Stamps on the run's clock. The robot's clock starts when ``configure`` latched the first sample,
+seconds before the first tick, and runs ahead of the run's whenever the executive falls behind;
+leaves compare stamps with the run's time (``status.stamp_s > started_s``: "a servo step since I
+started"). So the world hands out session statuses, monitor reports (and their trips),
+``now_s`` and with it camera and palm stamps on the run's clock, mapped by the anchors
+:meth:`RobotRaconteurWorld.advance` records (``drivers/zenoh/clock_map.py``, as a real-time
+zenoh world does): a servo step that ran during a tick maps to that tick's time, never past it.
+Without the map a leaf read the step the servo thread ran between a session's open and its
+first ``SetTargets`` (the open-time targets: the grippers where they are, error 0) as a fresh
+step at its targets, and system A's visual servo "arrived at pre-grasp" on the tick it began.
+The manager itself (its watchdog, the keep-alives) stays on the robot's clock, and so do
+``ArmState`` stamps (nothing compares them with the run's time).
+
 The link's loss (the service gone, no fresh state for ``state_timeout_s``) is the world's
 ``liveness``: the runner's driver guard fails the running leaves into the tree's fallback (and
 the JointIO's ``fault()`` puts the manager in fault, every arm holding on the robot's side).
@@ -30,6 +43,7 @@ the JointIO's ``fault()`` puts the manager in fault, every arm holding on the ro
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import importlib
 import threading
@@ -45,7 +59,9 @@ from ambidex.session import (
     DEFAULT_DEADMAN_S,
     ControllerSpec,
     Lifecycle,
+    MonitorReport,
     MonitorSpec,
+    ServoStatus,
     SessionCommand,
 )
 from drivers.descriptions import Description
@@ -72,6 +88,7 @@ from drivers.robotraconteur.robot_spec import (
 from drivers.servo_manager import ServoManager
 from drivers.session_handles import LocalControllerHandle, LocalMonitorHandle
 from drivers.world_streams import NoOperatorStreams
+from drivers.zenoh.clock_map import WorldClockMap
 from skills.control.monitor import ArmSensing
 from skills.kinematics.model import RobotModel
 
@@ -94,6 +111,17 @@ to fault the manager before it reports the loss [s]."""
 ADVANCE_MARGIN_S = 0.5
 """How much longer than the advanced duration :meth:`RobotRaconteurWorld.advance` waits for the
 servo thread before it reports the robot lost [s] (beyond the JointIO's state timeout)."""
+
+
+def next_run_time(run_s: float, duration_s: float) -> float:
+    """``run_s + duration_s`` [s], as the runner computes tick times (``k * period``) when
+    ``run_s`` is a whole number of ``duration_s`` periods: a sum of periods drifts from
+    ``k * period`` in the last bits, and a step mapped a bit past its tick would read as fresh."""
+    if duration_s <= 0.0:
+        return run_s
+    k = round(run_s / duration_s) + 1
+    t = k * duration_s
+    return t if abs(t - (run_s + duration_s)) <= 1e-9 else run_s + duration_s
 
 
 def load_description(name: str) -> Description:
@@ -134,11 +162,19 @@ class SynchronizedServoManager(ServoManager):
     """A servo manager whose public calls hold one lock (the tick and servo threads share it).
 
     The handles it returns call back into it, so a leaf's ``send`` / ``status`` hold the lock
-    too.
+    too. Statuses and monitor reports leave it with their stamps on the run's clock (``clock``;
+    see the module docstring); inside, the manager runs on the robot's.
     """
 
-    def __init__(self, io: JointIO, deadman_s: float | None, lock: threading.RLock) -> None:
+    def __init__(
+        self,
+        io: JointIO,
+        deadman_s: float | None,
+        lock: threading.RLock,
+        clock: WorldClockMap,
+    ) -> None:
         self.lock = lock
+        self.clock = clock
         with lock:
             super().__init__(io, deadman_s=deadman_s, activate=False)
 
@@ -174,17 +210,28 @@ class SynchronizedServoManager(ServoManager):
         with self.lock:
             super().send(sid, command)
 
-    def status(self, sid: str) -> Any:
+    def status(self, sid: str) -> ServoStatus:
         with self.lock:
-            return super().status(sid)
+            st = super().status(sid)
+            to_run = self.clock.to_run
+            return dataclasses.replace(
+                st,
+                stamp_s=to_run(st.stamp_s),
+                trips=tuple(dataclasses.replace(t, stamp_s=to_run(t.stamp_s)) for t in st.trips),
+            )
 
     def close_session(self, sid: str) -> None:
         with self.lock:
             super().close_session(sid)
 
-    def monitor_report(self, mid: str) -> Any:
+    def monitor_report(self, mid: str) -> MonitorReport:
         with self.lock:
-            return super().monitor_report(mid)
+            report = super().monitor_report(mid)
+            to_run = self.clock.to_run
+            trip = report.trip
+            if trip is not None:
+                trip = dataclasses.replace(trip, stamp_s=to_run(trip.stamp_s))
+            return dataclasses.replace(report, stamp_s=to_run(report.stamp_s), trip=trip)
 
     def reset_monitor(self, mid: str) -> None:
         with self.lock:
@@ -401,14 +448,19 @@ class RobotRaconteurWorld(NoOperatorStreams):
         self._cameras: dict[str, RrCamera] = {}
         self._advanced_s: float | None = None
         self._stepped_s = -np.inf
+        self._clock = WorldClockMap()
+        self._run_s = 0.0  # the run time the next tick is due at
         self._servo_error: BaseException | None = None
         self.liveness = RrLiveness(self.io)
         """For the runner's driver guard."""
         try:
             self.io.configure()
-            self.manager = SynchronizedServoManager(self.io, deadman_s, self._lock)
+            self.manager = SynchronizedServoManager(self.io, deadman_s, self._lock, self._clock)
             self._build_robot(rr, expected, servo_model)
             self.manager.activate()
+            # run time 0 is "now" (setup follows, then the first tick): the robot's earlier
+            # stamps map before 0, later ones onto the first tick until an advance anchors them
+            self._clock.anchor(self.io.read().stamp_s, 0.0)
             self._start()
         except BaseException:
             self.close()
@@ -525,8 +577,8 @@ class RobotRaconteurWorld(NoOperatorStreams):
         return self.manager.deadman_s
 
     def now_s(self) -> float:
-        """The robot's clock: the stamp of the latest sample the servo loop latched [s]."""
-        return self.io.read().stamp_s
+        """The stamp of the latest sample the servo loop latched, on the run's clock [s]."""
+        return self._clock.to_run(self.io.read().stamp_s)
 
     def q_model(self) -> np.ndarray:
         """The whole robot's configuration in the model's joint order [rad] (measured joints;
@@ -540,13 +592,14 @@ class RobotRaconteurWorld(NoOperatorStreams):
         return self._model.frame_pose(self.q_model(), frame)
 
     def keepalive(self) -> None:
-        """The executive is alive (stamped on the robot's clock)."""
-        self.manager.keepalive(self.now_s())
+        """The executive is alive (stamped on the robot's clock, the manager's)."""
+        self.manager.keepalive(self.io.read().stamp_s)
 
     def advance(self, duration_s: float) -> None:
         """Return once the servo loop has stepped past the advanced time on the robot's clock,
         and at least once since this call began (after the tick's commands and attaches); when
-        the robot's clock ran ahead of the run's, the advanced time re-anchors to it.
+        the robot's clock ran ahead of the run's, the advanced time re-anchors to it. The latest
+        step's stamp then anchors the robot's clock to the next tick's run time.
 
         Raises:
             DriverError: the robot is lost (no servo step within the wait) or the servo
@@ -582,6 +635,10 @@ class RobotRaconteurWorld(NoOperatorStreams):
                 reason = self.io.lost_reason() or self.io.fault() or "no robot_state"
                 raise DriverError(f"{self._name}: no servo step within {wait:.2f} s ({reason})")
             self._advanced_s = target
+            self._run_s = next_run_time(self._run_s, duration_s)
+            # the steps up to here ran while the executive worked on the tick that ends now:
+            # they map before the next tick's time; later ones onto it until the next anchor
+            self._clock.anchor(self._stepped_s, self._run_s)
 
     def close(self) -> None:
         """Stop the servo loop, halt the robot (when reachable), disconnect everything."""

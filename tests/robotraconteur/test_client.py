@@ -10,6 +10,7 @@ is SIGKILLed notices within 200 ms and its manager faults.
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import time
@@ -21,7 +22,7 @@ import pytest
 import yaml
 
 from ambidex.errors import ConfigError, DriverError
-from ambidex.session import ControllerSpec, Lifecycle, SessionState
+from ambidex.session import ControllerSpec, Lifecycle, SessionState, SetTargets
 from drivers.robot_file import JointLimitOverride
 from drivers.robotraconteur.client import var_value
 from drivers.robotraconteur.joint_io import RobotRaconteurJointIO
@@ -32,6 +33,7 @@ from drivers.robotraconteur.world import (
     expected_joints,
     load_description,
 )
+from skills.control.kinds.dls import DlsSessionParams
 from skills.kinematics.model import RobotModel
 from tests.drivers.conformance import CHECKS, Harness
 from tests.robotraconteur.conftest import RRServed
@@ -176,9 +178,9 @@ def test_world_notices_a_killed_service_within_200_ms_and_faults(
                 world.advance(0.01)
         assert world.manager.lifecycle is Lifecycle.FAULT
         assert handle.status().state is SessionState.FAILED
-        assert "closed" in (handle.status().error or "") or "no robot_state" in (
-            handle.status().error or ""
-        )
+        # the node's closed socket, the probe's refused connect ("gone") or the state timeout
+        error = handle.status().error or ""
+        assert any(why in error for why in ("closed", "gone", "no robot_state")), error
         with pytest.raises(DriverError):
             arm.open_session(ControllerSpec("hold"))
 
@@ -198,6 +200,43 @@ def test_world_streams_a_position_session_to_the_served_robot(
         np.testing.assert_allclose(arm.state().q, q0 + 0.05, atol=5e-3)
         assert handle.status().state is SessionState.RUNNING
         assert world.io.skipped < 0.5 * world.io.received
+        handle.close()
+
+
+def test_a_step_the_servo_thread_ran_before_a_sessions_first_targets_is_not_fresh_on_that_tick(
+    rr_served: RRServed,
+) -> None:
+    """The servo thread steps while the tick runs: a ``dls`` session stepped once on its open-time
+    targets (the grippers where they are, error 0) before the leaf's first ``SetTargets``. That
+    status must not read as "stepped since this tick began" (system A's visual servo took it
+    for arrival and skipped the approach), and the next tick's must show the targets."""
+    with connect_robotraconteur(rr_served.robot_url, ROBOT) as world:
+        arm = world.robot.arms["both"]
+        for k in range(1, 6):
+            world.keepalive()
+            world.advance(0.01)
+            assert world.now_s() == k * 0.01  # the world's clock is the run's (the runner's k T)
+        tick_s = world.now_s()
+        handle = arm.open_session(ControllerSpec("dls", DlsSessionParams()))
+        deadline = time.monotonic() + 10.0
+        while not math.isfinite(handle.status().stamp_s):  # stepped on the open-time targets
+            assert time.monotonic() < deadline, "the session never stepped"
+            world.keepalive()  # the watchdog runs on the robot's clock meanwhile
+            time.sleep(0.001)
+        frames = (arm.frames["gripper_left"], arm.frames["gripper_right"])
+        targets = [world.frame_pose(f) for f in frames]
+        for T in targets:
+            T[2, 3] += 0.10
+        with world.manager.lock:  # no servo step between the targets and the read
+            handle.send(SetTargets(tuple(targets)))
+            early = handle.status()
+        assert max(early.position_error_m) < 1e-3  # the step before the targets
+        assert not early.stamp_s > tick_s, (early.stamp_s, tick_s)
+        world.keepalive()
+        world.advance(0.01)
+        late = handle.status()
+        assert late.stamp_s > tick_s
+        assert min(late.position_error_m) > 0.05  # stepped on the targets, 10 cm away
         handle.close()
 
 

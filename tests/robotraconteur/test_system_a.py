@@ -4,9 +4,12 @@
 The served world free-runs on its own clock and the executive's servo manager streams position
 commands at 500 Hz, so a run is real time; the full task (~45 s of the robot's clock, several
 minutes on a loaded 2-core machine) is run by hand (README, "Real arms over Robot Raconteur").
-Here it is bounded with ``--max-time``: the task localises the box from its tags over the served
-cameras, servos to pre-grasp, aligns, approaches and squeezes it to 10 N through the served F/T
-sensors, and starts carrying it home. A second run SIGKILLs the service mid-task: the driver
+Here the run is stopped (SIGINT) once the task starts carrying the box home: it has localised the
+box from its tags over the served cameras, servoed to pre-grasp, aligned, approached and squeezed
+it to 10 N through the served F/T sensors. The stop is by progress, not by the robot's clock: on
+a loaded machine the executive's servo loop misses robot samples, so the same motions take more
+of the robot's time (the carry home began at 15.6-17.3 s of 18 s allowed before); ``--max-time``
+bounds a task that never gets there. A second run SIGKILLs the service mid-task: the driver
 guard sees the loss (``detect_ms`` under 200 ms; the kill-to-notice time itself is measured in
 ``test_client.py``), the running leaves fail into the safe stop and the run fails (exit 1, a
 condition of the world).
@@ -33,9 +36,12 @@ from tests.robotraconteur.test_client import detect_limit_s
 REPO = Path(__file__).resolve().parents[2]
 TREE = REPO / "trees/system_a/box_task.yaml"
 EVENTS = REPO / "trees/system_a/operator_demo.yaml"
-GRASP_TIME_S = 18.0
+GRASP_TIME_S = 40.0
 """The run's bound on the robot's clock [s]: the squeeze reaches 10 N and the carry home starts
-at ~17.5 s (the full task ends at ~40 s)."""
+at 15.6-17.3 s on a quiet machine (the full task ends at ~40 s)."""
+
+CARRY_PHASE = "home_with_box"
+"""The phase at which the run is stopped: the box is squeezed and held."""
 
 RUN_TIMEOUT_S = 300.0
 """Wall-time bound of one run (the robot's clock runs at 0.2-1x real time under load)."""
@@ -58,21 +64,46 @@ def _phases(run_dir: Path) -> list[tuple[float, str]]:
     return out
 
 
+def _wait_for_phase(proc: subprocess.Popen[str], run_dir: Path, phase: str) -> bool:
+    """Wait (bounded by :data:`RUN_TIMEOUT_S`) until the recording shows ``phase`` (True) or the
+    run ends without it (False); the recorder flushes every line."""
+    signals = run_dir / "signals.jsonl"
+    deadline = time.monotonic() + RUN_TIMEOUT_S
+    while time.monotonic() < deadline:
+        if signals.exists() and phase in (p for _, p in _phases(run_dir)):
+            return True
+        try:
+            proc.wait(timeout=0.2)
+            return False
+        except subprocess.TimeoutExpired:
+            pass
+    raise AssertionError(f"no phase {phase!r} within {RUN_TIMEOUT_S:g} s of wall time")
+
+
 def test_box_task_squeezes_the_box_over_robotraconteur(
     rr_server_factory: Callable[..., RRServed], tmp_path: Path
 ) -> None:
     served = rr_server_factory("torso_dual_arm", 1)
     run_dir = tmp_path / "run"
-    proc = subprocess.run(
+    proc = subprocess.Popen(
         [*_run_args(served.robot_url, run_dir, GRASP_TIME_S), "-q"],
-        cwd=REPO, capture_output=True, text=True, timeout=RUN_TIMEOUT_S,
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
+    try:
+        carrying = _wait_for_phase(proc, run_dir, CARRY_PHASE)
+        if carrying:
+            proc.send_signal(signal.SIGINT)  # the run halts before its next tick
+        out, err = proc.communicate(timeout=RUN_TIMEOUT_S)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
     summary = json.loads((run_dir / "summary.json").read_text())
-    assert summary["outcome"] == "max_time", (proc.stdout[-2000:], proc.stderr[-2000:], summary)
     phases = [p for _, p in _phases(run_dir)]
-    # by GRASP_TIME_S the task has squeezed the box and carried it home; on a quiet machine the
-    # robot's clock runs at 1x and the operator's teleoperation may have begun as well
-    expected = ["wait_start", "localise", "approach", "align", "squeeze", "home_with_box"]
+    assert carrying and summary["outcome"] == "interrupted", (out[-2000:], err[-2000:], phases)
+    # the task squeezed the box and started carrying it home; the operator's teleoperation may
+    # have begun before the stop landed
+    expected = ["wait_start", "localise", "approach", "align", "squeeze", CARRY_PHASE]
     assert phases[: len(expected)] == expected and phases[len(expected) :] in ([], ["teleop"]), (
         phases
     )

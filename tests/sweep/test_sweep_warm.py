@@ -6,6 +6,9 @@ modules (a few seconds once per test process); each forked trial then starts in 
 
 from __future__ import annotations
 
+import gc
+import multiprocessing
+import multiprocessing.connection
 import os
 import threading
 import time
@@ -15,7 +18,14 @@ import pytest
 
 from executive.run_arguments import RunArguments
 from executive.sweep_trial import TrialRow, TrialSpec, run_trial
-from executive.sweep_warm import run_trial_warm, server_pid, server_threads, warm_up
+from executive.sweep_warm import (
+    FREEZE_MODULE,
+    run_trial_warm,
+    server_pid,
+    server_threads,
+    warm_modules,
+    warm_up,
+)
 
 TREES = Path(__file__).parent / "trees"
 DOOR = TREES / "door_closed.yaml"
@@ -100,3 +110,30 @@ def test_stopping_a_warm_trial_halts_it_and_keeps_its_recording(
     assert (Path(row.run_dir) / "summary.json").is_file()
     os.kill(server, 0)  # the server lives on (raises if it died)
     assert server_pid() == server
+
+
+def _send_frozen(report: multiprocessing.connection.Connection) -> None:
+    """A forked child's first statement: how many objects it inherited frozen."""
+    report.send(gc.get_freeze_count())
+    report.close()
+
+
+def test_a_forked_child_inherits_the_servers_imports_frozen(server: int) -> None:
+    """The server's last import freezes its heap, so a trial's collections never traverse (and
+    copy) the inherited objects; the server imports what every run's parser imports too."""
+    names = warm_modules(world=False)
+    assert names[-1] == FREEZE_MODULE and names.count(FREEZE_MODULE) == 1
+    assert {"drivers.zenoh.link", "executive.operator_publish_cli"} <= set(names)
+    ctx = multiprocessing.get_context("forkserver")  # the server the fixture started
+    receive, send = ctx.Pipe(duplex=False)
+    child = ctx.Process(target=_send_frozen, args=(send,), name="ambidex-freeze-probe")
+    child.start()
+    send.close()
+    try:
+        assert receive.poll(TRIAL_LIMIT_S), "the forked child reported nothing"
+        frozen = receive.recv()
+    finally:
+        receive.close()
+        child.join(TRIAL_LIMIT_S)
+    assert frozen > 100_000, frozen  # the imported modules' objects (a bare interpreter: ~0)
+    assert child.exitcode == 0 and server_pid() == server
