@@ -92,6 +92,11 @@ def _serve(conn: multiprocessing.connection.Connection) -> None:
     """The child's loop: take the model, then draw each request into its shared block and
     answer ``("ok", None)`` (or ``("error", reason)``); a None request or a closed pipe ends it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops us (close, pipe closed)
+    # osmesa's llvmpipe rasterises in helper threads by default (one per core): on this
+    # machine kind a 640 x 480 frame then costs 22 CPU-ms instead of 14.5 with the rasteriser in
+    # the calling thread, for bit-identical images; a sweep runs one trial per core, so the
+    # threads buy no wall time there. Read when the first GL context is made; a user's value wins.
+    os.environ.setdefault("LP_NUM_THREADS", "0")
     from drivers.mujoco.camera import ThreadRenderers, draw_snapshot
 
     try:
