@@ -81,7 +81,7 @@ WORLD_MODULES = (
     "executive.foxglove_cli", "executive.foxglove_images", "drivers.interfaces",
     "drivers.managed_robot", "drivers.mujoco.assembly", "drivers.mujoco.world",
     "drivers.mujoco.render_process", "drivers.scenes", "drivers.mujoco.scenes",
-    "skills.control.hybrid_kernel", "OpenGL.arrays.numpymodule",
+    "skills.control.hybrid_kernel", "skills.control.dls_kernel", "OpenGL.arrays.numpymodule",
 )  # fmt: skip
 """What a run with a world adds (its heavy imports, from ``python -X importtime`` of system B:
 open3d, MuJoCo with its GL, pinocchio, SciPy, OpenCV; ~2.5 s of CPU). Preloaded only for a sweep

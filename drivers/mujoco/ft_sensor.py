@@ -15,7 +15,6 @@ import mujoco
 import numpy as np
 
 from ambidex.errors import ConfigError
-from skills.operator.vec3 import cross
 
 
 class WristFtSensor:
@@ -37,23 +36,41 @@ class WristFtSensor:
             torque = model.sensor(f"{name}_torque")
         except KeyError as e:
             raise ConfigError(f"F/T sensor {name!r}: {e}") from e
-        self._f = slice(int(force.adr[0]), int(force.adr[0]) + 3)
-        self._t = slice(int(torque.adr[0]), int(torque.adr[0]) + 3)
+        f0, t0 = int(force.adr[0]), int(torque.adr[0])
         body = int(model.site_bodyid[self._site])
         self.hand_mass_kg = float(model.body_subtreemass[body])
         R = data.site_xmat[self._site].reshape(3, 3)
-        self._com_in_site = R.T @ (data.subtree_com[body] - data.site_xpos[self._site])
-        self._gravity = np.array(model.opt.gravity, dtype=float)
-        self._weight = self.hand_mass_kg * self._gravity
+        com_in_site = R.T @ (data.subtree_com[body] - data.site_xpos[self._site])
+        weight = self.hand_mass_kg * np.array(model.opt.gravity, dtype=float)
+        # views into the simulation's buffers (fixed for the data's life), read once per call
+        self._xmat = data.site_xmat[self._site]
+        self._force = data.sensordata[f0 : f0 + 3]
+        self._torque = data.sensordata[t0 : t0 + 3]
+        self._com_in_site = tuple(com_in_site.tolist())
+        self._weight = tuple(weight.tolist())
 
     def read(self) -> np.ndarray:
-        """Environment wrench on the hand, (force [N], torque [N m]) in world axes, shape (6,)."""
-        d = self._data
-        R = d.site_xmat[self._site].reshape(3, 3)
-        weight = self._weight
-        # sensordata is the parent's wrench on the hand (site frame): the environment's is what
-        # balances it together with the hand's weight.
-        out = np.empty(6)
-        out[:3] = -(R @ d.sensordata[self._f]) - weight
-        out[3:] = -(R @ d.sensordata[self._t]) - cross(R @ self._com_in_site, weight)
-        return out
+        """Environment wrench on the hand, (force [N], torque [N m]) in world axes, shape (6,).
+
+        ``f = -R f_s - w``, ``t = -R t_s - (R c) x w`` (``f_s``, ``t_s`` the parent's wrench on
+        the hand in the site frame: the environment's is what balances it together with the
+        hand's weight ``w`` at its centre of mass ``c``), on floats: one array per call.
+        """
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = self._xmat.tolist()
+        fx, fy, fz = self._force.tolist()
+        tx, ty, tz = self._torque.tolist()
+        cx, cy, cz = self._com_in_site
+        wx, wy, wz = self._weight
+        ax = r00 * cx + r01 * cy + r02 * cz
+        ay = r10 * cx + r11 * cy + r12 * cz
+        az = r20 * cx + r21 * cy + r22 * cz
+        return np.array(
+            (
+                -(r00 * fx + r01 * fy + r02 * fz) - wx,
+                -(r10 * fx + r11 * fy + r12 * fz) - wy,
+                -(r20 * fx + r21 * fy + r22 * fz) - wz,
+                -(r00 * tx + r01 * ty + r02 * tz) - (ay * wz - az * wy),
+                -(r10 * tx + r11 * ty + r12 * tz) - (az * wx - ax * wz),
+                -(r20 * tx + r21 * ty + r22 * tz) - (ax * wy - ay * wx),
+            )
+        )

@@ -46,6 +46,7 @@ class DeadTimeLagGenerator:
             1.0 if lag_time_constant_s == 0 else 1.0 - float(np.exp(-dt_s / lag_time_constant_s))
         )
         self._step_max = np.asarray(dq_max, dtype=float) * dt_s
+        self._step_min = -self._step_max
         self._ref = np.array(q0, dtype=float)
         self._line: deque[np.ndarray] = deque(
             [self._ref.copy() for _ in range(self._delay_steps)], maxlen=self._delay_steps + 1
@@ -71,6 +72,9 @@ class DeadTimeLagGenerator:
         """Accept this period's command [rad]; return this period's servo reference [rad]."""
         self._line.append(np.array(q_command, dtype=float))
         delayed = self._line.popleft()
-        increment = np.clip(self._alpha * (delayed - self._ref), -self._step_max, self._step_max)
+        # np.clip(x, lo, hi) is minimum(maximum(x, lo), hi), without np.clip's dispatch
+        increment = np.minimum(
+            np.maximum(self._alpha * (delayed - self._ref), self._step_min), self._step_max
+        )
         self._ref = self._ref + increment
         return self._ref

@@ -24,7 +24,7 @@ import numpy as np
 from ambidex.errors import DriverError
 from ambidex.servo import CommandMode
 from drivers.interfaces import Measurement
-from drivers.mujoco.drives import MODE_CODES
+from drivers.mujoco.drives import MODE_CODES, contiguous
 from drivers.mujoco.faults import FaultInjector
 from drivers.mujoco.ft_sensor import WristFtSensor
 
@@ -87,6 +87,11 @@ class MujocoJointIO:
         jids = [model.joint(n).id for n in self._joints]
         self._qadr = np.array([model.jnt_qposadr[j] for j in jids], dtype=int)
         self._dofadr = np.array([model.jnt_dofadr[j] for j in jids], dtype=int)
+        # the simulation's arrays (views, fixed for the data's life) and the joints' entries as
+        # slices where consecutive: a servo period reads each with one indexing and one copy
+        self._qpos, self._qvel, self._qfrc = data.qpos, data.qvel, data.qfrc_actuator
+        self._qsel = contiguous(self._qadr)
+        self._dofsel = contiguous(self._dofadr)
         self.drive = drive
         self._sensors = dict(ft_sensors)
         self.faults = faults
@@ -146,28 +151,37 @@ class MujocoJointIO:
         return JointState(self._data.qpos[self._qadr].copy(), self._data.qvel[self._dofadr].copy())
 
     def _sample(self) -> Measurement:
-        noise = self.faults.options.noise
+        faults = self.faults
+        noise = faults.options.noise
         t = float(self._data.time)
         wrenches: dict[str, np.ndarray] = {}
         valid: dict[str, bool] = {}
         for name, sensor in self._sensors.items():
-            if self.faults.dropped(name, t):
+            if faults.dropped(name, t):
                 valid[name] = False
                 continue
-            w = sensor.read()
-            w[:3] = self.faults.noisy(w[:3], noise.force_std_n)
-            w[3:] = self.faults.noisy(w[3:], noise.torque_std_nm)
+            w = sensor.read()  # a fresh array
+            if noise.force_std_n > 0:
+                w[:3] = faults.noisy(w[:3], noise.force_std_n)
+            if noise.torque_std_nm > 0:
+                w[3:] = faults.noisy(w[3:], noise.torque_std_nm)
             wrenches[name] = w
             valid[name] = True
         return Measurement(
             stamp_s=t,
-            q=self.faults.noisy(self._data.qpos[self._qadr], noise.q_std_rad),
-            dq=self.faults.noisy(self._data.qvel[self._dofadr], noise.dq_std_rad_s),
-            tau=self.faults.noisy(self._data.qfrc_actuator[self._dofadr], noise.tau_std_nm),
+            q=self._noisy(self._qpos, self._qsel, noise.q_std_rad),
+            dq=self._noisy(self._qvel, self._dofsel, noise.dq_std_rad_s),
+            tau=self._noisy(self._qfrc, self._dofsel, noise.tau_std_nm),
             tau_commanded=self.drive.applied_torque(),
             wrenches=wrenches,
             valid=valid,
         )
+
+    def _noisy(self, values: np.ndarray, sel: slice | np.ndarray, std: float) -> np.ndarray:
+        """The joints' entries of ``values`` with the fault injector's noise (a fresh array; the
+        same draws as ``faults.noisy``, which is skipped at zero noise: it would only copy)."""
+        out = values[sel].copy() if isinstance(sel, slice) else values[sel]
+        return self.faults.noisy(out, std) if std > 0 else out
 
     def read(self) -> Measurement:
         """The measurement delivered now (taken ``latency_s`` ago when latency is injected).
@@ -216,8 +230,8 @@ class MujocoJointIO:
 
     def actuate(self) -> None:
         """Turn this period's commands into actuator controls (or hold, when not commanding)."""
-        q = self._data.qpos[self._qadr]  # fancy indexing: fresh copies
-        dq = self._data.qvel[self._dofadr]
+        q = self._noisy(self._qpos, self._qsel, 0.0)  # fresh copies
+        dq = self._noisy(self._qvel, self._dofsel, 0.0)
         # q . q is NaN or inf when any value is: one dot product instead of isfinite().all()
         if self._fault is None and not q.dot(q) < math.inf:
             self._fault = "the simulated joint state is not finite"

@@ -27,9 +27,9 @@ the interface delay; the measured joints only seed the set point when the contro
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -43,9 +43,9 @@ from skills.control.orientation import (
     quaternion_wxyz,
     representation_jacobian,
 )
-from skills.control.potentials import Potential
+from skills.control.potentials import KeepInView, Potential, kernel_rows
 from skills.control.squeeze import GeneralizedDamperSqueeze
-from skills.kinematics.model import FrameKinematics
+from skills.kinematics.model import FrameKinematics, KinematicTree
 
 
 class DlsModel(Protocol):
@@ -233,6 +233,7 @@ class TaskSpaceDls:
         potentials: Sequence[Potential] = (),
         squeeze: GeneralizedDamperSqueeze | None = None,
         squeeze_setup: SqueezeSetup | None = None,
+        compiled: bool = True,
     ) -> None:
         """Args:
         model: robot model (full configuration; joints outside ``joint_names`` stay neutral).
@@ -242,6 +243,10 @@ class TaskSpaceDls:
         potentials: repelling potentials evaluated at the full configuration.
         squeeze: squeeze law; needs ``squeeze_setup`` and exactly two frames.
         squeeze_setup: the F/T sensors of frames 0 and 1.
+        compiled: run each step as one compiled call (``skills.control.dls_kernel``) where the
+            model and the potentials allow it (a ``RobotModel`` of 1-DoF joints; joint-limit,
+            wall and keep-in-view potentials); False: the numpy and pinocchio path (the
+            reference the kernel is tested against; equal to rounding).
         """
         if not frames:
             raise SkillError("DLS: needs at least one task frame")
@@ -267,6 +272,8 @@ class TaskSpaceDls:
         k = len(self._frames)
         self._gains = (self.params.position_gain_per_s, self.params.orientation_gain_per_s)
         self._targets: list[np.ndarray] | None = None
+        self._targets_stack: tuple[list[np.ndarray], np.ndarray] | None = None
+        """The latest ``set_targets`` list and the (k, 4, 4) array its entries are views of."""
         self._object_target: np.ndarray | None = None
         self._T_object_frames: list[np.ndarray] | None = None
         self._T_frame0_object: np.ndarray | None = None
@@ -299,6 +306,12 @@ class TaskSpaceDls:
         )
         self._targets_rows: list[list[list[float]]] = []  # the targets' .tolist()
         self._targets_rows_of: list[np.ndarray] | None = None  # the list they were made of
+        self._compiled = _CompiledStep.build(self, model, all_frames) if compiled else None
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the steps run compiled (``skills.control.dls_kernel``)."""
+        return self._compiled is not None
 
     def set_gains(self, position_gain_per_s: float, orientation_gain_per_s: float) -> None:
         """Retarget K of the position and quaternion-vector rows [1/s] while running."""
@@ -308,10 +321,10 @@ class TaskSpaceDls:
 
     def set_rest_configuration(self, q_full: np.ndarray) -> None:
         """Positions of the model's joints outside the servo group (default: neutral) [rad]."""
-        q_full = np.array(q_full, dtype=float)
+        q_full = np.asarray(q_full, dtype=float)
         if q_full.shape != self._q_full.shape:
             raise SkillError(f"DLS: rest configuration must have shape {self._q_full.shape}")
-        self._q_full = q_full
+        self._q_full[:] = q_full  # in place: the compiled step holds this array
 
     def setpoint_poses(self) -> list[np.ndarray]:
         """The targets shifted by the running squeeze: where the set points are driven."""
@@ -368,11 +381,15 @@ class TaskSpaceDls:
         """Retarget every task frame to a world pose (4x4, copied); leaves object mode."""
         if len(T_world_frames) != len(self._frames):
             raise SkillError(f"DLS: need {len(self._frames)} targets, got {len(T_world_frames)}")
-        targets = [np.array(T, dtype=float) for T in T_world_frames]
-        for T in targets:
-            if T.shape != (4, 4):
-                raise SkillError(f"DLS: targets must be 4x4 poses, got shape {T.shape}")
-        self._targets = targets
+        try:
+            stack = np.array(T_world_frames, dtype=float)  # one copy of them all
+        except ValueError:  # ragged
+            stack = np.zeros(0)
+        if stack.shape != (len(self._frames), 4, 4):
+            shapes = [np.shape(T) for T in T_world_frames]
+            raise SkillError(f"DLS: targets must be 4x4 poses, got shapes {shapes}")
+        self._targets = list(stack)
+        self._targets_stack = (self._targets, stack)
         self.release_object()
 
     def hold_object(
@@ -438,6 +455,8 @@ class TaskSpaceDls:
         """Joint rates (n,) at group configuration ``q``; updates :attr:`status`."""
         if self._targets is None:
             raise SkillError("DLS: no targets set")
+        if self._compiled is not None:
+            return self._compiled.run(np.array(q, dtype=float), inp, 0.0)
         qf = self._q_full
         qf[self._cols] = q
         kin = self._kin
@@ -528,6 +547,11 @@ class TaskSpaceDls:
         if self._q_cmd is None:
             self._q_cmd = np.array(inp.q, dtype=float)
         self.status.stamp_s = inp.stamp_s
+        if self._compiled is not None:
+            if self._targets is None:
+                raise SkillError("DLS: no targets set")
+            self._q_cmd = q = self._compiled.run(self._q_cmd, inp, inp.dt_s)
+            return q.copy()
         q = self.compute_rates(self._q_cmd, inp)
         q *= inp.dt_s
         q += self._q_cmd
@@ -578,3 +602,154 @@ def _shifted(T: np.ndarray, dp: tuple[float, float, float], sign: float = 1.0) -
     out = T.copy()
     out[:3, 3] += (sign * dp[0], sign * dp[1], sign * dp[2])
     return out
+
+
+_TARGETS = 12
+"""Where the targets (k, 4, 4) are in ``dls_kernel.dls_step``'s arguments."""
+
+
+class _CompiledStep:
+    """A :class:`TaskSpaceDls` step as one call of ``skills.control.dls_kernel.dls_step``.
+
+    Holds the arrays the kernel reads (the chain, the potentials' rows, the gains) and
+    writes back what the numpy path would have left: the status, the task frames' poses (on the
+    controller's ``_StepKinematics``, for ``hold_setpoints``), the squeeze shifts and the
+    squeeze integrator's state. Inputs are copied into the kernel's arrays only when they
+    changed (new targets, gains, a view target), so a step is the kernel call and its status.
+    """
+
+    def __init__(
+        self,
+        dls: TaskSpaceDls,
+        tree: KinematicTree,
+        frames: list[str],
+        rows: np.ndarray,
+        band_lo: np.ndarray,
+        band_hi: np.ndarray,
+    ) -> None:
+        from skills.control import dls_kernel  # numba: imported when a controller is built
+
+        self._kernel: Callable[..., tuple[np.ndarray, np.ndarray]] = dls_kernel.dls_step
+        self._dls = dls
+        k = self._k = len(dls._frames)
+        p = dls.params
+        self._gains = np.array(
+            [*dls._gains, p.max_position_error_m, p.damping, p.max_joint_speed_rad_s, 0.0]
+        )
+        self._gains_of = (*dls._gains, 0.0)
+        self._views = [
+            (i, pot) for i, pot in enumerate(dls._potentials) if isinstance(pot, KeepInView)
+        ]
+        self._view_targets: list[tuple[float, ...] | None] = [None] * len(self._views)
+        self._targets_of: list[np.ndarray] | None = None
+        self._status = np.zeros(2 * k + 7)
+        self._squeeze = dls._squeeze
+        self._sensor_names: tuple[str, str] | None = None
+        squeeze_values = np.zeros(len(dls_kernel.SQUEEZE))
+        sensor_rows = np.zeros(2, dtype=np.int64)
+        setup = dls._squeeze_setup
+        if self._squeeze is not None and setup is not None:
+            sp = self._squeeze.params
+            squeeze_values[[0, 3, 4, 5, 6, 7]] = (
+                1.0, sp.gain_m_per_n_s, sp.beta_in, sp.beta_out, sp.dead_zone_n, sp.max_offset_m
+            )  # fmt: skip
+            sensor_rows[:] = [frames.index(f) for f in setup.sensor_frames]
+            self._sensor_names = setup.sensor_names
+        self._squeeze_values = squeeze_values
+        self._wrenches = np.zeros((2, 6))  # the sensors' readings, copied in (any dtype)
+        t = tree
+        # the kernel's arguments in order: each step sets q (and new targets); the other arrays
+        # are the same objects every step (written in place where they change)
+        self._args: list[Any] = [
+            None, dls._q_full, np.asarray(dls._idx, dtype=np.int64), t.parents, t.placements,
+            t.axes, t.prismatic, t.q_index, t.frame_joints, t.frame_placements, t.moves, k,
+            np.zeros((k, 4, 4)), self._gains, dls._q_min, dls._q_max, squeeze_values,
+            sensor_rows, self._wrenches, rows, band_lo, band_hi, self._status,
+        ]  # fmt: skip
+        self._rows = rows
+
+    @classmethod
+    def build(
+        cls, dls: TaskSpaceDls, model: DlsModel, frames: Sequence[str]
+    ) -> _CompiledStep | None:
+        """The compiled step of ``dls``, or None where the kernel does not cover the model (not
+        a chain of 1-DoF joints) or a potential (another type)."""
+        kinematic_tree = getattr(model, "kinematic_tree", None)  # a RobotModel's; not a fake's
+        if kinematic_tree is None:
+            return None
+        tree = kinematic_tree(frames)
+        if tree is None or len(dls._q_full) != tree.moves.shape[1]:
+            return None
+        frames = list(frames)
+        rows = {f: i for i, f in enumerate(frames)}
+        encoded = kernel_rows(dls._potentials, rows, len(dls._q_full))
+        if encoded is None:
+            return None
+        return cls(dls, tree, frames, *encoded)
+
+    def run(self, q: np.ndarray, inp: ServoInput | None, dt_s: float) -> np.ndarray:
+        """One kernel call at the group configuration ``q``: the rates (``dt_s`` 0) or the new
+        set point integrated over ``dt_s`` [s]; updates the controller's status."""
+        dls = self._dls
+        st = dls.status
+        k = self._k
+        targets = dls._targets
+        if targets is not self._targets_of:
+            stack = dls._targets_stack
+            self._args[_TARGETS] = (
+                stack[1]
+                if stack is not None and stack[0] is targets
+                else np.array(targets, dtype=float)
+            )
+            self._targets_of = targets
+        kp, ko = dls._gains
+        if self._gains_of != (kp, ko, dt_s):
+            self._gains[[0, 1, 5]] = self._gains_of = (kp, ko, dt_s)
+        for i, (row, view) in enumerate(self._views):
+            xyz = view.target_xyz
+            if xyz is not self._view_targets[i]:
+                self._rows[row, 3:6] = self._view_targets[i] = xyz
+        have = False
+        squeeze = self._squeeze
+        names = self._sensor_names
+        if squeeze is not None and names is not None:
+            wrenches = {} if inp is None else inp.wrenches
+            wl, wr = wrenches.get(names[0]), wrenches.get(names[1])
+            have = wl is not None and wr is not None
+            if have:
+                self._wrenches[0] = wl
+                self._wrenches[1] = wr
+                st.missing_sensors = ()
+            else:
+                st.missing_sensors = tuple(
+                    n for n, w in zip(names, (wl, wr), strict=True) if w is None
+                )
+            sq = self._squeeze_values
+            sq[1] = have
+            sq[2] = squeeze.force_n
+            sq[8] = squeeze.frozen
+            sq[9] = squeeze.offset_m
+            sq[10] = dls._held_offset_m
+        args = self._args
+        args[0] = q
+        try:
+            poses, out = self._kernel(*args)
+        except ValueError as e:  # the kernel's one raise: the squeeze line
+            raise SkillError(str(e)) from e
+        values = self._status.tolist()
+        st.position_error_m = tuple(values[:k])
+        st.orientation_error_rad = tuple(values[k : 2 * k])
+        if squeeze is not None and names is not None:
+            f, f_l, f_r, offset, ax, ay, az = values[2 * k :]
+            if have:
+                squeeze.commit(f, offset)
+                st.squeeze_force_n = f
+                st.palm_forces_n = (f_l, f_r)
+            else:
+                st.squeeze_force_n = float("nan")
+                st.palm_forces_n = (float("nan"), float("nan"))
+            st.squeeze_offset_m = offset
+            s = offset - dls._held_offset_m
+            dls._last_shifts = [(s * ax, s * ay, s * az), (-s * ax, -s * ay, -s * az)]
+        st.frame_poses = dls._kin.poses = tuple(poses)
+        return out

@@ -18,6 +18,7 @@ finite differences.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -244,6 +245,11 @@ class KeepInView:
         self._target = np.array(target_m, dtype=float)
         self._target_xyz = tuple(self._target.tolist())
 
+    @property
+    def target_xyz(self) -> tuple[float, ...]:
+        """The point kept in view, world frame [m] (a new tuple after each ``set_target``)."""
+        return self._target_xyz
+
     def compute(self, q: np.ndarray, model: KinematicsModel) -> PotentialTerm:
         T = model.frame_pose(q, self.frame)
         # inside the cone (or at the camera): zero, decided on floats as view_potential does
@@ -343,3 +349,49 @@ def build_potentials(
                 )
             )
     return out
+
+
+KERNEL_ROW_WIDTH = 11
+"""Columns of a potential's row for ``skills.control.dls_kernel.dls_step``."""
+
+
+def kernel_rows(
+    potentials: Sequence[Potential], frame_rows: Mapping[str, int], n_joints: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The potentials as rows of the compiled DLS step (``skills.control.dls_kernel`` module
+    docstring), in order, with the joint-limit band's inner edges ``(rows, band_lo, band_hi)``.
+
+    Args:
+        potentials: the controller's potentials.
+        frame_rows: the kernel's row of each frame the potentials name.
+        n_joints: the model's configuration size (the band edges' length without a joint-limit
+            potential).
+
+    Returns:
+        None when a potential is of another type, a frame has no row, or there are two
+        joint-limit potentials (the kernel takes one band): the caller evaluates them in Python.
+    """
+    from skills.control.dls_kernel import JOINT_LIMIT, VIEW, WALL
+
+    rows = np.zeros((len(potentials), KERNEL_ROW_WIDTH))
+    band_lo = band_hi = np.zeros(n_joints)
+    limits = 0
+    for row, pot in zip(rows, potentials, strict=True):
+        row[1] = pot.gain
+        if isinstance(pot, JointLimitPotential):
+            limits += 1
+            row[0] = JOINT_LIMIT
+            band_lo = np.array([lo for lo, _ in pot._bands])
+            band_hi = np.array([hi for _, hi in pot._bands])
+            if limits > 1 or band_lo.shape != (n_joints,):
+                return None
+        elif isinstance(pot, VirtualWall) and pot.frame in frame_rows:
+            row[0], row[2] = WALL, frame_rows[pot.frame]
+            row[3:6], row[6:9] = pot._centre, pot._normal
+            row[9], row[10] = pot._margin, pot._plane[3]
+        elif isinstance(pot, KeepInView) and pot.frame in frame_rows:
+            row[0], row[2] = VIEW, frame_rows[pot.frame]
+            row[3:6], row[6] = pot.target_xyz, pot._cos_max
+        else:
+            return None
+    return rows, band_lo, band_hi

@@ -167,6 +167,13 @@ class GeneralizedDamperSqueeze:
         """Restart the integrator at ``offset_m`` [m]."""
         self._offset_m = float(offset_m)
 
+    def commit(self, measured_force_n: float, offset_m: float) -> None:
+        """Take an :meth:`update` computed elsewhere with this law and these parameters (the
+        compiled DLS step, ``skills.control.dls_kernel``): the force it saw [N] and the offset
+        it integrated to [m]."""
+        self._last_force_n = float(measured_force_n)
+        self._offset_m = float(offset_m)
+
     def update(self, measured_force_n: float, dt_s: float) -> float:
         """One servo period: integrate the force error, return the new offset [m]."""
         self._last_force_n = float(measured_force_n)

@@ -189,14 +189,19 @@ class SmoothedTargets(_TargetFeed):
             self._settled = [False] * len(smoothers)
             for s, G in zip(smoothers, self._goals, strict=True):
                 s.set_target(G)
+            moved = True
+        else:
+            moved = False
         for i, s in enumerate(smoothers):
             if self._settled[i] and s.finished:
                 continue  # at rest on its goal: the pose stays
             was_finished = s.finished
             self._poses[i] = s.update()
+            moved = True
             # stepped once more at rest after arriving: from then on the pose is final
             self._settled[i] = was_finished and s.finished
-        self._setter(self._poses)
+        if moved:  # every pose final and already set: the inner targets are these poses
+            self._setter(self._poses)
         return self.inner.step(inp)
 
 

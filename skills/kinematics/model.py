@@ -90,6 +90,50 @@ class DynamicsTerms(NamedTuple):
     kinematics: FrameKinematics
 
 
+class KinematicTree(NamedTuple):
+    """A chain of 1-DoF joints and some frames on it as arrays, for compiled kinematics.
+
+    Joints are pinocchio's movable joints in order (parents before children); with
+    ``T_world_j = T_world_parent placement_j motion_j(q)``, a revolute joint's motion rotates by
+    ``q`` about ``axes[j]``, a prismatic one's translates by ``q axes[j]`` (joint frame axes).
+
+    Attributes:
+        parents: (nj,) int: each joint's parent joint (-1: the world).
+        placements: (nj, 3, 4): ``[R | p]`` of each joint frame in its parent's at q = 0 [m].
+        axes: (nj, 3): unit joint axis in the joint frame.
+        prismatic: (nj,) bool: the joint translates (else it rotates).
+        q_index: (nj,) int: the joint's entry of ``q`` (== of ``dq``: nq == nv).
+        frame_joints: (nf,) int: the joint each frame moves with (-1: fixed in the world).
+        frame_placements: (nf, 3, 4): ``[R | p]`` of each frame in its joint's frame [m].
+        moves: (nf, nj) bool: whether joint j moves frame f (j supports the frame's joint).
+    """
+
+    parents: np.ndarray
+    placements: np.ndarray
+    axes: np.ndarray
+    prismatic: np.ndarray
+    q_index: np.ndarray
+    frame_joints: np.ndarray
+    frame_placements: np.ndarray
+    moves: np.ndarray
+
+
+_AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
+
+
+def _joint_axis(joint: pin.JointModel) -> tuple[bool, tuple[float, float, float]] | None:
+    """(prismatic, unit axis) of a 1-DoF pinocchio joint; None for other joint types."""
+    name = joint.shortname()
+    if name in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
+        axis = np.asarray(joint.extract().axis, dtype=float)
+        x, y, z = (axis / np.linalg.norm(axis)).tolist()
+        return name.startswith("JointModelPrismatic"), (x, y, z)
+    for kind, prismatic in (("JointModelR", False), ("JointModelP", True)):
+        if name.startswith(kind) and name[len(kind) :] in _AXES:
+            return prismatic, _AXES[name[len(kind) :]]
+    return None
+
+
 class RobotModel:
     """Kinematics and dynamics of a fixed-base robot described by URDF, with named frames."""
 
@@ -359,6 +403,44 @@ class RobotModel:
             raise SkillError(f"jacobians must be in [0, {len(fids)}], got {jacobians}")
         pin.computeJointJacobians(self._model, self._data, self._check_q(q))
         return self._frames_from_data(names, fids, n_jac)
+
+    def kinematic_tree(self, frames: Sequence[str]) -> KinematicTree | None:
+        """The model's joints and ``frames`` as arrays (:class:`KinematicTree`), or None when a
+        joint is not a revolute or prismatic 1-DoF joint (the compiled kinematics do not cover
+        it: callers use pinocchio).
+
+        Raises:
+            SkillError: unknown frame.
+        """
+        model = self._model
+        nj = model.njoints - 1
+        parents = np.empty(nj, dtype=np.int64)
+        placements = np.empty((nj, 3, 4))
+        axes = np.empty((nj, 3))
+        prismatic = np.empty(nj, dtype=np.bool_)
+        q_index = np.empty(nj, dtype=np.int64)
+        for j in range(1, model.njoints):
+            joint = model.joints[j]
+            kind = _joint_axis(joint)
+            if kind is None or joint.nq != 1 or joint.nv != 1 or joint.idx_q != joint.idx_v:
+                return None
+            prismatic[j - 1], axes[j - 1] = kind
+            parents[j - 1] = model.parents[j] - 1
+            placements[j - 1] = model.jointPlacements[j].homogeneous[:3]
+            q_index[j - 1] = joint.idx_v
+        _, fids = self._frame_ids_of(frames)
+        frame_joints = np.array([model.frames[f].parentJoint - 1 for f in fids], dtype=np.int64)
+        frame_placements = np.array([model.frames[f].placement.homogeneous[:3] for f in fids])
+        moves = np.zeros((len(fids), nj), dtype=np.bool_)
+        for row, fid in enumerate(fids):
+            j = model.frames[fid].parentJoint
+            while j > 0:
+                moves[row, j - 1] = True
+                j = model.parents[j]
+        return KinematicTree(
+            parents, placements, axes, prismatic, q_index, frame_joints,
+            frame_placements.reshape(len(fids), 3, 4), moves,
+        )  # fmt: skip
 
     def dynamics_terms(
         self, q: np.ndarray, dq: np.ndarray, frames: Sequence[str] = (), gravity: bool = True

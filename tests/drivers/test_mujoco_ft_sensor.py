@@ -55,3 +55,21 @@ def test_a_group_with_two_sensors_reports_the_larger_wrench() -> None:
         both = world.robot.arms["both"]
         assert set(both.wrenches()) == {"left_ft", "right_ft"}
         np.testing.assert_allclose(both.wrench(), world.robot.arms["left"].wrench())
+
+
+def test_the_float_read_equals_the_matrix_formula_of_tool_compensation() -> None:
+    """``read`` on floats is ``f = -R f_s - m g``, ``t = -R t_s - (R c) x m g`` as matrices."""
+    with build_world("torso_dual_arm", seed=0, options={"hanging_mass_kg": 1.0}) as world:
+        world.advance(0.3)
+        model, data = world.model, world.data
+        for name in ("left_ft", "right_ft"):
+            sensor = world.io._sensors[name]
+            site = sensor._site
+            R = data.site_xmat[site].reshape(3, 3)
+            body = int(model.site_bodyid[site])
+            c = np.array(sensor._com_in_site)  # the hand's centre of mass in the site frame
+            weight = float(model.body_subtreemass[body]) * model.opt.gravity
+            f_s = data.sensor(f"{name}_force").data
+            t_s = data.sensor(f"{name}_torque").data
+            expected = np.r_[-(R @ f_s) - weight, -(R @ t_s) - np.cross(R @ c, weight)]
+            np.testing.assert_allclose(sensor.read(), expected, rtol=0, atol=1e-9)

@@ -383,6 +383,17 @@ class DlsSession:
         )
 
 
+def load_compiled() -> None:
+    """Load the DLS step's compiled kernel (``skills.control.dls_kernel``) now.
+
+    A session's controller imports it when it is built (importing numba and loading the
+    machine code costs about a CPU-second per process); a driver that will run ``dls``
+    sessions calls this at its start-up so that the first session opened inside a task does not
+    pay it.
+    """
+    import skills.control.dls_kernel  # noqa: F401
+
+
 @register_kind(KIND, DlsSessionParams)
 def build(ctx: SessionContext, params: DlsSessionParams) -> DlsSession:
     """A ``dls`` session on the group of ``ctx``."""

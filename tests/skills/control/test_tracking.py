@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 import pytest
 
@@ -91,7 +93,12 @@ def test_goals_at_rest_give_the_poses_of_a_smoother_stepped_on_every_servo_step(
     T1 = _pose(1.05)
     T1[:3, :3] = matrix_from_rotation_vector(np.array([0.0, 0.2, 0.1]))
     out: list[np.ndarray] = []
-    sm = SmoothedTargets(_Inner(), lambda Ts: out.append(Ts[0].copy()), [T0], LINEAR, ANGULAR)
+    latest: list[np.ndarray] = []  # the inner controller's target (set only when it moves)
+
+    def set_latest(Ts: Sequence[np.ndarray]) -> None:
+        latest[:] = [Ts[0].copy()]
+
+    sm = SmoothedTargets(_Inner(), set_latest, [T0], LINEAR, ANGULAR)
     ref = CartesianJerkLimited(T0, DT_S, LINEAR, ANGULAR)
     expected = []
     for k in range(1600):
@@ -99,6 +106,7 @@ def test_goals_at_rest_give_the_poses_of_a_smoother_stepped_on_every_servo_step(
         sm.set_goals([goal])
         ref.set_target(goal)
         sm.step(_inp(k * DT_S))
+        out.append(latest[0])
         expected.append(ref.update())
     np.testing.assert_allclose(np.array(out), np.array(expected), rtol=0, atol=1e-14)
 
