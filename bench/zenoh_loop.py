@@ -21,6 +21,13 @@ executive. Prints one JSON line per figure:
   ``AckChannel``): one thread wake fewer. ``over_floor_p50`` of ``command_status_rtt`` is
   against this floor, ``over_callback_floor_p50`` against the callback one (the figure of
   earlier runs).
+- CPU per round trip, to tell Python work from waiting: ``executive_thread_cpu_us`` (this
+  thread's CPU per sample of the path: encode, put, decode, the status read),
+  ``world_process_cpu_us`` (the world process, all its threads, zenoh's included, per command
+  of either form) and ``echo_process_cpu_us`` (the echo process per ping of either floor: what
+  zenoh and a bare Python callback cost a peer). What the command path spends over its floor in
+  wall time, less what it spends over the floor in CPU on both sides, is waiting (thread wakes,
+  scheduling).
 - ``lockstep_rtf``: system A's task (``trees/system_a/box_task.yaml`` with the demo timeline)
   in-process and over zenoh in lock-step, same seed, same machine, one after the other;
   ``remote_over_local`` = remote real-time factor / local real-time factor (= local wall time
@@ -232,6 +239,7 @@ def command_status_rtt(samples: int, seed: int) -> list[dict[str, object]]:
     """p50 / p99 [us] of a command until the status shows it (put + acknowledgement, and the
     query for comparison) and of the raw put/subscriber floor, interleaved."""
     times: dict[str, list[float]] = {"put": [], "query": [], "raw": [], "recv": []}
+    cpu = dict.fromkeys(times, 0.0)  # this thread's CPU per path [s] (after the warm-up)
     c0 = time.process_time()
     with (
         WorldProcess("dual_panda", seed, "bench_rtt") as wp,
@@ -247,9 +255,12 @@ def command_status_rtt(samples: int, seed: int) -> list[dict[str, object]]:
             world.keepalive()
             world.advance(0.01)
             for k in range(2 * (samples + 50)):
+                if k == 100:  # after the warm-up: CPU of the world and the echo from here on
+                    world_cpu0, echo_cpu0 = wp.cpu_s(), ep.cpu_s()
                 frozen = k % 2 == 0
                 command = Freeze() if frozen else Resume()
                 path = "put" if (k // 2) % 2 == 0 else "query"
+                c = time.thread_time()
                 t0 = time.perf_counter()
                 if path == "put":
                     handle.send(command)
@@ -257,14 +268,22 @@ def command_status_rtt(samples: int, seed: int) -> list[dict[str, object]]:
                     world.call(cmd_key, {"op": "send", "command": plain(command)})
                 state = handle.status().state
                 dt = time.perf_counter() - t0
+                c_cmd = time.thread_time() - c
                 if (state is SessionState.FROZEN) != frozen:
                     raise RuntimeError(f"status shows {state} after {type(command).__name__}")
+                c = time.thread_time()
                 floor = raw.once()
+                c_raw = time.thread_time() - c
                 floor_recv = recv.once()
+                c_recv = time.thread_time() - c - c_raw
                 if k >= 100:  # warm-up
                     times[path].append(dt * 1e6)
                     times["raw"].append(floor * 1e6)
                     times["recv"].append(floor_recv * 1e6)
+                    cpu[path] += c_cmd
+                    cpu["raw"] += c_raw
+                    cpu["recv"] += c_recv
+            world_cpu, echo_cpu = wp.cpu_s() - world_cpu0, ep.cpu_s() - echo_cpu0
         finally:
             raw.close()
             recv.close()
@@ -274,6 +293,12 @@ def command_status_rtt(samples: int, seed: int) -> list[dict[str, object]]:
     def pct(path: str, q: float) -> float:
         return round(float(np.percentile(times[path], q)), 1)
 
+    def cpu_us(path: str) -> float:
+        return round(cpu[path] / len(times[path]) * 1e6, 1)
+
+    n_commands = len(times["put"]) + len(times["query"])
+    n_echoes = len(times["raw"]) + len(times["recv"])
+
     load = round(os.getloadavg()[0], 2)
     return [
         {
@@ -282,6 +307,7 @@ def command_status_rtt(samples: int, seed: int) -> list[dict[str, object]]:
             "p50_us": pct("raw", 50),
             "p99_us": pct("raw", 99),
             "samples": len(times["raw"]),
+            "executive_thread_cpu_us": cpu_us("raw"),
             "load_1min": load,
         },
         {
@@ -291,6 +317,8 @@ def command_status_rtt(samples: int, seed: int) -> list[dict[str, object]]:
             "p99_us": pct("recv", 99),
             "over_callback_floor_p50": round(pct("recv", 50) / pct("raw", 50), 2),
             "samples": len(times["recv"]),
+            "executive_thread_cpu_us": cpu_us("recv"),
+            "echo_process_cpu_us": round(echo_cpu / n_echoes * 1e6, 1),
             "load_1min": load,
         },
         {
@@ -303,6 +331,9 @@ def command_status_rtt(samples: int, seed: int) -> list[dict[str, object]]:
             "query_p50_us": pct("query", 50),
             "query_p99_us": pct("query", 99),
             "samples": len(times["put"]),
+            "executive_thread_cpu_us": cpu_us("put"),
+            "query_executive_thread_cpu_us": cpu_us("query"),
+            "world_process_cpu_us": round(world_cpu / n_commands * 1e6, 1),
             "executive_cpu_s": round(cpu_s, 3),
             "load_1min": load,
         },

@@ -57,10 +57,13 @@ from drivers.zenoh.liveliness import LivelinessToken, LivelinessWatcher
 from drivers.zenoh.security import config_for
 from drivers.zenoh.sequencing import STREAMED_COMMANDS, AckChannel
 from drivers.zenoh.wire import (
+    array_from_wire,
     decode_frame,
     decode_message,
     encode_message,
+    encode_plain_message,
     plain,
+    plain_record,
     record_from_plain,
     spec_to_plain,
 )
@@ -91,8 +94,9 @@ class WorldLink:
         self.liveness: LivelinessWatcher | None = None
         """The world's liveliness watcher, once the world has answered (``RemoteWorld``)."""
 
-    def request_bytes(self, key: str, message: Mapping[str, Any]) -> bytes:
-        """The raw payload of the world's reply to ``message`` on ``key``.
+    def request_bytes(self, key: str, message: Mapping[str, Any] | bytes) -> bytes:
+        """The raw payload of the world's reply to ``message`` on ``key`` (a message, or one
+        encoded already: ``encode_plain_message``).
 
         Raises:
             SessionError: the world's liveliness token is gone (a lost world refuses at once,
@@ -102,7 +106,8 @@ class WorldLink:
         lost = self.liveness.lost_reason() if self.liveness is not None else None
         if lost is not None:
             raise SessionError("", "", f"{lost}; {key} was not sent")
-        replies = self.session.get(key, payload=encode_message(message), timeout=self.timeout_s)
+        payload = message if isinstance(message, bytes) else encode_message(message)
+        replies = self.session.get(key, payload=payload, timeout=self.timeout_s)
         for reply in replies:
             if reply.ok is not None:
                 return reply.ok.payload.to_bytes()
@@ -115,8 +120,8 @@ class WorldLink:
             f"`ambidex serve ... --name {self.world}` running and reachable?"
         )
 
-    def request(self, key: str, message: Mapping[str, Any]) -> dict[str, Any]:
-        """The world's JSON reply to ``message`` on ``key``.
+    def request(self, key: str, message: Mapping[str, Any] | bytes) -> dict[str, Any]:
+        """The world's JSON reply to ``message`` on ``key`` (see ``request_bytes``).
 
         Raises:
             DriverError: no reply, or the world refused: the world's own error class
@@ -223,18 +228,22 @@ class _Cache:
         return report
 
     def update_state(self, reply: Mapping[str, Any]) -> None:
-        """Take a ``state`` reply (measurement, configuration, grippers)."""
+        """Take a ``state`` reply (measurement, configuration, grippers; arrays as ``$f64``,
+        read-only)."""
         m = reply["measurement"]
         self.measurement = {
             "stamp_s": self.run_time(float(m["stamp_s"])),
-            **{k: np.array(m[k], dtype=float) for k in ("q", "dq", "tau")},
-            "wrenches": {n: np.array(w, dtype=float) for n, w in m["wrenches"].items()},
+            **{k: array_from_wire(m[k]) for k in ("q", "dq", "tau")},
+            "wrenches": {n: array_from_wire(w) for n, w in m["wrenches"].items()},
         }
-        self.q_model = np.array(reply["q_model"], dtype=float)
-        self.grippers = {
-            n: dataclasses.replace(st, stamp_s=self.run_time(st.stamp_s))
-            for n, st in ((n, record_from_plain_gripper(g)) for n, g in reply["grippers"].items())
-        }
+        self.q_model = array_from_wire(reply["q_model"])
+        grippers = {n: record_from_plain_gripper(g) for n, g in reply["grippers"].items()}
+        if self.clock is not None:  # real time: stamps on the run's clock
+            grippers = {
+                n: dataclasses.replace(st, stamp_s=self.run_time(st.stamp_s))
+                for n, st in grippers.items()
+            }
+        self.grippers = grippers
         self._raw_objects = reply.get("objects", {})  # decoded when read (metrics only)
         self._objects = {}
         self.stale = False
@@ -243,7 +252,7 @@ class _Cache:
         """The true ``T_world_object`` [m] of the latest state (KeyError: not in it)."""
         T = self._objects.get(name)
         if T is None:
-            T = self._objects[name] = _ro(self._raw_objects[name])
+            T = self._objects[name] = array_from_wire(self._raw_objects[name])
         return T
 
 
@@ -321,7 +330,7 @@ class RemoteControllerHandle:
         """
         self._seq += 1
         t = type(command)
-        message = {"seq": self._seq, "op": "send", "command": plain(command)}
+        message = {"seq": self._seq, "op": "send", "command": plain_record(command)}
         if t in _STREAMED and t in self._acknowledged and self._driving():
             self._world.put_setpoint(self._setpoint_key, self._wire_id, self._seq, message)
             return
@@ -751,7 +760,7 @@ class RemoteWorld(NoOperatorStreams):
         if lost is not None:
             raise SessionError("", "", f"{lost}; {key} was not sent")
         self._flush_setpoints()
-        self._publisher(key).put(encode_message(message))
+        self._publisher(key).put(encode_plain_message(message))
         reply = check_reply(self.acks.wait(wire_id, seq, self.link.timeout_s, self._lost, key))
         if "lifecycle" in reply:
             self.cache.update(reply)
@@ -769,7 +778,7 @@ class RemoteWorld(NoOperatorStreams):
         if lost is not None:
             raise SessionError("", "", f"{lost}; {key} was not sent")
         if self.realtime:
-            self._publisher(key).put(encode_message(message))
+            self._publisher(key).put(encode_plain_message(message))
         else:
             self._carried.append((key, wire_id, seq, message))
 
@@ -779,7 +788,7 @@ class RemoteWorld(NoOperatorStreams):
         names their ``seq`` and waits for them)."""
         carried, self._carried = self._carried, []
         for key, wire_id, seq, message in carried:
-            self._publisher(key).put(encode_message(message))
+            self._publisher(key).put(encode_plain_message(message))
             self._unsynced[wire_id] = seq
 
     def _publisher(self, key: str) -> Any:
@@ -837,7 +846,8 @@ class RemoteWorld(NoOperatorStreams):
         clock = self.cache.clock
         if clock is not None and clock.anchored:
             message["after_s"] = self.cache.now_s
-        reply = self.link.request(keys.world_step(self._name), message)
+        # built of plain data (the setpoints' commands are ``plain_record`` output): no walk
+        reply = self.link.request(keys.world_step(self._name), encode_plain_message(message))
         self._run_s += duration_s
         if clock is not None:  # first: the reply's stamps map with this anchor
             clock.anchor(float(reply["now_s"]), self._run_s)

@@ -3,12 +3,16 @@
 Three payload families, each starting with its version:
 
 - **Session messages** (requests, replies, commands, specs, statuses, monitor reports): UTF-8
-  JSON objects with ``"v": 3``. Records are dicts with their class name in ``"type"`` (as
+  JSON objects with ``"v": 4``. Records are dicts with their class name in ``"type"`` (as
   ``ambidex.session.to_message`` writes them; a field at its default of None or an empty
   container is left out), arrays as nested lists; a float array of more than
   ``BINARY_MIN_VALUES`` values (a sampled plan: 2,001 poses) as ``{"$f64": base64 of its
   little-endian float64 bytes, "shape": [...]}`` (JSON lists cost 40 ms per 2,000 poses each
-  way, base64 about 1 ms). Floats are written with
+  way, base64 about 1 ms). What a lock-step tick sends and receives is binary from
+  ``RECORD_BINARY_MIN_VALUES`` values on (:func:`plain_record`: commands, statuses and monitor
+  reports, whose decoder knows the array fields from the type hints) and always for the arrays of
+  a ``step`` reply's ``state`` (:func:`f64`): a pose costs 4 us instead of 12 to write and 6
+  instead of 13 to read, a step reply of system A 0.1 ms fewer on each side. Floats are written with
   Python's shortest round-trip repr, so a float64 arrives bit for bit; non-finite floats are the
   JSON5 tokens ``NaN``, ``Infinity``, ``-Infinity`` (a status's ``stamp_s`` is NaN before the
   first step, and that must survive the trip).
@@ -50,9 +54,11 @@ from ambidex.session import (
 )
 from drivers.interfaces import CameraIntrinsics, RGBDFrame
 
-WIRE_VERSION = 3
+WIRE_VERSION = 4
 """Version of every payload family; a peer with another version is refused by name (3: a
-lock-step ``step`` carries the tick's setpoints, ``"setpoints": [[wire_id, message], ...]``)."""
+lock-step ``step`` carries the tick's setpoints, ``"setpoints": [[wire_id, message], ...]``;
+4: the arrays of a step reply's ``state`` are ``$f64``, and those of commands, statuses and
+monitor reports from ``RECORD_BINARY_MIN_VALUES`` values on)."""
 
 RgbEncoding = Literal["raw", "png"]
 DepthEncoding = Literal["f32", "mm16"]
@@ -76,6 +82,11 @@ class WireError(DriverError):
 
 BINARY_MIN_VALUES = 64
 """Float arrays with more values than this travel as base64 float64 bytes, not JSON lists."""
+RECORD_BINARY_MIN_VALUES = 8
+"""In commands, statuses and monitor reports (:func:`plain_record`), float arrays of at least
+this many values travel as base64 float64 bytes: from 8 values on that is cheaper to write and
+to read than a JSON list (measured: 3 values 4.0 / 3.5 us as a list, 3.9 / 5.0 us as base64;
+16 values 12 / 13 us against 4.5 / 5.6 us)."""
 _EMPTY = (tuple, list, dict)
 
 
@@ -99,6 +110,21 @@ def _encode_array(value: np.ndarray) -> Any:
     return value.tolist()
 
 
+def f64(value: np.ndarray) -> dict[str, Any]:
+    """A float array as ``{"$f64": base64 of its little-endian float64 bytes, "shape": [...]}``
+    (bit for bit, NaN included; :func:`array_from_wire` reads it back)."""
+    raw = np.ascontiguousarray(value, dtype="<f8").tobytes()
+    return {"$f64": base64.b64encode(raw).decode("ascii"), "shape": list(np.shape(value))}
+
+
+def _encode_record_array(value: np.ndarray) -> Any:
+    """A float array of at least ``RECORD_BINARY_MIN_VALUES`` values as :func:`f64`, any
+    other array as nested lists."""
+    if value.size >= RECORD_BINARY_MIN_VALUES and value.dtype.kind == "f":
+        return f64(value)
+    return value.tolist()
+
+
 plain = plain_encoder(strict=False, fields_of=_fields_of, array=_encode_array)
 """``plain(value)``: ``value`` as JSON-ready Python data (records as dicts with ``"type"``; a
 field at its default of None or an empty container is left out), floats kept exactly (NaN and
@@ -108,6 +134,13 @@ The walk of ``ambidex.session.to_message`` (``ambidex.plain.plain_encoder``) wit
 version-2 extras; it differs from that strict-JSON one on purpose: a float arrives bit for bit
 (NaN before a status's first step must survive the trip), and messages are smaller and cheaper.
 """
+
+
+plain_record = plain_encoder(strict=False, fields_of=_fields_of, array=_encode_record_array)
+"""``plain_record(record)``: as :func:`plain`, for values only :func:`record_from_plain` reads
+(commands, statuses, monitor reports: it knows every array field from the type hints), so float
+arrays of ``RECORD_BINARY_MIN_VALUES`` values or more travel as :func:`f64` (a pose, a joint
+vector). Not for data read by plain ``np.array`` (``info``, gripper states, the truth)."""
 
 
 _ENCODER = json.JSONEncoder(separators=(",", ":"))
@@ -188,11 +221,18 @@ def _identity(value: Any) -> Any:
     return value
 
 
-def _array(value: Any) -> np.ndarray:
-    if type(value) is dict:  # a large float array as base64 bytes (``plain``)
+def array_from_wire(value: Any) -> np.ndarray:
+    """A float array sent as :func:`f64` or as nested lists (read-only).
+
+    Raises:
+        WireError: a ``$f64`` object that does not decode (bad base64, shape does not fit).
+    """
+    if type(value) is dict:  # a float array as base64 bytes (``f64``)
         try:
             raw = base64.b64decode(value["$f64"], validate=True)
-            arr = np.frombuffer(raw, dtype="<f8").astype(float).reshape(value["shape"])
+            arr = np.frombuffer(raw, dtype="<f8").reshape(value["shape"])  # no copy
+            if arr.dtype != np.float64:  # a big-endian host
+                arr = arr.astype(float)
         except (KeyError, TypeError, ValueError, binascii.Error) as e:
             raise WireError(f"bad binary array {str(value)[:80]}: {e}") from e
     else:
@@ -213,7 +253,7 @@ def _converter(tp: Any) -> _Convert:
         inner = _converter(options[0])
         return lambda v: None if v is None else inner(v)
     if tp is np.ndarray:
-        return _array
+        return array_from_wire
     if origin is tuple:
         args = get_args(tp)
         if len(args) == 2 and args[1] is Ellipsis:

@@ -20,11 +20,11 @@ MuJoCo world with its servo manager) and serves it on a zenoh session::
                        process subscribes (``drivers/zenoh/truth_link.py``)
     alive     (token)  liveliness
 
-Queries (steps, opens, cameras, monitors) are queued by zenoh's callbacks and served by one
-request thread, in the order they arrive, under the world's lock, so zenoh's threads keep
-reading the link however long a request takes. The short puts (commands, setpoints,
-keep-alives) are served inline in zenoh's callback when nothing is queued before them and the
-world's lock comes within ``INLINE_WAIT_S``, else queued behind the others. Either way the world
+Queries (opens, cameras, monitors) are queued by zenoh's callbacks and served by one request
+thread, in the order they arrive, under the world's lock, so zenoh's threads keep reading the
+link however long a request takes. The short requests (``step``, commands, setpoints,
+keep-alives) are served inline in their callback's thread when nothing is queued before them and
+the world's lock comes within ``INLINE_WAIT_S``, else queued behind the others. Either way the world
 sees the executive's calls in the order an in-process run makes them (``keepalive();
 advance(period)`` per tick): a lock-step run over zenoh passes through the same states as
 in-process. Replies carry the statuses of the sessions and monitors opened over the wire, so
@@ -73,7 +73,9 @@ from drivers.zenoh.wire import (
     encode_message,
     encode_plain_message,
     encode_state,
+    f64,
     plain,
+    plain_record,
     record_from_plain,
     spec_from_plain,
 )
@@ -195,7 +197,6 @@ class WorldServer:
         )  # fmt: skip
         serve: list[tuple[str, Callable[[zenoh.Query], dict[str, Any] | bytes | None]]] = [
             (keys.world_info(w), self._info),
-            (keys.world_step(w), self._step),
             (keys.world_state(w), self._state_query),
             (keys.arm_open_any(w), self._open),
             (keys.session_cmd_any(w), self._cmd),
@@ -215,6 +216,10 @@ class WorldServer:
         post, short = self._post, self._inline
         for key, handler in serve:
             self._declared.append(s.declare_queryable(key, post(self._handler(handler))))
+        # a step (a few ms of physics) is served on its callback's thread when nothing is
+        # queued: one thread wake per tick fewer (``_inline``)
+        step = self._handler(self._step)
+        self._declared.append(s.declare_queryable(keys.world_step(w), short(step)))
         self._declared.append(s.declare_queryable(keys.camera_any(w), post(self._camera)))
         self._declared.append(s.declare_subscriber(keys.world_keepalive(w), short(self._keepalive)))
         self._declared.append(
@@ -279,9 +284,11 @@ class WorldServer:
         return enqueue
 
     def _inline(self, fn: Callable[[Any], None]) -> Callable[[Any], None]:
-        """A zenoh callback that serves a short put (``fn`` takes the world's turn itself) at
-        once on the callback's thread when nothing is queued before it and the world's lock
-        comes within ``INLINE_WAIT_S``; else queues it as ``_post`` does. Arrival order holds:
+        """A zenoh callback that serves a short request (a put, or a ``step``: one servo period
+        of physics; ``fn`` takes the world's turn itself) at once on the callback's thread when
+        nothing is queued before it and the world's lock comes within ``INLINE_WAIT_S``; else
+        queues it as ``_post`` does. A lock-step ``step`` served here saves the request
+        thread's wake-up, one thread hand-over per tick. Arrival order holds:
         a message that arrives while one is served inline finds the lock taken (or the queue
         not empty) and queues behind it."""
         queued = self._post(fn)
@@ -442,43 +449,45 @@ class WorldServer:
         statuses = {}
         for sid in [only] if only is not None and only in self._watched else list(self._watched):
             st = manager.status(sid)
-            statuses[sid] = plain(st)
+            statuses[sid] = plain_record(st)
             if st.state not in _DRIVING:
                 del self._watched[sid]
         out = {"ok": True, "lifecycle": manager.lifecycle.value, "statuses": statuses}
         if only is None:
-            out["monitors"] = {mid: plain(h.report()) for mid, h in self._monitors.items()}
+            out["monitors"] = {mid: plain_record(h.report()) for mid, h in self._monitors.items()}
         return out
 
     def _state(self) -> dict[str, Any]:
-        """The measurement now, the whole configuration, the gripper states and the true
-        object poses (``T_world_object`` [m], metrics only)."""
+        """The measurement now (what the executive's arms read: joint state and the valid
+        wrenches), the whole configuration, the gripper states and the true object poses
+        (``T_world_object`` [m], metrics only), JSON-ready: every array as ``$f64`` (wire
+        version 4)."""
         w = self.world
         m = w.io.read()
         truth = w.ground_truth
         return {
             "measurement": {
-                "stamp_s": m.stamp_s,
-                "q": m.q, "dq": m.dq, "tau": m.tau, "tau_commanded": m.tau_commanded,
-                "wrenches": m.wrenches, "valid": dict(m.valid),
+                "stamp_s": float(m.stamp_s),
+                "q": f64(m.q), "dq": f64(m.dq), "tau": f64(m.tau),
+                "wrenches": {n: f64(x) for n, x in m.wrenches.items()},
             },
-            "q_model": w.q_model(),
+            "q_model": f64(w.q_model()),
             "grippers": {n: plain(g.state()) for n, g in w.robot.grippers.items()},
-            "objects": {n: truth.object_pose(n) for n in truth.objects},
+            "objects": {n: f64(truth.object_pose(n)) for n in truth.objects},
         }  # fmt: skip
 
     def _state_query(self, query: zenoh.Query) -> dict[str, Any]:
         """The state now (before the first step; later every step's reply carries it)."""
         return {"ok": True, **self._state()}
 
-    def _step(self, query: zenoh.Query) -> dict[str, Any] | None:
+    def _step(self, query: zenoh.Query) -> bytes | None:
         req = self._request(query)
         for wire_id, message in req.get("setpoints", ()):  # lock-step: the tick's setpoints
             self._apply_setpoint(str(wire_id), message, str(query.key_expr))
         if not self._may_step(req, time.monotonic() + PROGRESS_WAIT_S):
             self._held_steps.append((query, req, time.monotonic() + PROGRESS_WAIT_S))
             return None
-        return self._do_step(req)
+        return encode_plain_message(self._do_step(req))  # JSON-ready: no second walk
 
     def _may_step(self, req: Mapping[str, Any], deadline: float) -> bool:
         """Whether a ``step`` can be answered now: lock-step, once the setpoints it names have
@@ -504,11 +513,13 @@ class WorldServer:
         held, self._held_steps = self._held_steps, []
         for query, req, deadline in held:
             if self._may_step(req, deadline):
-                query.reply(query.key_expr, encode_message(self._do_step(req)))
+                query.reply(query.key_expr, encode_plain_message(self._do_step(req)))
             else:
                 self._held_steps.append((query, req, deadline))
 
     def _do_step(self, req: Mapping[str, Any]) -> dict[str, Any]:
+        """Keep-alive, advance (lock-step), publish; the reply, JSON-ready (statuses, time,
+        state)."""
         if req.get("keepalive"):
             self.world.keepalive()
         duration = req.get("duration_s")
@@ -612,12 +623,12 @@ class WorldServer:
             )
         reply = self._statuses(only=sid)
         if op == "status" or sid not in reply["statuses"]:
-            reply["status"] = plain(manager.status(sid))
+            reply["status"] = plain_record(manager.status(sid))
         return reply
 
     def _status_query(self, query: zenoh.Query) -> dict[str, Any]:
         sid = self._sid(self._chunks(query)[4])
-        return {"ok": True, "status": plain(self.world.manager.status(sid))}
+        return {"ok": True, "status": plain_record(self.world.manager.status(sid))}
 
     def _setpoint(self, sample: zenoh.Sample) -> None:
         """A streamed command: applied unless a newer one of its type was (no reply; a refusal
@@ -705,7 +716,7 @@ class WorldServer:
             return {"monitor_id": handle.monitor_id, **self._statuses()}
         mid = str(req.get("monitor_id"))
         if op == "report":
-            return {"ok": True, "report": plain(manager.monitor_report(mid))}
+            return {"ok": True, "report": plain_record(manager.monitor_report(mid))}
         if op == "reset":
             manager.reset_monitor(mid)
         elif op == "detach":

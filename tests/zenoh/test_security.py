@@ -680,7 +680,7 @@ def test_the_real_world_server_refuses_an_operator_and_serves_the_executive(
                 any(line.startswith("serving world a") for line in p.stdout)
                 or p.popen.poll() is not None
             ),
-            25.0,
+            60.0,  # a fresh process imports for 4 CPU-s; at load 19 on 2 cores 25 s ran out
             "ambidex serve to open",
         )
         assert world.popen.poll() is None, world.stderr[-20:]

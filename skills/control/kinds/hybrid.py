@@ -32,6 +32,9 @@ The snapshot: ``position_error_m`` / ``orientation_error_rad`` of the point from
 from __future__ import annotations
 
 import math
+import weakref
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -94,6 +97,35 @@ def _one(poses: tuple[np.ndarray, ...], command: str) -> np.ndarray:
     return _pose(poses[0], f"the {command} pose")
 
 
+_REDUCED: weakref.WeakKeyDictionary[Any, dict[tuple[str, ...], Any]] = weakref.WeakKeyDictionary()
+"""Per arm model (``SessionContext.model``, held weakly): its reduced model per joint tuple."""
+
+
+def reduced_model(model: Any, joint_names: Sequence[str]) -> Any:
+    """``model.reduced(joint_names)``, built once per model and joints.
+
+    A reduction costs 0.4-1.0 ms of CPU on a Panda (pinocchio builds a new model). A session
+    open pays it under a served world's lock, where a real-time world's servo loop waits
+    (``drivers/zenoh/servo_watch.py``), so it is cached. The world's kind warm-up
+    (``drivers/zenoh/kind_warmup.py``) fills the cache before the world serves. The controller
+    adds its point-of-interest frame to a copy of the model (``with_frame``). Sessions that
+    share a reduced model without that copy (a zero ``tip_offset_m``) share its pinocchio data.
+    That is safe because one servo thread steps the sessions of an arm one after the other, and
+    each call computes from the configuration it is given.
+
+    Raises:
+        SkillError: unknown joint name (``RobotModel.reduced``).
+    """
+    joints = tuple(joint_names)
+    per_model = _REDUCED.get(model)
+    if per_model is None:
+        per_model = _REDUCED[model] = {}
+    reduced = per_model.get(joints)
+    if reduced is None:
+        reduced = per_model[joints] = model.reduced(joints)
+    return reduced
+
+
 def _read_only(a: np.ndarray) -> np.ndarray:
     a.setflags(write=False)
     return a
@@ -128,7 +160,7 @@ class HybridSession:
                 f"the arm's frames are {dict(ctx.frames)}"
             )
         self._ctl = HybridForceImpedance(
-            ctx.model.reduced(ctx.joint_names), ctx.joint_names, frame, params.hybrid
+            reduced_model(ctx.model, ctx.joint_names), ctx.joint_names, frame, params.hybrid
         )
         self._ctl.set_force(params.hybrid.force_n, enabled=False)
         self._arm = ctx.arm
