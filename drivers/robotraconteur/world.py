@@ -26,7 +26,7 @@ seconds before the first tick, and runs ahead of the run's whenever the executiv
 leaves compare stamps with the run's time (``status.stamp_s > started_s``: "a servo step since I
 started"). So the world hands out session statuses, monitor reports (and their trips),
 ``now_s`` and with it camera and palm stamps on the run's clock, mapped by the anchors
-:meth:`RobotRaconteurWorld.advance` records (``drivers/zenoh/clock_map.py``, as a real-time
+:meth:`RobotRaconteurWorld.advance` records (``drivers/clock_map.py``, as a real-time
 zenoh world does): a servo step that ran during a tick maps to that tick's time, never past it.
 Without the map a leaf read the step the servo thread ran between a session's open and its
 first ``SetTargets`` (the open-time targets: the grippers where they are, error 0) as a fresh
@@ -64,6 +64,7 @@ from ambidex.session import (
     ServoStatus,
     SessionCommand,
 )
+from drivers.clock_map import WorldClockMap
 from drivers.descriptions import Description
 from drivers.interfaces import (
     Arm,
@@ -88,7 +89,6 @@ from drivers.robotraconteur.robot_spec import (
 from drivers.servo_manager import ServoManager
 from drivers.session_handles import LocalControllerHandle, LocalMonitorHandle
 from drivers.world_streams import NoOperatorStreams
-from drivers.zenoh.clock_map import WorldClockMap
 from skills.control.monitor import ArmSensing
 from skills.kinematics.model import RobotModel
 

@@ -43,6 +43,7 @@ from ambidex.session import (
     SessionState,
 )
 from drivers.arm_description import ArmDescription, DescribedArm
+from drivers.clock_map import WorldClockMap
 from drivers.interfaces import (
     ArmState,
     CameraIntrinsics,
@@ -52,7 +53,6 @@ from drivers.interfaces import (
 )
 from drivers.world_streams import NoOperatorStreams
 from drivers.zenoh import keys
-from drivers.zenoh.clock_map import WorldClockMap
 from drivers.zenoh.liveliness import LivelinessToken, LivelinessWatcher
 from drivers.zenoh.security import config_for
 from drivers.zenoh.sequencing import STREAMED_COMMANDS, AckChannel

@@ -1,7 +1,7 @@
 """Real time over zenoh: the free-running world's clock reconciled with the run's.
 
 A ``--realtime`` world has been running since ``ambidex serve`` started; the remote world maps
-its stamps onto the run's clock (``drivers/zenoh/clock_map.py``) and every tick's ``step`` reply
+its stamps onto the run's clock (``drivers/clock_map.py``) and every tick's ``step`` reply
 shows at least one new servo step, so guards see monitors "evaluated since the previous tick" and
 leaves compare stamps with the run's time as in-process. Worlds run in this process (servers read
 directly) or as ``ambidex serve`` subprocesses (stopped by the test, also on failure); every wait
@@ -25,8 +25,8 @@ import zenoh
 from ambidex.errors import ConfigError
 from ambidex.events import EventSource
 from ambidex.session import JointLimitMonitor
+from drivers.clock_map import WorldClockMap
 from drivers.scenes import build_world
-from drivers.zenoh.clock_map import WorldClockMap
 from drivers.zenoh.remote_world import connect_world
 from drivers.zenoh.servo_watch import ServoWatch
 from drivers.zenoh.world_server import WorldServer

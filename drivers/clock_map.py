@@ -1,10 +1,12 @@
-"""Real time over zenoh: the world's clock mapped onto the executive's run clock.
+"""A free-running world's clock mapped onto the executive's run clock (real time).
 
-A ``--realtime`` world free-runs from the moment ``ambidex serve`` starts, so its stamps (of
-statuses, monitor reports, trips, measurements, camera frames) are seconds ahead of the run's
-clock, and drift from it when either side falls behind the wall clock. Leaves compare stamps with
-the run's time (``status.stamp_s > started_s``: "a servo step since I started"; guards:
-"evaluated since the previous tick"), so the remote world hands out stamps on the run's clock.
+Used by the zenoh world (``--realtime``) and the Robot Raconteur world, whose servo loops run
+on the robot's clock. A ``--realtime`` world free-runs from the moment ``ambidex serve`` starts,
+so its stamps (of statuses, monitor reports, trips, measurements, camera frames) are seconds
+ahead of the run's clock, and drift from it when either side falls behind the wall clock.
+Leaves compare stamps with the run's time (``status.stamp_s > started_s``: "a servo step since I
+started"; guards: "evaluated since the previous tick"), so the world hands out stamps on the
+run's clock.
 
 Each real-time ``step`` reply is an anchor: reply ``k`` says the world's time was ``W_k`` when the
 executive finished tick ``k``, whose successor ticks at run time ``t_{k+1}``. A servo step
