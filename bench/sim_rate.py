@@ -14,14 +14,37 @@ dual-arm DLS as a ``dls`` session on the ``both`` group (both grippers tracking 
 away), as during the box task. Target: every scene at
 least 5x faster than real time without rendering.
 
-Usage: ``python bench/sim_rate.py [--sim-s 5] [--frames 10] [--scene NAME ...]``
+``--task A|B|C`` instead runs that system's full task in this process (as
+``bench/system_speed.py`` does: ``executive.cli.main`` with the README's tree, scene, timeline
+and seed) and prints the physics cost per phase of the task, one line per phase and one for the
+whole task::
+
+    {"bench": "sim_rate", "figure": "task_phase", "system": "C", "phase": "grasp_metrics+lift",
+     "sim_s": ..., "physics_us_per_step": ..., "physics_cpu_ms_per_sim_s": ...,
+     "solver_iterations": ..., "nefc": ..., "ncon": ..., "awake_bodies": ...}
+
+A phase is the tree's running leaves at the tick (the last two in tree order, guards that only
+watch for an abort left out). The physics cost is the thread CPU time of the servo loop's
+``mj_step`` call (``MujocoJointIO.simulate``) per physics step [us] and per simulated second
+[ms]; CPU, not wall time, because the machine is shared. The solver figures are those of the
+last physics step of each call, averaged over the phase's calls. Measured inside the task the
+step costs 2-3x what the same states cost stepped back to back (``mj_step`` runs with caches
+the rest of the servo loop has evicted), so this is the figure the 10x budget sees.
+
+Usage: ``python bench/sim_rate.py [--sim-s 5] [--frames 10] [--scene NAME ...]``,
+``python bench/sim_rate.py --task C [--seed N]``
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
+import tempfile
 import time
+from collections import defaultdict
+from contextlib import redirect_stdout
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -97,13 +120,131 @@ def measure(scene: str, sim_s: float, frames: int) -> dict[str, object]:
     return out
 
 
+@dataclass
+class PhaseCost:
+    """Physics figures summed over the servo periods of one phase of a task."""
+
+    calls: int = 0
+    steps: int = 0
+    cpu_s: float = 0.0
+    sim_s: float = 0.0
+    iterations: int = 0
+    nefc: int = 0
+    ncon: int = 0
+    awake: int = 0
+
+
+def _running_leaves(root: object) -> str:
+    """The phase label: the last two running leaves in tree order, abort watchers left out."""
+    import py_trees
+
+    names = [
+        b.name
+        for b in root.iterate()  # type: ignore[attr-defined]
+        if not b.children and b.status == py_trees.common.Status.RUNNING and "abort" not in b.name
+    ]
+    return "+".join(names[-2:]) if names else "idle"
+
+
+def task_phases(system: str, seed: str | None) -> list[dict[str, object]]:
+    """Run ``system``'s full task in this process; its physics cost per phase (module docstring).
+
+    Wraps ``Runner._loop`` (to see the tree), ``MujocoWorld.advance`` (the phase of each tick)
+    and ``MujocoJointIO.simulate`` (the timed physics call) for the duration of the run.
+    """
+    from system_speed import SYSTEMS  # bench/ is the script's directory, first on sys.path
+
+    from drivers.mujoco.joint_io import MujocoJointIO
+    from executive import cli, runner
+
+    argv = list(SYSTEMS[system])
+    if seed is not None:
+        argv[argv.index("--seed") + 1] = seed
+    costs: dict[str, PhaseCost] = defaultdict(PhaseCost)
+    seen: dict[str, None] = {}
+    now = {"phase": "setup"}
+    roots: list[object] = []
+    loop, advance, simulate = runner.Runner._loop, MujocoWorld.advance, MujocoJointIO.simulate
+
+    def seen_loop(self: runner.Runner, stats: object) -> runner.Outcome:
+        roots.append(self.root)
+        return loop(self, stats)  # type: ignore[arg-type]
+
+    def phased_advance(self: MujocoWorld, duration_s: float) -> None:
+        if roots:
+            now["phase"] = _running_leaves(roots[-1])
+        advance(self, duration_s)
+
+    def timed_simulate(self: MujocoJointIO) -> None:
+        t0 = time.thread_time()
+        simulate(self)
+        cost = costs[now["phase"]]
+        seen.setdefault(now["phase"])
+        cost.cpu_s += time.thread_time() - t0
+        cost.calls += 1
+        cost.steps += self.substeps
+        cost.sim_s += self.substeps * self._model.opt.timestep
+        d = self._data
+        cost.iterations += int(d.solver_niter[0])
+        cost.nefc += d.nefc
+        cost.ncon += d.ncon
+        cost.awake += d.nbody_awake
+
+    runner.Runner._loop = seen_loop  # type: ignore[method-assign]
+    MujocoWorld.advance = phased_advance  # type: ignore[method-assign]
+    MujocoJointIO.simulate = timed_simulate  # type: ignore[method-assign]
+    try:
+        # the run's summary line goes to stderr: stdout carries the JSON lines only
+        with (
+            tempfile.TemporaryDirectory(prefix="sim_rate_task_") as tmp,
+            redirect_stdout(sys.stderr),
+        ):
+            code = cli.main(["run", *argv, "--record", f"{tmp}/run", "--no-plots", "-q"])
+    finally:
+        runner.Runner._loop = loop  # type: ignore[method-assign]
+        MujocoWorld.advance = advance  # type: ignore[method-assign]
+        MujocoJointIO.simulate = simulate  # type: ignore[method-assign]
+    rows = []
+    total = PhaseCost()
+    for phase in seen:
+        c = costs[phase]
+        for field in ("calls", "steps", "cpu_s", "sim_s", "iterations", "nefc", "ncon", "awake"):
+            setattr(total, field, getattr(total, field) + getattr(c, field))
+        rows.append(_phase_line(system, phase, c))
+    rows.append({**_phase_line(system, "task", total), "exit_code": code})
+    return rows
+
+
+def _phase_line(system: str, phase: str, c: PhaseCost) -> dict[str, object]:
+    """One JSON line of ``--task``: the phase's physics figures (module docstring)."""
+    return {
+        "bench": "sim_rate",
+        "figure": "task_phase",
+        "system": system,
+        "phase": phase,
+        "sim_s": round(c.sim_s, 3),
+        "physics_us_per_step": round(c.cpu_s / max(c.steps, 1) * 1e6, 1),
+        "physics_cpu_ms_per_sim_s": round(c.cpu_s / max(c.sim_s, 1e-9) * 1e3, 1),
+        "solver_iterations": round(c.iterations / max(c.calls, 1), 2),
+        "nefc": round(c.nefc / max(c.calls, 1), 1),
+        "ncon": round(c.ncon / max(c.calls, 1), 1),
+        "awake_bodies": round(c.awake / max(c.calls, 1), 1),
+    }
+
+
 def main() -> None:
-    """Run the benchmark and print one JSON line per scene."""
+    """Run the benchmark and print one JSON line per scene (or per phase of ``--task``)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sim-s", type=float, default=5.0, help="simulated time per scene [s]")
     parser.add_argument("--frames", type=int, default=10, help="captures per resolution")
     parser.add_argument("--scene", action="append", choices=SCENES, help="scene(s) to run")
+    parser.add_argument("--task", choices=("A", "B", "C"), help="per-phase physics of a task")
+    parser.add_argument("--seed", help="with --task: the seed (default: the README's)")
     args = parser.parse_args()
+    if args.task is not None:
+        for row in task_phases(args.task, args.seed):
+            print(json.dumps(row), flush=True)
+        return
     for scene in args.scene or SCENES:
         print(json.dumps(measure(scene, args.sim_s, args.frames)), flush=True)
 
