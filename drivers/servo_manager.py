@@ -58,6 +58,7 @@ from ambidex.session import (
 from drivers.interfaces import JointIO, Measurement
 from drivers.session_handles import LocalControllerHandle, LocalMonitorHandle
 from skills.control.kinds import build_session
+from skills.control.kinds.dls import load_compiled as load_dls_kernel
 from skills.control.kinds.hold import HoldParams, HoldSession
 from skills.control.kinds.hybrid import load_compiled as load_hybrid_kernel
 from skills.control.monitor import ArmSensing, ArmSignals, MonitorEvaluator, build_evaluator
@@ -85,6 +86,10 @@ class _Session:
     """What the monitors read of the latest step (``MonitoredSession``), or None."""
 
 
+_SignalsKey = tuple[tuple[tuple[str, ...], tuple[str, ...]], bool]
+"""(joints, F/T sensors), and whether the signals carry session snapshots."""
+
+
 @dataclass(eq=False)
 class _Monitor:
     mid: str
@@ -93,6 +98,8 @@ class _Monitor:
     index: slice | np.ndarray
     joints: frozenset[str]
     owner: str | None
+    keys: tuple[_SignalsKey, _SignalsKey]
+    """The keys of the step's shared signals without and with session snapshots."""
 
 
 def _index(positions: Sequence[int]) -> slice | np.ndarray:
@@ -142,6 +149,8 @@ class ServoManager:
         self._measurement: Measurement | None = None  # read at the first step (or on demand)
         if CommandMode.TORQUE in io.supported_modes:
             load_hybrid_kernel()  # at start-up, not at the first hybrid session's open
+        if CommandMode.POSITION in io.supported_modes:
+            load_dls_kernel()  # likewise for the DLS step (systems A and C)
         if activate:
             self.activate()
 
@@ -530,31 +539,37 @@ class ServoManager:
         takes the stamp: its trip is latched until reset (``MonitorEvaluator.evaluate``).
         """
         stamp = m.stamp_s
-        # per (joints, F/T sensors, reads snapshots): the signals all such monitors share
-        shared: dict[tuple[tuple[str, ...], tuple[str, ...], bool], ArmSignals] = {}
+        # per (joints, F/T sensors), reads snapshots: the signals all such monitors share
+        shared: dict[_SignalsKey, ArmSignals] = {}
         for mon in list(self._monitors.values()):
             ev = mon.evaluator
             if ev.trip is not None:  # latched: a later step changes nothing but the stamp
                 ev.stamp_s = stamp
                 continue
             needs = ev.needs_statuses
-            key = (mon.sensing.joint_names, mon.sensing.ft_sensors, needs)
+            key = mon.keys[needs]
             signals = shared.get(key)
             if signals is None:
                 statuses: tuple[ServoStatus, ...] = ()
                 if needs:
+                    joints = mon.joints
                     statuses = tuple(
-                        self._monitor_status(s)
-                        for s in self._active
-                        if not mon.joints.isdisjoint(s.joints)
+                        [
+                            self._monitor_status(s)
+                            for s in self._active
+                            if not joints.isdisjoint(s.joints)
+                        ]
                     )
-                other = shared.get((key[0], key[1], not needs))
+                other = shared.get(mon.keys[not needs])
                 if other is not None:
                     signals = ArmSignals(other.inp, statuses, other.measured_forces_n)
                 else:
                     signals = self._arm_signals(m, mon, statuses)
-                if all(st.state is not SessionState.FAILED for st in statuses):
-                    shared[key] = signals  # (a failed snapshot: rebuild for the next monitor)
+                for st in statuses:
+                    if st.state is SessionState.FAILED:
+                        break  # a failed snapshot: rebuilt for the next monitor
+                else:
+                    shared[key] = signals
             ev.evaluate(signals)
 
     def _arm_signals(
@@ -585,10 +600,9 @@ class ServoManager:
     def _monitor_status(self, s: _Session) -> ServoStatus:
         """The status monitors read: the full snapshot when built, else the kind's cheaper
         ``monitor_snapshot`` of the step (``ambidex.servo.MonitoredSession``)."""
-        if s.snap is not None:
-            return s.snap
-        if s.monitor_snap is not None:
-            return s.monitor_snap
+        snap = s.snap if s.snap is not None else s.monitor_snap
+        if snap is not None:
+            return snap
         view = getattr(s.runner, "monitor_snapshot", None)
         if view is None or not math.isfinite(s.stamp_s):
             return self._materialise(s)
@@ -685,8 +699,15 @@ class ServoManager:
     ) -> str:
         mid = f"{sensing.arm}/{ev.name}-monitor#{next(self._ids)}"
         positions = [self._pos[j] for j in sensing.joint_names]
+        arm = (sensing.joint_names, sensing.ft_sensors)
         self._monitors[mid] = _Monitor(
-            mid, ev, sensing, _index(positions), frozenset(sensing.joint_names), owner
+            mid,
+            ev,
+            sensing,
+            _index(positions),
+            frozenset(sensing.joint_names),
+            owner,
+            ((arm, False), (arm, True)),
         )
         if self._life in (Lifecycle.FAULT, Lifecycle.ESTOP):
             self._blind(f"the manager is in {self._life.value}")

@@ -130,7 +130,8 @@ class RobotSampler:
                 q_full[cols] = gripper.state().q
         pm, data = self._pm, self._data
         pin.framesForwardKinematics(pm, data, q_full)
-        links, oMf, to_xyzquat = self._links, data.oMf, pin.SE3ToXYZQUAT
+        # one copy of every frame placement: indexing data.oMf costs ~5 us a frame
+        links, oMf, to_xyzquat = self._links, data.oMf.tolist(), pin.SE3ToXYZQUAT
         for i, fid in enumerate(self._link_fids):
             links[i] = to_xyzquat(oMf[fid])
         objects = self._objects

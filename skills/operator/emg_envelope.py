@@ -11,7 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 
 from ambidex.errors import SkillError
 from skills.operator.emg_filter import SosStream
@@ -61,6 +60,8 @@ class EmgEnvelope:
     def __init__(self, n_channels: int, params: EmgEnvelopeParams | None = None) -> None:
         if n_channels < 1:
             raise SkillError(f"n_channels must be >= 1, got {n_channels}")
+        from scipy import signal  # here: a second of start-up that systems without EMG skip
+
         self.params = p = params or EmgEnvelopeParams()
         self.n_channels = n_channels
         sos = signal.butter(

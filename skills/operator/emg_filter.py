@@ -11,14 +11,25 @@ for bit for any chunking.
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 
 from ambidex.errors import SkillError
 
-try:  # SciPy's compiled kernel behind ``sosfilt`` (private: the public function is the fallback)
-    from scipy.signal._sosfilt import _sosfilt as _kernel
-except ImportError:  # pragma: no cover - a SciPy that moved it
-    _kernel = None
+
+@functools.cache
+def _sos_kernel() -> Callable[..., Any] | None:
+    """SciPy's compiled kernel behind ``sosfilt`` (private: the public function is the fallback),
+    imported with the first filter: ``scipy.signal`` costs about a CPU second to import, which
+    the systems without EMG (A, B) should not pay at start-up."""
+    try:
+        from scipy.signal._sosfilt import _sosfilt
+    except ImportError:  # pragma: no cover - a SciPy that moved it
+        return None
+    return _sosfilt  # type: ignore[no-any-return]
 
 
 class SosStream:
@@ -40,6 +51,7 @@ class SosStream:
             raise SkillError(f"n_channels must be >= 1, got {n_channels}")
         self.sos = s
         self.n_channels = n_channels
+        self._kernel = _sos_kernel()
         self.reset()
 
     def reset(self) -> None:
@@ -54,12 +66,12 @@ class SosStream:
         y = np.array(x, dtype=float, order="C")  # the kernel filters in place
         if y.ndim != 2 or y.shape[0] != self.n_channels:
             raise SkillError(f"expected a block of shape ({self.n_channels}, n), got {np.shape(x)}")
-        if _kernel is None:  # pragma: no cover - see the import
+        if self._kernel is None:  # pragma: no cover - see the import
             from scipy import signal
 
             y, zi = signal.sosfilt(self.sos, y, axis=-1, zi=self._zi.transpose(1, 0, 2))
             self._zi = np.ascontiguousarray(zi.transpose(1, 0, 2))
             return np.asarray(y)
         if y.shape[1]:
-            _kernel(self.sos, y, self._zi)
+            self._kernel(self.sos, y, self._zi)
         return y

@@ -17,7 +17,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 
 from ambidex.errors import SkillError
 from skills.operator.emg_classes import EmgClass
@@ -189,6 +188,8 @@ class EmgSynthesizer:
         seed: int = 0,
         start_s: float = 0.0,
     ) -> None:
+        from scipy import signal  # here: a second of start-up that systems without EMG skip
+
         self.profile = profile
         self.params = p = params or EmgSynthesisParams()
         carrier_seq, noise_seq, phase_seq = np.random.SeedSequence(seed).spawn(3)

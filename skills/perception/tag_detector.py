@@ -121,53 +121,86 @@ def refine_corners_on_edges(gray: np.ndarray, corners_px: np.ndarray, samples: i
     margin, each one border cell deep) give the half-way crossing; a line is fitted through the
     crossings, and adjacent lines intersect in the new corners. A corner whose edges cannot be
     measured (too short, no contrast, crossing missing) keeps its input position.
+
+    The profiles of all four edges are sampled in one ``cv2.remap`` and their crossings found
+    in one pass over the (4 * samples, offsets) profile array; every value is the same
+    element-wise arithmetic as a per-profile loop, so the corners are the same to the bit.
     """
     import cv2
 
     c = np.asarray(corners_px, dtype=float)
     centre = c.mean(axis=0)
-    side = float(np.mean(np.linalg.norm(c - np.roll(c, -1, axis=0), axis=1)))
+    side = float(np.mean(np.linalg.norm(c - c[[1, 2, 3, 0]], axis=1)))
     reach = float(np.clip(side / 8.0 * 0.9, 1.0, 4.0))
     if side < 12.0:
         return c
     offsets = np.linspace(-reach, reach, max(5, int(reach / 0.25) * 2 + 1))
     ts = np.linspace(0.2, 0.8, samples)
-    lines: list[_Line | None] = []
+    normals = np.empty((4, 2))
+    bases = np.empty((4, samples, 2))
     for k in range(4):
         a, b = c[k], c[(k + 1) % 4]
         d = (b - a) / np.linalg.norm(b - a)
         n = np.array([d[1], -d[0]])
         if n @ (a - centre) < 0:
             n = -n
-        base = a[None, :] + ts[:, None] * (b - a)[None, :]
-        pts = base[:, None, :] + offsets[None, :, None] * n[None, None, :]
-        prof = cv2.remap(
-            gray,
-            pts[..., 0].astype(np.float32),
-            pts[..., 1].astype(np.float32),
-            cv2.INTER_LINEAR,
-            borderMode=cv2.BORDER_REPLICATE,
-        ).astype(float)
-        lo, hi = prof.min(axis=1), prof.max(axis=1)
-        edge_pts = []
-        for j in range(samples):
-            if hi[j] - lo[j] < 20.0:
-                continue
-            half = (lo[j] + hi[j]) / 2.0
-            above = np.nonzero(prof[j] >= half)[0]
-            if len(above) == 0 or above[0] == 0:
-                continue
-            i = above[0]
-            f = (half - prof[j, i - 1]) / (prof[j, i] - prof[j, i - 1])
-            s = offsets[i - 1] + f * (offsets[i] - offsets[i - 1])
-            edge_pts.append(base[j] + s * n)
-        lines.append(_fit_line(np.asarray(edge_pts)) if len(edge_pts) >= 3 else None)
+        normals[k] = n
+        bases[k] = a[None, :] + ts[:, None] * (b - a)[None, :]
+    # profile points (edge, sample, offset, uv): base + offset * normal, as per edge
+    pts = bases[:, :, None, :] + offsets[None, None, :, None] * normals[:, None, None, :]
+    prof = cv2.remap(
+        gray,
+        pts[..., 0].reshape(4 * samples, -1).astype(np.float32),
+        pts[..., 1].reshape(4 * samples, -1).astype(np.float32),
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_REPLICATE,
+    ).astype(float)
+    lo, hi = prof.min(axis=1), prof.max(axis=1)
+    half = (lo + hi) / 2.0
+    above = prof >= half[:, None]
+    i = above.argmax(axis=1)  # the first offset at or above half-way (0 when there is none)
+    measured = (hi - lo >= 20.0) & (i > 0)  # contrast, and the profile starts below half-way
+    rows = np.nonzero(measured)[0]
+    i = i[rows]
+    before, at = prof[rows, i - 1], prof[rows, i]
+    f = (half[rows] - before) / (at - before)
+    s = offsets[i - 1] + f * (offsets[i] - offsets[i - 1])
+    edge = rows // samples
+    crossings = bases.reshape(-1, 2)[rows] + s[:, None] * normals[edge]
+    counts = np.bincount(edge, minlength=4)
+    if counts.min() >= 3 and counts.min() == counts.max():
+        corners = _corners_of_lines(crossings.reshape(4, counts[0], 2))  # the usual case
+        if corners is not None:
+            near = np.linalg.norm(corners - c, axis=1) < reach + 1.0
+            return np.where(near[:, None], corners, c)
+    lines: list[_Line | None] = []
+    for k in range(4):
+        edge_pts = crossings[edge == k]
+        lines.append(_fit_line(edge_pts) if len(edge_pts) >= 3 else None)
     out = c.copy()
     for k in range(4):
-        before, after = lines[(k - 1) % 4], lines[k]
-        if before is None or after is None:
+        before_line, after_line = lines[(k - 1) % 4], lines[k]
+        if before_line is None or after_line is None:
             continue
-        x = _intersect(before[0], before[1], after[0], after[1])
+        x = _intersect(before_line[0], before_line[1], after_line[0], after_line[1])
         if x is not None and np.linalg.norm(x - c[k]) < reach + 1.0:
             out[k] = x
     return out
+
+
+def _corners_of_lines(edge_pts: np.ndarray) -> np.ndarray | None:
+    """Corner k (4, 2) [px] where the lines through edges k - 1 and k meet, from crossings
+    (4 edges, n, 2) [px]; None when two adjacent lines are parallel.
+
+    The same fit and intersection as ``_fit_line`` and ``_intersect`` per edge and corner, in
+    one batched SVD, determinant and solve (LAPACK per matrix: equal to the bit).
+    """
+    mean = edge_pts.mean(axis=1)
+    _, _, vt = np.linalg.svd(edge_pts - mean[:, None, :])
+    direction = vt[:, 0]
+    prev = [3, 0, 1, 2]
+    A = np.stack([direction[prev], -direction], axis=-1)  # columns d_(k-1), -d_k
+    if np.abs(np.linalg.det(A)).min() < 1e-9:
+        return None
+    t = np.linalg.solve(A, (mean - mean[prev])[..., None])[..., 0]
+    return mean[prev] + t[:, :1] * direction[prev]

@@ -160,16 +160,24 @@ def palm_pose(T_box_face_: np.ndarray, standoff_m: float) -> np.ndarray:
     return T
 
 
-def _angle(a: np.ndarray, b: np.ndarray) -> float:
-    return float(np.arccos(np.clip(a @ b, -1.0, 1.0)))
-
-
 class BoxTagLocaliser:
     """Localises one tagged box from tag detections in one camera image."""
 
     def __init__(self, layout: BoxTagLayout, params: BoxTagLocaliserParams | None = None) -> None:
         self.layout = layout
         self.params = params or BoxTagLocaliserParams()
+        # the layout is frozen: each tag's pose and corners in the box frame, and the palm
+        # targets in the box frame, once (per image they were rebuilt ~20 times)
+        self._T_box_tag = {i: _read_only(layout.T_box_tag(i)) for i in layout.tag_ids()}
+        self._corners_in_box = {
+            i: _read_only(tag_object_points(layout.tag(i).size_m) @ T[:3, :3].T + T[:3, 3])
+            for i, T in self._T_box_tag.items()
+        }
+        ext = np.asarray(layout.extents_m)
+        self._T_box_palm = {
+            f: _read_only(palm_pose(T_box_face(ext, f), self.params.palm_standoff_m))
+            for f in GRASP_FACES
+        }
 
     def compute_candidates(
         self, detections: Sequence[TagDetection], K: np.ndarray, dist: np.ndarray
@@ -191,19 +199,24 @@ class BoxTagLocaliser:
         most tags agree with wins, ties broken by the smaller summed reprojection error.
         """
         ids = [i for i in self.layout.tag_ids(face) if i in candidates]
-        normals = [T[:3, 2] for i in ids for T in candidates[i].T_camera_tag]
+        # every solution's normal against every solution's normal: angles[a, b] [rad]
+        normals = np.concatenate([candidates[i].T_camera_tag[:, :3, 2] for i in ids])
+        angles = np.arccos(np.clip(normals @ normals.T, -1.0, 1.0)).tolist()
+        solutions = [(i, len(candidates[i].T_camera_tag)) for i in ids]
+        errors = {i: candidates[i].reprojection_px.tolist() for i in ids}
         best: tuple[int, float] | None = None
         chosen: dict[int, int] = {}
-        for n in normals:
+        for row in angles:
             pick: dict[int, int] = {}
             err = 0.0
-            for i in ids:
-                c = candidates[i]
-                angles = [_angle(n, c.T_camera_tag[k, :3, 2]) for k in range(len(c.T_camera_tag))]
-                k = int(np.argmin(angles))
-                if angles[k] < self.params.vote_angle_rad:
+            col = 0
+            for i, count in solutions:
+                tag_angles = row[col : col + count]
+                col += count
+                k = tag_angles.index(min(tag_angles))  # the first smallest, as argmin
+                if tag_angles[k] < self.params.vote_angle_rad:
                     pick[i] = k
-                    err += float(c.reprojection_px[k])
+                    err += errors[i][k]
             key = (len(pick), -err)
             if best is None or key > best:
                 best, chosen = key, pick
@@ -241,14 +254,9 @@ class BoxTagLocaliser:
                 tag_poses,
                 key=lambda i: cv2.contourArea(detections[i].corners_px.astype(np.float32)),
             )
-        T_camera_box0 = tag_poses[start] @ np.linalg.inv(self.layout.T_box_tag(start))
-        obj, img = [], []
-        for i in tag_poses:
-            T_bt = self.layout.T_box_tag(i)
-            pts = tag_object_points(self.layout.tag(i).size_m)
-            obj.append(pts @ T_bt[:3, :3].T + T_bt[:3, 3])
-            img.append(detections[i].corners_px)
-        obj_pts, img_pts = np.concatenate(obj), np.concatenate(img)
+        T_camera_box0 = tag_poses[start] @ np.linalg.inv(self._T_box_tag[start])
+        obj_pts = np.concatenate([self._corners_in_box[i] for i in tag_poses])
+        img_pts = np.concatenate([detections[i].corners_px for i in tag_poses])
         rvec, tvec = T_to_rvec_tvec(T_camera_box0)
         # solvePnPRefineLM refines (3, 1) arrays; flat (3,) ones come back unchanged.
         rvec, tvec = cv2.solvePnPRefineLM(
@@ -315,7 +323,6 @@ class BoxTagLocaliser:
                 tuple(votes),
             )
         T_world_box = np.asarray(T_world_camera, dtype=float) @ T_camera_box
-        ext = np.asarray(self.layout.extents_m)
         used = [v for v in votes if v.votes >= self.params.min_votes]
         return BoxTagEstimate(
             camera=camera,
@@ -323,16 +330,18 @@ class BoxTagLocaliser:
             T_world_box=T_world_box,
             T_camera_box=T_camera_box,
             T_world_target={
-                v.face: T_world_box @ self.layout.T_box_tag(tid)
+                v.face: T_world_box @ self._T_box_tag[tid]
                 for v in used
                 if (tid := self.layout.target_id(v.face)) is not None
             },
-            T_world_palm={
-                f: T_world_box @ palm_pose(T_box_face(ext, f), self.params.palm_standoff_m)
-                for f in GRASP_FACES
-            },
+            T_world_palm={f: T_world_box @ T for f, T in self._T_box_palm.items()},
             votes=sum(v.votes for v in used),
             face_votes=tuple(votes),
             reprojection_px=rms,
             faces_used=tuple(v.face for v in used),
         )
+
+
+def _read_only(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
