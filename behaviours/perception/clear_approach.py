@@ -6,15 +6,21 @@ Reads the hand poses of ``hand_grasp_pose`` (grasp, approach, pre-grasp), the ra
 ``rank_grasp_points`` saw (``/grasp/obstacles``), plus the hand's measured pose now; plans with
 ``skills.planning.clear_approach`` in a job (10-400 ms of CPU) and writes the turned poses and the
 via poses (raised start, above the pre-grasp; both equal to the start and the pre-grasp when the
-direct reach is clear). The tree then moves rise -> above -> pre-grasp -> approach. A turn about
+direct reach is clear). With ``check_reach`` (default) a candidate is taken only when the arm's
+own controller gets through its reach, rolled out on a private copy of the arm's kinematic model
+from the measured joints (``skills.planning.reach_rollout``: the grasp, ``final_m`` further and
+``lift_m`` up from there; turns of -35..-40 deg left the Panda at a singularity, 7-24 mm short).
+The tree then moves rise -> above -> pre-grasp -> approach. A turn about
 the main axis keeps the grasp the same only for an object symmetric about it (the can:
 ``hand_grasp_pose`` with ``approach: robot``). Missing keys are a FAILURE naming
 them; a plan that is not clear by the margin still succeeds with the clearest turn and says so
-in the feedback and the metrics (``<name>.clearance_m``, ``<name>.clear``).
+in the feedback and the metrics (``<name>.clearance_m``, ``<name>.clear``; ``<name>.reachable``
+False when no candidate passed the roll-out, ``<name>.reach_checks`` how many were rolled out).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -28,7 +34,9 @@ from behaviours.control.common import pose_from_value
 from behaviours.perception.depth_leaf import read_only_copy
 from behaviours.registry import bb_read, bb_write, register_leaf
 from drivers.interfaces import Arm
+from skills.kinematics.model import RobotModel
 from skills.planning.clear_approach import ClearApproach, ClearApproachParams, plan_clear_approach
+from skills.planning.reach_rollout import ReachChecker, ReachRolloutParams, grasp_waypoints
 
 CLEAR_APPROACH_LATENCY_S = 0.01
 """Simulated latency of the plan [s] (``bench/reach_contacts.py``: 1-20 ms CPU on one core)."""
@@ -47,6 +55,22 @@ class ClearApproachLeafParams(BaseModel):
     )
     latency_s: float = Field(
         default=CLEAR_APPROACH_LATENCY_S, ge=0.0, le=5.0, description="simulated planning time [s]"
+    )
+    check_reach: bool = Field(
+        default=True, description="take only plans the arm's controller gets through (roll-out)"
+    )
+    rollout: ReachRolloutParams = Field(
+        default_factory=ReachRolloutParams, description="the kinematic roll-out of the reach"
+    )
+    final_m: float = Field(
+        default=0.02,
+        ge=0.0,
+        le=0.2,
+        description="how far past the grasp along the approach the roll-out goes [m] (the "
+        "tree's 1 cm final advance plus 1 cm of the operator's correction)",
+    )
+    lift_m: float = Field(
+        default=0.10, ge=0.0, le=0.5, description="the lift checked above that [m] (the tree's)"
     )
     object_key: str = bb_read("/grasp/object", "ranked object (centroid_m, axis)")
     obstacles_key: str = bb_read("/grasp/obstacles", "other objects' points (n, 3) [m]")
@@ -84,6 +108,7 @@ class ClearApproachLeaf(py_trees.behaviour.Behaviour):
         self._jobs: JobQueue | None = None
         self._metrics: MetricsSink | None = None
         self._job: PendingJob[ClearApproach] | None = None
+        self._arm_model: RobotModel | None = None
 
     def setup(self, **kwargs: Any) -> None:
         """Take the arm (its grasp frame must exist), the job queue and the metrics sink."""
@@ -97,6 +122,29 @@ class ClearApproachLeaf(py_trees.behaviour.Behaviour):
                 arm=arm.name,
             )
         self._arm, self._jobs, self._metrics = arm, ctx.jobs, ctx.metrics
+        if self.params.check_reach:
+            self._arm_model = ctx.require_world(self.name).robot.model.reduced(arm.joint_names)
+
+    def _reachable(self, arm: Arm) -> Callable[[ClearApproach], bool] | None:
+        """The plan's kinematic check from the arm's measured joints now (None without
+        ``check_reach``), on its own copy of the model: the job runs beside the servo and
+        may outlive this plan (``terminate``)."""
+        p, model = self.params, self._arm_model
+        if model is None:
+            return None
+        checker = ReachChecker(
+            RobotModel(model.pin_model, model.frames),
+            arm.joint_names,
+            arm.frames[p.frame_role],
+            p.rollout,
+        )
+        q_start = np.array(arm.state().q, dtype=float)
+
+        def reachable(plan: ClearApproach) -> bool:
+            waypoints = grasp_waypoints(plan, p.final_m, p.lift_m)
+            return checker.roll_out(q_start, waypoints, range(len(waypoints))).feasible
+
+        return reachable
 
     def initialise(self) -> None:
         """Forget an earlier plan."""
@@ -137,6 +185,8 @@ class ClearApproachLeaf(py_trees.behaviour.Behaviour):
             obstacles,
             p.planner,
             extent,
+            None,
+            self._reachable(self._arm),
             latency_s=p.latency_s,
         )
         return None
@@ -173,11 +223,19 @@ class ClearApproachLeaf(py_trees.behaviour.Behaviour):
             self._metrics.report(f"{self.name}.clear", plan.clear)
             self._metrics.report(f"{self.name}.raise_m", round(plan.raise_m, 3))
             self._metrics.report(
+                f"{self.name}.pitch_deg", round(float(np.rad2deg(plan.pitch_rad)), 1)
+            )
+            self._metrics.report(f"{self.name}.reachable", plan.reachable)
+            self._metrics.report(f"{self.name}.reach_checks", plan.reach_checks)
+            self._metrics.report(
                 f"{self.name}.grasp_xyz_m", np.round(plan.T_world_grasp[:3, 3], 4).tolist()
             )
         verdict = "clear" if plan.clear else f"NOT clear by {p.planner.margin_m} m"
+        if not plan.reachable:
+            verdict += "; no candidate's reach passed the arm's roll-out"
         self.feedback_message = (
-            f"approach turned {np.rad2deg(plan.yaw_rad):+.0f} deg and raised {plan.raise_m:.2f} m, "
+            f"approach turned {np.rad2deg(plan.yaw_rad):+.0f} deg, raised {plan.raise_m:.2f} m "
+            f"and tilted down {np.rad2deg(plan.pitch_rad):.0f} deg, "
             f"clearance {clearance} m at {plan.closest or 'nothing'} ({verdict}; "
             f"{plan.candidates} candidates checked)"
         )

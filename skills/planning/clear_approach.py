@@ -36,7 +36,9 @@ one per part (``HAND_BOXES_M``: the open fingers, palm, thumb, ``panda_link7``,
 
 from __future__ import annotations
 
+import heapq
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import NamedTuple
 
@@ -104,6 +106,16 @@ class ClearApproachParams(BaseModel):
     raise_cost_rad_per_cm: float = Field(
         default=0.1745, ge=0.0, description="a raise of 1 cm is tried after turns up to this [rad]"
     )
+    max_pitch_rad: float = Field(
+        default=0.0,
+        ge=0.0,
+        le=1.0,
+        description="largest downward tilt of the approach about the fingers' axis [rad] (0: "
+        "level approaches only); pitched candidates are tried after every level one",
+    )
+    pitch_step_rad: float = Field(
+        default=0.2618, gt=0.0, le=1.0, description="step between candidate tilts [rad] (15 deg)"
+    )
     min_grip_m: float = Field(
         default=0.06,
         ge=0.0,
@@ -165,6 +177,10 @@ class ClearApproach:
         candidates: how many turns were checked.
         closest: the part closest to an obstacle on the path ('' without obstacles).
         raise_m: how far the grasp was moved up the object's axis [m].
+        reachable: the arm's controller gets through the reach (``reachable`` of
+            :func:`plan_clear_approach`; True when no such check was given).
+        reach_checks: how many candidates' reaches were rolled out.
+        pitch_rad: downward tilt of the approach about the fingers' axis [rad].
     """
 
     yaw_rad: float
@@ -178,6 +194,9 @@ class ClearApproach:
     candidates: int
     closest: str = ""
     raise_m: float = 0.0
+    reachable: bool = True
+    reach_checks: int = 0
+    pitch_rad: float = 0.0
 
 
 def rotation_about(axis: np.ndarray, angle_rad: float) -> np.ndarray:
@@ -318,6 +337,7 @@ def lowest_box_z(T: np.ndarray, params: ClearApproachParams) -> float:
 class _Candidate(NamedTuple):
     yaw_rad: float
     raise_m: float
+    pitch_rad: float = 0.0
 
 
 def _candidates(p: ClearApproachParams, max_raise_m: float) -> list[_Candidate]:
@@ -330,7 +350,13 @@ def _candidates(p: ClearApproachParams, max_raise_m: float) -> list[_Candidate]:
             k * p.raise_step_m for k in range(1, int(max_raise_m / p.raise_step_m + 1e-9) + 1)
         ]
     out = [_Candidate(y, r) for r in raises for y in yaws]
-    return sorted(out, key=lambda c: abs(c.yaw_rad) + c.raise_m * 100 * p.raise_cost_rad_per_cm)
+    out.sort(key=lambda c: abs(c.yaw_rad) + c.raise_m * 100 * p.raise_cost_rad_per_cm)
+    pitches = int(np.floor(p.max_pitch_rad / p.pitch_step_rad + 1e-9)) if p.pitch_step_rad else 0
+    # every pitched set after the level one (and the smaller pitch first)
+    tilted = [
+        c._replace(pitch_rad=k * p.pitch_step_rad) for k in range(1, pitches + 1) for c in out
+    ]
+    return out + tilted
 
 
 def plan_clear_approach(
@@ -344,9 +370,16 @@ def plan_clear_approach(
     params: ClearApproachParams | None = None,
     extent_m: float = 0.0,
     up_world: np.ndarray | None = None,
+    reachable: Callable[[ClearApproach], bool] | None = None,
 ) -> ClearApproach:
     """The cheapest turn (and raise) of the wrap grasp about and along the object's axis whose
     reach is clear, with the via poses when the direct reach is not (see the module docstring).
+
+    With ``reachable`` (the arm's kinematic check, ``skills.planning.reach_rollout``), only a
+    plan it accepts is taken: the cheapest clear and reachable one; else the clearest reachable
+    one; else, when no candidate is reachable, the cheapest clear one or the clearest
+    (``reachable`` False). The check
+    runs on clear candidates in cost order, then on the others by clearance, until one passes.
 
     Args:
         T_world_start: the hand's grasp frame now (4x4) [m].
@@ -360,6 +393,7 @@ def plan_clear_approach(
         extent_m: the object's length along its axis [m] (raises stay ``min_grip_m`` below its
             upper end; 0: no raise).
         up_world: world up (3,); default +z.
+        reachable: whether the arm's controller gets through a plan's reach (None: no check).
 
     Raises:
         SkillError: a degenerate axis or a non-finite pose or point.
@@ -381,40 +415,122 @@ def plan_clear_approach(
     height = float((np.asarray(T_world_grasp)[:3, 3] - c) @ a)
     max_raise = max(0.0, min(p.max_raise_m, extent_m / 2 - p.min_grip_m - height))
     candidates = _candidates(p, max_raise)
-    best: ClearApproach | None = None
     start = np.array(T_world_start, dtype=float)
+    # unclear candidates by clearance, cost order among equals: (-clearance, count, plan);
+    # a candidate whose approach alone is no clearer than the best unclear plan so far waits
+    # with its approach clearance (an upper bound) and its reach is checked only if it comes up
+    unclear: list[tuple[float, int, ClearApproach | _Approach]] = []
+    unreachable: list[ClearApproach] = []  # clear, but the arm does not get through
+    best = -np.inf
+    checks = 0
     for count, cand in enumerate(candidates, start=1):
-        G, A, P = (
-            turned(T, c, a, cand.yaw_rad)
-            for T in (T_world_grasp, T_world_approach, T_world_pregrasp)
+        appr = _approach(
+            cand, count, T_world_grasp, T_world_approach, T_world_pregrasp, c, a, up, obstacles, p
         )
-        for T in (G, A, P):
-            T[:3, 3] += a * cand.raise_m
-        approach, part = path_clearance(sample_path([P, G], p.sample_m, p.sample_rad), obstacles, p)
-        closing, cpart = path_clearance([G], obstacles, p, p.closing_boxes_m)
-        if closing < approach:
-            approach, part = closing, cpart
-        reach = _reach(start, P, obstacles, top, up, p)
-        plan = ClearApproach(
-            cand.yaw_rad,
-            G,
-            A,
-            P,
-            reach.T_world_above,
-            reach.T_world_rise,
-            min(approach, reach.clearance_m),
-            bool(approach >= p.margin_m and reach.clearance_m >= p.margin_m),
-            count,
-            part if approach <= reach.clearance_m else reach.closest,
-            cand.raise_m,
-        )
-        if plan.clear:
+        if appr.clearance_m < p.margin_m and appr.clearance_m <= best:
+            heapq.heappush(unclear, (-appr.clearance_m, count, appr))
+            continue
+        plan = _with_reach(appr, start, obstacles, top, up, p)
+        if not plan.clear:
+            best = max(best, plan.clearance_m)
+            heapq.heappush(unclear, (-plan.clearance_m, count, plan))
+            continue
+        if reachable is None:
             return plan
-        if best is None or plan.clearance_m > best.clearance_m:
-            best = plan
-    if best is None:
+        checks += 1
+        if reachable(plan):
+            return replace(plan, reach_checks=checks)
+        unreachable.append(plan)
+    clearest: ClearApproach | None = None
+    while unclear:
+        _, count, item = heapq.heappop(unclear)
+        if isinstance(item, _Approach):
+            plan = _with_reach(item, start, obstacles, top, up, p)
+            heapq.heappush(unclear, (-plan.clearance_m, count, plan))
+            continue
+        clearest = clearest or item
+        if reachable is None:
+            break
+        checks += 1
+        if reachable(item):
+            return replace(item, candidates=len(candidates), reach_checks=checks)
+    fallback = unreachable[0] if unreachable else clearest
+    if fallback is None:
         raise SkillError("clear approach: no candidate turn")
-    return replace(best, candidates=len(candidates))
+    return replace(
+        fallback,
+        candidates=len(candidates),
+        reachable=reachable is None,
+        reach_checks=checks,
+    )
+
+
+class _Approach(NamedTuple):
+    """A candidate's poses and the clearance of its approach and closing fingers alone."""
+
+    cand: _Candidate
+    order: int
+    G: np.ndarray
+    A: np.ndarray
+    P: np.ndarray
+    clearance_m: float
+    closest: str
+
+
+def _approach(
+    cand: _Candidate,
+    count: int,
+    T_world_grasp: np.ndarray,
+    T_world_approach: np.ndarray,
+    T_world_pregrasp: np.ndarray,
+    c: np.ndarray,
+    a: np.ndarray,
+    up: np.ndarray,
+    obstacles: np.ndarray,
+    p: ClearApproachParams,
+) -> _Approach:
+    """The candidate's turned, raised and tilted poses and its approach's clearance."""
+    G, A, P = (
+        turned(T, c, a, cand.yaw_rad) for T in (T_world_grasp, T_world_approach, T_world_pregrasp)
+    )
+    for T in (G, A, P):
+        T[:3, 3] += a * cand.raise_m
+    if cand.pitch_rad:
+        # about the fingers' axis through the grasp origin, the approach tilted downwards
+        origin, x = G[:3, 3].copy(), G[:3, 0].copy()
+        tilt = cand.pitch_rad if float(G[:3, 1] @ up) >= 0 else -cand.pitch_rad
+        G, A, P = (turned(T, origin, x, tilt) for T in (G, A, P))
+    approach, part = path_clearance(sample_path([P, G], p.sample_m, p.sample_rad), obstacles, p)
+    closing, cpart = path_clearance([G], obstacles, p, p.closing_boxes_m)
+    if closing < approach:
+        approach, part = closing, cpart
+    return _Approach(cand, count, G, A, P, approach, part)
+
+
+def _with_reach(
+    appr: _Approach,
+    start: np.ndarray,
+    obstacles: np.ndarray,
+    top: float,
+    up: np.ndarray,
+    p: ClearApproachParams,
+) -> ClearApproach:
+    """The candidate's plan: its approach and the reach to its pre-grasp."""
+    reach = _reach(start, appr.P, obstacles, top, up, p)
+    return ClearApproach(
+        appr.cand.yaw_rad,
+        appr.G,
+        appr.A,
+        appr.P,
+        reach.T_world_above,
+        reach.T_world_rise,
+        min(appr.clearance_m, reach.clearance_m),
+        bool(appr.clearance_m >= p.margin_m and reach.clearance_m >= p.margin_m),
+        appr.order,
+        appr.closest if appr.clearance_m <= reach.clearance_m else reach.closest,
+        appr.cand.raise_m,
+        pitch_rad=appr.cand.pitch_rad,
+    )
 
 
 class _Reach(NamedTuple):

@@ -59,8 +59,14 @@ root:
                 hand_pregrasp_key: /hand/nominal/pregrasp_pose
             # the reach around the boxes: the smallest turn of the approach about the can's axis
             # whose path (up, across above everything, down to the pre-grasp, in to the grasp)
-            # keeps the hand and wrist 2 cm from every point of the other objects
-            - clear_approach: {name: reach_plan, arm: arm}
+            # keeps the hand and wrist 2 cm from every point of the other objects, and which the
+            # arm's controller gets through (a kinematic roll-out: at -35..-40 deg the Panda
+            # ended at a singularity, 7-24 mm short); when no level approach is clear, the
+            # approach tilted down 15-45 deg over a box in front of the can (seeds 33, 35, 71, 81)
+            - clear_approach:
+                name: reach_plan
+                arm: arm
+                planner: {max_pitch_rad: 0.79}
             - move_to_pose:
                 {name: rise, arm: arm, target_key: /hand/rise_pose, timeout_s: 5.0}
             - move_to_pose:

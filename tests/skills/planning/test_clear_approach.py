@@ -1,4 +1,5 @@
-"""Clear-approach planner: box distances, the smallest clear turn, raises, vias, fallbacks."""
+"""Clear-approach planner: box distances, the smallest clear turn, raises, tilts, vias, fallbacks,
+the arm's reach check."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import pytest
 from ambidex.errors import SkillError
 from skills.control.hand_grasp import wrap_grasp
 from skills.planning.clear_approach import (
+    ClearApproach,
     ClearApproachParams,
     box_distance,
     forearm_clearance,
@@ -151,3 +153,53 @@ def test_the_forearm_is_a_segment_from_the_wrist_towards_the_shoulder() -> None:
     # beyond the segment's end the distance is to its end point
     far = (wrist + 0.5 * towards)[None]
     assert forearm_clearance([g.T_world_grasp], far, p) == pytest.approx(0.2 - 0.06)
+
+
+def test_a_box_right_in_front_tilts_the_approach_down_over_it() -> None:
+    # a 6 x 6 x 12 cm box 15 cm straight in front of the can (seeds 33, 35, 71, 81): no level
+    # turn or raise clears it (the hand and wrist span 45 cm across the approach), an approach
+    # tilted down 45 deg about the fingers' axis passes over it
+    box = box_points((0.45, 0.0, 0.36), (0.03, 0.03, 0.06))
+    level = plan(box)
+    assert not level.clear and level.pitch_rad == 0.0
+    p = plan(box, max_pitch_rad=0.79)
+    assert p.clear and p.pitch_rad == pytest.approx(np.deg2rad(45.0), abs=1e-3)
+    z = p.T_world_grasp[:3, 2]
+    assert z[2] == pytest.approx(-np.sin(np.deg2rad(45.0)), abs=1e-3)  # coming down
+    # still a wrap: the fingers across the can's axis, the grasp origin on the axis
+    assert abs(p.T_world_grasp[:3, 0] @ AXIS) < 1e-9
+    assert np.linalg.norm(p.T_world_grasp[:2, 3] - CAN[:2]) < 1e-9
+    # the pre-grasp backs off along the tilted approach: up and away from the box
+    assert p.T_world_pregrasp[2, 3] == pytest.approx(
+        p.T_world_grasp[2, 3] + 0.1 * np.sin(np.pi / 4)
+    )
+
+
+def test_a_candidate_the_arm_cannot_reach_is_passed_over() -> None:
+    # no obstacles: every candidate is clear; the arm's check refuses the untuned one
+    seen: list[float] = []
+
+    def reachable(c: ClearApproach) -> bool:
+        seen.append(c.yaw_rad)
+        return c.yaw_rad != 0.0
+
+    g = wrap_grasp(RANKED, CAN, AXIS, ROBOT, 0.10, 0.05, approach="robot")
+    args = (START, g.T_world_grasp, g.T_world_approach, g.T_world_pregrasp, CAN, AXIS)
+    p = plan_clear_approach(*args, np.zeros((0, 3)), None, 0.23, None, reachable)
+    assert p.clear and p.reachable and p.yaw_rad == pytest.approx(np.deg2rad(5.0), abs=1e-3)
+    assert p.reach_checks == 2 and seen[0] == 0.0
+    # none reachable: the cheapest clear one, said to be unreachable
+    p = plan_clear_approach(*args, np.zeros((0, 3)), None, 0.23, None, lambda c: False)
+    assert p.clear and not p.reachable and p.yaw_rad == 0.0 and p.reach_checks == 51
+
+
+def test_when_nothing_is_clear_the_clearest_reachable_candidate_is_taken() -> None:
+    boxes = ring(0.08)
+    few = ClearApproachParams(max_yaw_rad=0.2)  # turns of 0, +-5, +-10 deg: 15 candidates
+    clearest = plan(boxes, max_yaw_rad=0.2)
+    g = wrap_grasp(RANKED, CAN, AXIS, ROBOT, 0.10, 0.05, approach="robot")
+    args = (START, g.T_world_grasp, g.T_world_approach, g.T_world_pregrasp, CAN, AXIS, boxes)
+    refused = (clearest.yaw_rad, clearest.raise_m)
+    p = plan_clear_approach(*args, few, 0.23, None, lambda c: (c.yaw_rad, c.raise_m) != refused)
+    assert not p.clear and p.reachable and (p.yaw_rad, p.raise_m) != refused
+    assert p.clearance_m <= clearest.clearance_m and p.reach_checks == 2
