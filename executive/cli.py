@@ -280,6 +280,12 @@ def _run(args: argparse.Namespace) -> int:
     tree = load_tree(args.tree, args.overrides)
     scene_options = _scene_options(args)
     options = _run_options(args, tree, scene_options)
+    if not options.realtime:
+        # on the simulated clock only CPU time counts: the software renderer's (osmesa /
+        # llvmpipe) rasteriser threads cost 22 instead of 14.5 CPU-ms per 640 x 480 frame for
+        # bit-identical images, and a sweep already runs one trial per core. Read when the
+        # first GL context is made (the first capture); a user's value wins.
+        os.environ.setdefault("LP_NUM_THREADS", "0")
     sources = _timeline_sources(args, tree)
     if args.summary_json is not None:
         _check_writable(args.summary_json, "--summary-json")
