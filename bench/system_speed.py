@@ -15,11 +15,8 @@ that start-up is what a sweep's trial pays:
   imports, tree load, world build, every node's setup);
 - ``cpu_s``: CPU seconds of the process during the tick loop (every thread: the job workers
   count too), ``wall_s`` its wall time;
-- ``realtime_factor_cpu``: simulated seconds / ``cpu_s`` (real time on one core);
-- ``children_cpu_s``: CPU seconds of the child processes the run started and waited for (the
-  world's camera render process: its spawn and imports as well as every image), and
-  ``realtime_factor_cpu_all``: simulated seconds / (``cpu_s`` + ``children_cpu_s``), what a
-  sweep's trial costs its core.
+- ``realtime_factor_cpu``: simulated seconds / ``cpu_s`` (real time on one core). The cameras
+  render in the process's own threads (the default render mode), so their CPU is in ``cpu_s``.
 
 CPU time, not wall time, because the machine this runs on is shared: wall time measures the
 load, CPU time the work. ``--baseline DIR`` runs every system also on the code in DIR (a
@@ -38,7 +35,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -128,10 +124,6 @@ def child(system: str, out: Path, profile: Path | None) -> None:
         profiler.disable()
         profiler.dump_stats(str(profile))
     cpu_s = marks["loop_end_cpu_s"] - marks["startup_cpu_s"]
-    # the world's render child (drivers/mujoco/render_process.py) has exited and been waited
-    # for once cli.main returns: its whole life (spawn, imports, every image) is counted here
-    children = resource.getrusage(resource.RUSAGE_CHILDREN)
-    children_cpu_s = children.ru_utime + children.ru_stime
     sim_s = float(result["sim_time_s"])
     figures = {
         "exit_code": code,
@@ -139,8 +131,6 @@ def child(system: str, out: Path, profile: Path | None) -> None:
         "sim_s": round(sim_s, 3),
         "cpu_s": round(cpu_s, 3),
         "realtime_factor_cpu": round(sim_s / cpu_s, 2),
-        "children_cpu_s": round(children_cpu_s, 3),
-        "realtime_factor_cpu_all": round(sim_s / (cpu_s + children_cpu_s), 2),
         "wall_s": round(marks["wall1"] - marks["wall0"], 3),
         "startup_cpu_s": round(marks["startup_cpu_s"], 3),
     }

@@ -94,8 +94,10 @@ def _serve(conn: multiprocessing.connection.Connection) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops us (close, pipe closed)
     # osmesa's llvmpipe rasterises in helper threads by default (one per core): on this
     # machine kind a 640 x 480 frame then costs 22 CPU-ms instead of 14.5 with the rasteriser in
-    # the calling thread, for bit-identical images; a sweep runs one trial per core, so the
-    # threads buy no wall time there. Read when the first GL context is made; a user's value wins.
+    # the calling thread, for bit-identical images, and the helpers compete for the cores with
+    # the served world's servo loop (this child serves `ambidex serve`'s cameras; in-process
+    # runs render in threads, see executive/cli.py). Read when the first GL context is made; a
+    # user's value wins.
     os.environ.setdefault("LP_NUM_THREADS", "0")
     from drivers.mujoco.camera import ThreadRenderers, draw_snapshot
 

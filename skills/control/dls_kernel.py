@@ -214,7 +214,12 @@ def quaternion_wxyz(
 @njit(cache=True)
 def _solve_spd(A: np.ndarray, b: np.ndarray) -> bool:
     """Solve ``A x = b`` for SPD ``A`` (lower triangle read) by Cholesky, ``x`` into ``b``.
-    False (``b`` partly written) when ``A`` is not positive definite."""
+    False (``b`` partly written) when ``A`` is not positive definite.
+
+    ``skills.control.hybrid_kernel._cholesky_solve`` is its twin (upper triangle, matrix
+    right-hand side), kept in each kernel's own file on purpose: numba's ``cache=True`` does not
+    notice a change in a jitted function imported from another file (the caller's cached machine
+    code keeps the old callee), so each cached kernel calls only functions of its own file."""
     n = A.shape[0]
     L = np.zeros((n, n))
     for j in range(n):

@@ -96,7 +96,8 @@ def momentum_update(
 @njit(cache=True)
 def _cholesky_solve(A: np.ndarray, B: np.ndarray) -> bool:
     """Solve ``A X = B`` for SPD ``A`` by Cholesky, X into B (A's upper triangle is read).
-    False (B partly written) when ``A`` is not positive definite."""
+    False (B partly written) when ``A`` is not positive definite. Twin of
+    ``skills.control.dls_kernel._solve_spd``, on purpose: see there."""
     n = A.shape[0]
     L = np.zeros((n, n))
     for j in range(n):
