@@ -58,6 +58,7 @@ from executive.blackboard_log import BlackboardLog, BlackboardWrite
 from executive.bus import Delivery, EventBus
 from executive.clock import TIME_TOLERANCE_S, SimClock, TickClock, WallClock
 from executive.driver_guard import DriverGuard, DriverLoss, world_liveness
+from executive.frozen_heap import frozen_heap
 from executive.jobs import JobService
 from executive.metrics import RunMetrics, SignalSample
 from executive.nodetable import node_table
@@ -346,7 +347,8 @@ class Runner:
             self.setup()
             if stop_on_sigint:  # from now on Ctrl-C halts between ticks instead of raising
                 signal.signal(signal.SIGINT, self._on_sigint)
-            outcome = self._loop(stats)
+            with frozen_heap():  # no full collection over the loaded modules mid-run
+                outcome = self._loop(stats)
         except KeyboardInterrupt:  # Ctrl-C during setup (or before the handler above was set)
             outcome = Outcome.INTERRUPTED
         except BaseException as e:

@@ -56,6 +56,7 @@ def run_serve(args: argparse.Namespace) -> int:
     from drivers.zenoh.link import DEFAULT_ENDPOINT, open_link
     from drivers.zenoh.world_server import WorldServer
     from executive.diagnostics import Problems
+    from executive.frozen_heap import frozen_heap
     from executive.parameters import parse_set
 
     logging.basicConfig(level=logging.INFO, format="%(name)s: %(levelname)s: %(message)s")
@@ -66,8 +67,10 @@ def run_serve(args: argparse.Namespace) -> int:
         k: v for k, (v, _) in parse_set(args.scene_option, problems, "--scene-option").items()
     }
     problems.raise_if_any()
-    if args.protocol == "robotraconteur":
-        options.setdefault("render", "process")  # a render thread would stall the physics
+    if args.protocol == "robotraconteur" or args.realtime:
+        # a render thread holds the GIL while osmesa draws (5-12 ms a frame): it would stall
+        # the free-running physics (lock-step zenoh renders between steps: a thread is cheaper)
+        options.setdefault("render", "process")
     try:
         world = build_world(args.scene, args.seed, options)
     except ConfigError:
@@ -101,7 +104,7 @@ def run_serve(args: argparse.Namespace) -> int:
             realtime=args.realtime,
             state_every=args.state_every,
         )
-        with server:
+        with server, frozen_heap():  # no full collection over the world's modules mid-serve
             print(
                 f"serving world {name} (scene {args.scene}, seed {args.seed}, "
                 f"{'real time' if args.realtime else 'lock-step'}) on {', '.join(listen)}",

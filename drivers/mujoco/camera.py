@@ -380,6 +380,18 @@ class MujocoCamera:
             ),
         )
 
+    def warm(self) -> None:
+        """Draw the current state once and discard it, on the calling thread: builds that
+        thread's (or the render process's) renderer for this image size, so the first real
+        capture does not. Draws nothing from the camera's noise generators (images after it are
+        the ones they would have been)."""
+        m, d = self._pool.model, self._data
+        w, h = self._intr.width_px, self._intr.height_px
+        self._pool.draw(
+            self._cam, w, h, True, d.qpos.copy(), d.mocap_pos.copy(), d.mocap_quat.copy(),
+            m.geom_rgba.copy(),
+        )  # fmt: skip
+
     def capture(self, depth: bool = True) -> RGBDFrame:
         """Render one frame now (black with zero depth while the camera has dropped out)."""
         return self.snapshot(depth).render()

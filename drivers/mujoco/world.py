@@ -297,6 +297,14 @@ class MujocoWorld(NoOperatorStreams):
         T[:3, 3] = self.data.xpos[bid]
         return T
 
+    def warm_cameras(self) -> None:
+        """Draw every camera once, discarded, on the calling thread (``MujocoCamera.warm``): the
+        GL contexts (or the render process) exist before the first capture. A served real-time
+        world calls it on its render thread before serving, because building them on the first
+        capture held the GIL, and so the servo loop, for up to 270 ms."""
+        for camera in self._robot.cameras.values():
+            camera.warm()  # type: ignore[attr-defined]
+
     def close(self) -> None:
         """Deactivate the servo manager (the drive holds) and release the renderers."""
         self.manager.deactivate()

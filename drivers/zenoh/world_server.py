@@ -232,6 +232,15 @@ class WorldServer:
         self._declared.extend(self._state_pubs.values())
         self._declared.append(s.liveliness().declare_token(keys.world_alive(w)))
         if self.realtime:
+            # GL contexts (or the render process) before serving, on the thread that renders:
+            # built on the first capture they held the GIL, and the servo loop, for 270 ms
+            cpu0, wall0 = time.process_time(), time.perf_counter()
+            self._render.submit(self.world.warm_cameras).result()
+            log.info(
+                "world %s: %d camera(s) warmed in %.0f ms (%.0f ms of CPU)", w,
+                len(self.world.robot.cameras), (time.perf_counter() - wall0) * 1e3,
+                (time.process_time() - cpu0) * 1e3,
+            )  # fmt: skip
             self._thread = threading.Thread(target=self._free_run, name="world-realtime")
             self._thread.start()
         log.info("world %s serving scene %s (seed %d)", w, self.scene, self.seed)

@@ -116,6 +116,27 @@ def test_the_process_starts_on_the_first_capture_and_stops_with_the_world() -> N
         w.robot.cameras["left_wrist"].capture()
 
 
+def test_warming_the_cameras_starts_the_process_and_leaves_the_images_unchanged() -> None:
+    """``warm_cameras`` (a served real-time world, before serving) builds the child and its
+    renderers; it draws nothing from the cameras' noise, so every later frame is the one an
+    unwarmed world gives (arm_hand's wrist camera has a depth error model)."""
+    noisy = {"faults": {"noise": {"depth_std_m": 0.002}}}
+    with _world("arm_hand", **noisy) as warmed, _world("arm_hand", **noisy) as cold:
+        process = warmed.renderers.process
+        assert process is not None and process.pid is None
+        warmed.warm_cameras()
+        assert process.pid is not None and _alive(process.pid)
+        for _ in range(2):
+            for name in warmed.robot.cameras:
+                a = warmed.robot.cameras[name].capture(depth=True)
+                b = cold.robot.cameras[name].capture(depth=True)
+                assert np.array_equal(a.rgb, b.rgb)
+                assert a.depth_m is not None and b.depth_m is not None
+                assert np.array_equal(a.depth_m, b.depth_m)
+            warmed.advance(0.02)
+            cold.advance(0.02)
+
+
 def test_no_render_process_outlives_a_world_left_by_an_exception() -> None:
     pid = None
     with pytest.raises(RuntimeError, match="boom"), _world() as w:

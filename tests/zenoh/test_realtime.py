@@ -133,7 +133,11 @@ def test_system_a_runs_in_real_time_over_zenoh(tmp_path: Path) -> None:
     assert all(cpu_ms < 50.0 for cpu_ms in costs.values()), costs
     assert any(line.startswith("ambidex.zenoh.world: INFO: world rta: servo loop") for line in
                served.lines), "the world did not report its servo stalls"  # fmt: skip
-    assert "watchdog holds" not in ticks, "the executive was too slow for deadman_s (load?)"
+    # the first capture built GL contexts on the world's render thread, holding the GIL, and
+    # so the servo loop, for ~270 ms: the executive's step waited, its keep-alives stopped and
+    # the next open was refused ("the servo manager is held"); a real-time world warms them
+    assert any("camera(s) warmed" in line for line in served.lines), served.lines
+    assert "no keep-alive" not in ticks, "the executive was too slow for deadman_s (load?)"
     assert summary["outcome"] == "max_time", summary
 
 
