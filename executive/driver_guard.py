@@ -2,13 +2,22 @@
 
 A remote world (``drivers/zenoh``) says whether its process still lives through its
 ``liveness`` attribute (a ``Liveness``: the zenoh liveliness token of the world process,
-withdrawn ~2 ms after the process dies and one lease after it stops answering). The runner
-builds a ``DriverGuard`` for every world that has one, so no tree can forget it, and checks it
-once per tick before the sources are polled::
+withdrawn under a millisecond after the process has ended, and one lease after it stops
+answering; ``drivers/zenoh/liveliness.py`` says why a SIGKILLed world takes the kernel tens
+of milliseconds to end). The runner builds a ``DriverGuard`` for every world that has one, so
+no tree can forget it, and asks it once per tick before the sources are polled::
 
     loss = guard.check(k, t)           # None while the world lives; the loss once, then None
-    if loss: bus.publish_event(loss.event())     # /events/last/driver_lost for fallbacks
-             guard.fail_running(nodes)           # their next tick is FAILURE
+    if loss: guard.fail_running(nodes)           # their next tick is FAILURE
+             bus.publish_event(loss.event())     # /events/last/driver_lost for fallbacks
+
+``check`` only reads what the watcher's callback stored, so it costs nothing and nothing is
+polled on a timer: a lost world is seen at the first tick that starts after its token went.
+Where the loop waits on the world (a lock-step step, an acknowledged command) the wait itself
+ends on the loss: zenoh ends a query whose peer went, a command's wait is woken by the token's
+change, and a keep-alive or step that fails asks ``confirm``, which waits for the token (up to
+the runner's ``LOST_GRACE_S``) since the failed call can beat its withdrawal by a fraction of a
+millisecond. ``bench/zenoh_liveliness.py`` measures each span.
 
 What it does to the tree, with py_trees' own semantics: every leaf that is RUNNING when the
 loss is seen returns FAILURE on its next tick, with ``feedback_message`` naming the lost world,

@@ -1,10 +1,15 @@
 """Liveliness over zenoh: a process's token and a watcher that says when a peer's token is gone.
 
 Every ambidex process declares a liveliness token (``keys.world_alive``, ``keys.executive_alive``,
-``keys.operator_alive``); zenoh withdraws it when the session closes, when the process dies
-(its transport breaks: ~2 ms after SIGKILL on loopback) or when the peer stops answering for a
-lease (a SIGSTOPped process). ``LivelinessWatcher`` subscribes to one peer's token with history,
-so a token declared before the watcher is seen, and records the transitions::
+``keys.operator_alive``); zenoh withdraws it when the session closes, when the process has
+ended (its sockets close and the transport breaks: the watcher's callback runs 0.2-0.5 ms
+later on loopback) or when the peer stops answering for a lease (a SIGSTOPped process).
+A SIGKILLed process ends only once the kernel has freed its memory, which it does before it
+closes the sockets: ~1-3 ms for a small process, 40-60 CPU-ms for a served dual_panda world
+(~400 MB resident), 60-140 ms of wall time at load 3-10 on 2 cores and up to 535 ms at 12
+(``bench/zenoh_liveliness.py``, ``exit_ms``). Nothing can see the death earlier.
+``LivelinessWatcher`` subscribes to one peer's token with history, so a token declared before
+the watcher is seen, and records the transitions::
 
     with session_of(...) as session, LivelinessWatcher(session, keys.world_alive("a")) as w:
         w.wait_alive(timeout_s=5.0)        # the world process is up
@@ -27,7 +32,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from types import TracebackType
-from typing import Self
+from typing import Protocol, Self
 
 import zenoh
 
@@ -65,27 +70,22 @@ def has_subscribers(publisher: zenoh.Publisher) -> bool:
     return bool(getattr(status, "matching", status))
 
 
-class LivelinessToken:
-    """This process's liveliness token on ``key`` (context manager; undeclared on exit).
+class _Undeclarable(Protocol):
+    def undeclare(self) -> None: ...
 
-    Args:
-        session: an open zenoh session (its lifetime bounds the token's).
-        key: the token's key expression, from ``drivers.zenoh.keys``.
-    """
 
-    def __init__(self, session: zenoh.Session, key: str) -> None:
-        self.key = key
-        try:
-            self._token = session.liveliness().declare_token(key)
-        except zenoh.ZError as e:
-            raise DriverError(f"cannot declare the liveliness token '{key}': {e}") from e
+class _Declared:
+    """A zenoh declaration this process holds (context manager; undeclared on exit)."""
+
+    def __init__(self, declared: _Undeclarable) -> None:
+        self._declared = declared
         self._closed = False
 
     def close(self) -> None:
-        """Withdraw the token (idempotent)."""
+        """Undeclare it: a token is withdrawn, a watcher stops watching (idempotent)."""
         if not self._closed:
             self._closed = True
-            self._token.undeclare()
+            self._declared.undeclare()
 
     def __enter__(self) -> Self:
         return self
@@ -97,6 +97,23 @@ class LivelinessToken:
         tb: TracebackType | None,
     ) -> None:
         self.close()
+
+
+class LivelinessToken(_Declared):
+    """This process's liveliness token on ``key`` (context manager; withdrawn on exit).
+
+    Args:
+        session: an open zenoh session (its lifetime bounds the token's).
+        key: the token's key expression, from ``drivers.zenoh.keys``.
+    """
+
+    def __init__(self, session: zenoh.Session, key: str) -> None:
+        self.key = key
+        try:
+            token = session.liveliness().declare_token(key)
+        except zenoh.ZError as e:
+            raise DriverError(f"cannot declare the liveliness token '{key}': {e}") from e
+        super().__init__(token)
 
 
 @dataclass(frozen=True)
@@ -114,7 +131,7 @@ class LivenessChange:
     wall_s: float
 
 
-class LivelinessWatcher:
+class LivelinessWatcher(_Declared):
     """Watches one peer's token (context manager; the subscriber is undeclared on exit).
 
     ``lost_since()`` is None until the token has been seen and then withdrawn; a token never
@@ -147,12 +164,10 @@ class LivelinessWatcher:
         self.changes: list[LivenessChange] = []
         """Every transition, oldest first (read under no lock: append-only)."""
         try:
-            self._subscriber = session.liveliness().declare_subscriber(
-                key, self._on_sample, history=True
-            )
+            subscriber = session.liveliness().declare_subscriber(key, self._on_sample, history=True)
         except zenoh.ZError as e:
             raise DriverError(f"cannot watch the liveliness token '{key}': {e}") from e
-        self._closed = False
+        super().__init__(subscriber)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         alive = sample.kind == zenoh.SampleKind.PUT
@@ -202,20 +217,3 @@ class LivelinessWatcher:
         """Block until the token, once seen, is withdrawn (True) or ``timeout_s`` [s] passed."""
         with self._cond:
             return self._cond.wait_for(lambda: self._lost_wall_s is not None, timeout=timeout_s)
-
-    def close(self) -> None:
-        """Stop watching (idempotent)."""
-        if not self._closed:
-            self._closed = True
-            self._subscriber.undeclare()
-
-    def __enter__(self) -> Self:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()

@@ -3,29 +3,23 @@
 from __future__ import annotations
 
 import json
-import os
 import signal
-import socket
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any
 
 import pytest
 import zenoh
 
 from ambidex.errors import DriverError
-from ambidex.events import EventSource
 from drivers.zenoh.liveliness import LEASE_S, LivelinessToken, LivelinessWatcher, apply_lease
-from executive.driver_guard import DRIVER_LOST_EVENT
+from executive.driver_guard import DRIVER_LOST_EVENT, DriverLoss
 from executive.loader import load_tree
 from executive.runner import Outcome, Runner, RunOptions
-
-REPO = Path(__file__).resolve().parents[2]
-START_TIMEOUT_S = 60.0
-"""Bound on ``ambidex serve``'s start [s] (it imports, builds the scene, warms the kinds)."""
+from tests.zenoh.processes import REPO, ExitWatch, free_endpoint, serve, stop, subprocess_env
+from tests.zenoh.watched_world import WatchedWorld
 
 TOKEN_PROCESS = """
 import sys, threading, zenoh, json
@@ -39,13 +33,6 @@ with zenoh.open(apply_lease(config)) as session, LivelinessToken(session, sys.ar
     sys.stdin.readline()
 """
 """A process that declares one token on a listening session until its stdin closes."""
-
-
-def free_endpoint() -> str:
-    """A loopback TCP endpoint on a port that was free a moment ago."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 def client_config(connect: str) -> zenoh.Config:
@@ -75,10 +62,7 @@ def token_process() -> Iterator[Callable[[str], tuple[subprocess.Popen[str], str
 
     yield start
     for proc in started:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGCONT)
-            proc.kill()
-        proc.wait(timeout=10)
+        stop(proc)
 
 
 def test_watcher_sees_a_sigkilled_process_token_go_within_100_ms(
@@ -149,47 +133,21 @@ def test_a_watcher_refuses_a_wildcard_key() -> None:
         LivelinessWatcher(session, "ambidex/*/alive")
 
 
-class _RemoteLikeWorld:
-    """A world whose process liveness is a real zenoh watcher; nothing to advance (no arms)."""
+class _RemoteLikeWorld(WatchedWorld):
+    """A watched world whose step, once the world is gone, fails (lock-step: the step query
+    finds no world) or is taken as a put (a free-running world)."""
 
     def __init__(self, liveness: LivelinessWatcher, fails_when_lost: bool) -> None:
-        self.liveness = liveness
+        super().__init__(liveness)
         self.fails_when_lost = fails_when_lost
-        self.advanced_s = 0.0
         self.advanced_after_loss_s = 0.0
-        self.closed = False
-
-    name = "w"
-    robot: Any = None
-    skeleton = None
-    emg = None
-    ground_truth = None
-
-    @property
-    def event_sources(self) -> Sequence[EventSource]:
-        return ()
-
-    def now_s(self) -> float:
-        return self.advanced_s
 
     def advance(self, duration_s: float) -> None:
         if self.liveness.lost_since() is not None:
             if self.fails_when_lost:  # a lock-step world: the step query finds no world
                 raise DriverError("world 'w' did not answer the step query")
             self.advanced_after_loss_s += duration_s  # a free-running world takes a put
-        self.advanced_s += duration_s
-
-    def keepalive(self) -> None:
-        pass
-
-    def close(self) -> None:
-        self.closed = True
-
-    def __enter__(self) -> _RemoteLikeWorld:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+        super().advance(duration_s)
 
 
 GUARDED_TREE = """
@@ -305,7 +263,7 @@ def test_a_sigkilled_executive_leaves_the_squeezed_box_held_by_the_world_watchdo
                      "--max-time", "60", "--record", str(tmp_path / "run"),
                      "--no-plots", "-q"],
                     cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                    env={**os.environ, "MUJOCO_GL": "osmesa", "PYOPENGL_PLATFORM": "osmesa"},
+                    env=subprocess_env(),
                 )  # fmt: skip
 
                 def box_z() -> float:
@@ -362,35 +320,6 @@ root:
 """
 
 
-def _serve_world(scene: str, name: str) -> tuple[subprocess.Popen[str], str]:
-    """``ambidex serve SCENE --name NAME`` on a free loopback port, once it serves."""
-    import threading
-
-    endpoint = free_endpoint()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "executive.cli", "serve", scene, "--name", name,
-         "--listen", endpoint],
-        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-        env={**os.environ, "MUJOCO_GL": "osmesa", "PYOPENGL_PLATFORM": "osmesa"},
-    )  # fmt: skip
-    ready = threading.Event()
-
-    def pump() -> None:
-        assert proc.stdout is not None
-        for line in proc.stdout:
-            if line.startswith("serving world"):
-                ready.set()
-        ready.set()
-
-    threading.Thread(target=pump, daemon=True).start()
-    # bound on the start: imports, the scene, the controller kinds (10-30 s on 2 loaded cores)
-    if not ready.wait(START_TIMEOUT_S) or proc.poll() is not None:
-        proc.kill()
-        proc.wait(timeout=10)
-        raise RuntimeError(f"ambidex serve {scene} did not start")
-    return proc, endpoint
-
-
 SERVED_TREE = """
 root:
   selector:
@@ -408,33 +337,70 @@ root:
 def test_a_tree_on_a_served_world_falls_back_when_the_world_process_dies_or_freezes(
     tmp_path: Path, sig: signal.Signals, bound_ms: float
 ) -> None:
+    """The guard sees the loss within ``bound_ms`` and the running leaf fails on the first tick
+    that starts after the world's token went.
+
+    SIGKILL counts from the end of the world process, not from the signal: the kernel frees a
+    killed process's memory before it closes its sockets (40-60 CPU-ms for a served dual_panda
+    world of ~400 MB), so nothing of the death can reach another process before it has ended,
+    and on 2 loaded cores that took 60-535 ms of wall time (``bench/zenoh_liveliness.py``
+    prints both spans). SIGSTOP counts from the signal: the world's lease bounds it.
+    """
     from executive.serve_cli import connect_remote
 
-    proc, endpoint = _serve_world("dual_panda", "w")
+    served = serve("dual_panda", 1, "w")
+    watch: ExitWatch | None = None
     try:
+        watch = ExitWatch(served.process)
         (tmp_path / "t.yaml").write_text(SERVED_TREE, encoding="utf-8")
-        world = connect_remote("zenoh:w", [endpoint], None)
+        world = connect_remote("zenoh:w", [served.endpoint], None)
         runner = Runner(load_tree(tmp_path / "t.yaml"), world, (), RunOptions(max_time_s=600.0))
         sent: list[float] = []
+        started: list[float] = []  # monotonic s at which each tick began (its guard check)
+        statuses: list[str] = []  # the task's status after each tick
+        guard = runner.guard
+        assert guard is not None
+        check = guard.check
+
+        def stamped_check(tick: int, t_s: float) -> DriverLoss | None:
+            started.append(time.monotonic())
+            return check(tick, t_s)
+
+        guard.check = stamped_check  # type: ignore[method-assign]
 
         def signal_world_at_tick_30(r: Runner) -> None:
+            statuses.append(next(n for n in r.nodes if n.name == "task").status.name)
             if r.tick_index == 30:
-                sent.append(time.monotonic())
-                proc.send_signal(sig)
-            elif r.guard is not None and r.guard.lost and proc.poll() is None:
-                proc.kill()  # else zenoh's close waits ~10 s on the frozen world's socket
+                sent.append(watch.signal(sig))
+            elif r.guard is not None and r.guard.lost and sig is signal.SIGSTOP:
+                watch.kill()  # else zenoh's close waits ~10 s on the frozen world's socket
 
         runner.on_tick = signal_world_at_tick_30
         result = runner.run()
     finally:
-        proc.send_signal(signal.SIGCONT)
-        proc.kill()
-        proc.wait(timeout=10)
+        if watch is not None:
+            watch.reap()
+        served.background.stop()
     assert result.outcome is Outcome.SUCCESS  # the fallback took over
     loss = runner.guard.loss if runner.guard is not None else None
     assert loss is not None and loss.failed == ("/task_or_fallback/task",)
-    assert (loss.seen_s - sent[0]) * 1000.0 < bound_ms
     assert result.extra["driver_lost"]["world"] == "w"
+    token_lost_s = loss.seen_s - loss.detect_ms / 1000.0
+    spans = {  # [ms] from the signal, for the failure message
+        "exit": (watch.exited_s - sent[0]) * 1000.0 if watch.exited_s is not None else None,
+        "exit_cpu": watch.exit_cpu_ms(),
+        "token": (token_lost_s - sent[0]) * 1000.0,
+        "guard": (loss.seen_s - sent[0]) * 1000.0,
+    }
+    if sig is signal.SIGKILL:
+        assert watch.exited_s is not None, "the killed world never ended"
+        start_s = watch.exited_s
+    else:
+        start_s = sent[0]
+    assert (loss.seen_s - start_s) * 1000.0 < bound_ms, spans
+    after = next(k for k, start in enumerate(started) if start > token_lost_s)
+    assert statuses[after] == "FAILURE", (after, statuses[after - 2 : after + 1], spans)
+    assert set(statuses[:31]) == {"RUNNING"}  # up to the signal
 
 
 def test_a_sigstopped_executive_is_held_by_a_realtime_world_within_deadman_s_and_resumes(
@@ -465,7 +431,7 @@ def test_a_sigstopped_executive_is_held_by_a_realtime_world_within_deadman_s_and
                      "--world", "zenoh:b", "--connect", endpoint, "--realtime",
                      "--max-time", "120", "--record", str(tmp_path / "run"), "--no-plots"],
                     cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                    env={**os.environ, "MUJOCO_GL": "osmesa", "PYOPENGL_PLATFORM": "osmesa"},
+                    env=subprocess_env(),
                 )  # fmt: skip
                 assert executive.stdout is not None
                 first = executive.stdout.readline()  # "running ..." after its first tick

@@ -27,17 +27,20 @@ import zenoh
 from ambidex.errors import ConfigError
 from drivers.operator.emg_operator_model import ClosedLoopEmgOperator
 from drivers.zenoh import keys
-from drivers.zenoh.certificates import make_certificates
 from drivers.zenoh.security import config_for
 from executive.cli import main as ambidex
 from executive.operator_publish_cli import build_sources, watch_worlds
-from tests.zenoh.test_remote_world import free_port, serve, stop
-from tests.zenoh.test_three_process import START_TIMEOUT_S, Background
+from tests.zenoh.processes import (
+    REPO,
+    START_TIMEOUT_S,
+    operator_process,
+    secured_world,
+    serve,
+)
 
 # lock-step runs: deterministic whatever the load, so they run on the xdist workers
 pytestmark = pytest.mark.untimed
 
-REPO = Path(__file__).resolve().parents[2]
 TREE = "trees/system_c/emg_grasp.yaml"
 TIMELINE = "trees/system_c/operator_emg_closed_loop.yaml"
 SEED = 0
@@ -93,7 +96,7 @@ def test_the_closed_loop_operator_in_the_executive_watches_a_served_world(
             "--world", "zenoh:c", "--connect", served.endpoint,
         )  # fmt: skip
     finally:
-        stop(served.process)
+        served.background.stop()
     assert code == 1
     assert_recorded_alike(in_process, tmp_path / "remote")
 
@@ -101,22 +104,15 @@ def test_the_closed_loop_operator_in_the_executive_watches_a_served_world(
 def test_the_closed_loop_operator_as_its_own_process_reads_only_the_world_s_truth(
     in_process: Path, tmp_path: Path
 ) -> None:
-    certs = tmp_path / "certs"
-    make_certificates(certs, operators=["demo"])
-    endpoint = f"tcp/127.0.0.1:{free_port()}"  # tls/ with --security
-    world = Background(
-        "serve", "arm_hand", "--seed", str(SEED), "--name", "c", "--listen", endpoint,
-        "--security", str(certs),
-    )  # fmt: skip
-    operator: Background | None = None
-    try:
-        world.wait_for_line("serving world c", START_TIMEOUT_S)
-        operator = Background(
-            "operator", "timeline", str(REPO / TIMELINE), "--publish", "demo", "--world", "c",
-            "--seed", str(SEED), "--connect", endpoint, "--security", str(certs),
+    with (
+        secured_world(tmp_path / "certs", "arm_hand", "c", SEED) as world,
+        operator_process(
+            "timeline", str(REPO / TIMELINE), "--publish", "demo", "--world", "c",
+            "--seed", str(SEED), "--connect", world.endpoint, "--security", str(world.certs),
             "--wait-executive", str(START_TIMEOUT_S), "--unpaced",
-        )  # fmt: skip
-        operator.wait_for_line("operator 'demo': ready", START_TIMEOUT_S)
+        ) as operator,
+    ):  # fmt: skip
+        endpoint, certs = world.endpoint, world.certs
         with zenoh.open(
             config_for("operator", certs, connect=[endpoint], mode="client",
                        identity="operator-demo")
@@ -131,10 +127,6 @@ def test_the_closed_loop_operator_as_its_own_process_reads_only_the_world_s_trut
         )  # fmt: skip
         # unpaced, it ends when the run that listened to it ends (the world steps no more)
         assert operator.wait(START_TIMEOUT_S) == 0, operator.lines[-20:]
-    finally:
-        if operator is not None:
-            operator.stop()
-        world.stop()
     assert code == 1
     ended = [line for line in operator.lines if line.endswith("; done")]
     assert ended and "the run listening to operator 'demo' ended" in ended[0], operator.lines[-5:]

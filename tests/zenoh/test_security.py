@@ -8,8 +8,6 @@ credential. Every process is stopped in a ``finally``; every wait has a timeout.
 from __future__ import annotations
 
 import json
-import os
-import socket
 import subprocess
 import sys
 import threading
@@ -31,6 +29,7 @@ from drivers.zenoh.certificates import (
 )
 from drivers.zenoh.refusals import LinkRefusal, Refusal, RefusalParser
 from drivers.zenoh.security import access_control_for, config_for
+from tests.zenoh.processes import free_port, subprocess_env
 
 HERE = Path(__file__).resolve().parent
 REPO = HERE.parents[1]
@@ -38,21 +37,6 @@ WORLD_SCRIPT = HERE / "security_world.py"
 PROBE_SCRIPT = HERE / "security_probe.py"
 PROCESS_TIMEOUT_S = 15.0
 ARM_QUERIES = ("open", "cmd", "step")
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def _env() -> dict[str, str]:
-    env = dict(os.environ)
-    env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
-    env.pop("RUST_LOG", None)
-    env.setdefault("MUJOCO_GL", "osmesa")
-    env.setdefault("PYOPENGL_PLATFORM", "osmesa")
-    return env
 
 
 class Process:
@@ -68,7 +52,7 @@ class Process:
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
-            env=_env(),
+            env=subprocess_env(pythonpath=True),
             cwd=REPO,
         )
         self._readers = [
@@ -141,7 +125,7 @@ def _run_probe(security_dir: Path, port: int, *flags: str) -> dict[str, Any]:
         ],
         capture_output=True,
         text=True,
-        env=_env(),
+        env=subprocess_env(pythonpath=True),
         cwd=REPO,
         timeout=PROCESS_TIMEOUT_S,
         check=False,
@@ -172,7 +156,7 @@ def world(security_dir: Path) -> Iterator[tuple[Process, int]]:
     process: Process | None = None
     try:
         for _attempt in range(3):
-            port = _free_port()
+            port = free_port()
             process = Process(
                 [str(WORLD_SCRIPT), "--security", str(security_dir), "--port", str(port)]
             )
@@ -568,7 +552,7 @@ def test_an_operator_peer_with_gossip_cannot_reach_the_executive_around_the_worl
             "alice",
             "--gossip",
             "--peer-listen",
-            str(_free_port()),
+            str(free_port()),
             "--marker",
             "rogue-1",
         )
@@ -599,7 +583,7 @@ def test_a_listening_executive_would_be_bypassed_which_is_why_config_for_forbids
     its open/cmd/step queries are routed on to the world over the executive's own link, where
     the ACL sees the executive's name and lets them through."""
     process, port = world
-    direct_port = _free_port()
+    direct_port = free_port()
     executive = _serving_executive(
         security_dir, port, "--peer-listen", str(direct_port), "--listen-as", "world"
     )
@@ -634,7 +618,7 @@ def test_an_executive_certificate_cannot_serve_tls_so_an_operator_cannot_link_to
     """Second line of defence: only the world's certificate carries the server-auth usage, so
     an executive that listens with its own identity takes no links, even without name checks."""
     _process, port = world
-    direct_port = _free_port()
+    direct_port = free_port()
     executive = _serving_executive(security_dir, port, "--peer-listen", str(direct_port))
     try:
         rogue = _run_probe(
@@ -658,7 +642,7 @@ def test_the_real_world_server_refuses_an_operator_and_serves_the_executive(
 ) -> None:
     """``ambidex serve torso_dual_arm --security``: the same ACL on the real keys of the real
     server (arms torso, left, right, both)."""
-    port = _free_port()
+    port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"  # becomes tls/ with --security
     world = Process(
         [
