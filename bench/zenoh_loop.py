@@ -8,9 +8,10 @@ executive. Prints one JSON line per figure:
   world puts the acknowledgement with the fresh status on the session's ``status`` key), until
   ``status()`` reflects it; p50 / p99 [us] over ``--rtt-samples``. ``query_p50_us`` /
   ``query_p99_us``: the same command as a query on the session's ``cmd`` key (the wire before
-  the put), interleaved sample by sample so all paths see the same machine load;
-  ``over_floor_p50`` = p50 / the raw floor's p50 of the same run (the figure to compare across
-  runs on a loaded machine: absolute times there measure the load).
+  the put), interleaved block by block (``PATH_BLOCK`` commands; every command is followed by
+  one ping of each floor) so all paths see the same machine load; ``over_floor_p50`` = p50 /
+  the raw floor's p50 of the same run (the figure to compare across runs on a loaded machine:
+  absolute times there measure the load).
 - ``raw_put_sub_rtt``: the floor, bare zenoh on the same machine in the same run: a put to an
   echo process (``--echo``: a plain session whose subscriber callback puts the payload back), the
   reply seen by a subscriber callback that wakes the waiting thread through a condition (the
@@ -24,14 +25,18 @@ executive. Prints one JSON line per figure:
 - CPU per round trip, to tell Python work from waiting: ``executive_thread_cpu_us`` (this
   thread's CPU per sample of the path: encode, put, decode, the status read),
   ``world_process_cpu_us`` (the world process, all its threads, zenoh's included, per command
-  of either form) and ``echo_process_cpu_us`` (the echo process per ping of either floor: what
-  zenoh and a bare Python callback cost a peer). What the command path spends over its floor in
-  wall time, less what it spends over the floor in CPU on both sides, is waiting (thread wakes,
-  scheduling).
+  of either form; ``put_world_process_cpu_us`` / ``query_world_process_cpu_us`` per command of
+  one form, from the threads' run time read between blocks) and ``echo_process_cpu_us`` (the
+  echo process per ping of either floor: what zenoh and a bare Python callback cost a peer).
+  What the command path spends over its floor in wall time, less what it spends over the floor
+  in CPU on both sides, is waiting (thread wakes, scheduling).
 - ``lockstep_rtf``: system A's task (``trees/system_a/box_task.yaml`` with the demo timeline)
   in-process and over zenoh in lock-step, same seed, same machine, one after the other;
   ``remote_over_local`` = remote real-time factor / local real-time factor (= local wall time
-  / remote wall time for the same simulated time); ``--max-time`` shortens the run.
+  / remote wall time for the same simulated time); ``--max-time`` shortens the run. Per tick:
+  the CPU of the in-process run, of the executive and of the world process (all threads), and
+  ``step_wait_ms_per_tick``, the wall time the runner still waited in ``finish_advance`` for
+  the world's step after the tick's own work (the step runs ahead, ``SteppingAhead``).
 
 The kill figures of the issue (SIGKILL / SIGSTOP detection) are measured by the liveliness
 tests (``tests/zenoh/test_liveliness.py``).
@@ -42,6 +47,7 @@ Usage: ``python bench/zenoh_loop.py [--rtt-samples N] [--max-time S] [--seed N] 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import socket
@@ -121,6 +127,15 @@ class WorldProcess:
         fields = Path(f"/proc/{self.proc.pid}/stat").read_text().rpartition(")")[2].split()
         return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
+    def run_ns(self) -> int:
+        """Time [ns] the process's threads ran on a CPU so far, to the nanosecond (the sum of
+        ``/proc/PID/task/*/schedstat``; ``cpu_s`` counts clock ticks of 10 ms)."""
+        total = 0
+        for task in Path(f"/proc/{self.proc.pid}/task").iterdir():
+            with contextlib.suppress(OSError, IndexError, ValueError):  # a thread that ended
+                total += int((task / "schedstat").read_text().split()[0])
+        return total
+
     def __exit__(self, *exc: object) -> None:
         if self.proc.poll() is None:
             self.proc.terminate()
@@ -131,6 +146,10 @@ class WorldProcess:
                 self.proc.wait(10)
         self._pump.join(10)
 
+
+PATH_BLOCK = 10
+"""Commands per block of one path (put or query; Freeze and Resume alternate within): the
+paths alternate block by block, and the world's run time is read between blocks."""
 
 ECHO_PING, ECHO_PONG = "bench/echo/{mode}/ping", "bench/echo/{mode}/pong"
 """Keys of the floor's echo, per waiting mode (``RawPingPong``)."""
@@ -240,6 +259,7 @@ def command_status_rtt(samples: int, seed: int) -> list[dict[str, object]]:
     query for comparison) and of the raw put/subscriber floor, interleaved."""
     times: dict[str, list[float]] = {"put": [], "query": [], "raw": [], "recv": []}
     cpu = dict.fromkeys(times, 0.0)  # this thread's CPU per path [s] (after the warm-up)
+    world_ns = {"put": 0, "query": 0}  # the world's run time per command path [ns]
     c0 = time.process_time()
     with (
         WorldProcess("dual_panda", seed, "bench_rtt") as wp,
@@ -254,12 +274,18 @@ def command_status_rtt(samples: int, seed: int) -> list[dict[str, object]]:
             cmd_key = keys.session_cmd(wp.name, "left", handle._wire_id)
             world.keepalive()
             world.advance(0.01)
+            run_ns = 0
             for k in range(2 * (samples + 50)):
                 if k == 100:  # after the warm-up: CPU of the world and the echo from here on
                     world_cpu0, echo_cpu0 = wp.cpu_s(), ep.cpu_s()
                 frozen = k % 2 == 0
                 command = Freeze() if frozen else Resume()
-                path = "put" if (k // 2) % 2 == 0 else "query"
+                path = "put" if (k // PATH_BLOCK) % 2 == 0 else "query"
+                if k % PATH_BLOCK == 0:  # the world's run time of the block before, by path
+                    now_ns = wp.run_ns()
+                    if k > 100:
+                        world_ns["query" if path == "put" else "put"] += now_ns - run_ns
+                    run_ns = now_ns
                 c = time.thread_time()
                 t0 = time.perf_counter()
                 if path == "put":
@@ -334,6 +360,8 @@ def command_status_rtt(samples: int, seed: int) -> list[dict[str, object]]:
             "executive_thread_cpu_us": cpu_us("put"),
             "query_executive_thread_cpu_us": cpu_us("query"),
             "world_process_cpu_us": round(world_cpu / n_commands * 1e6, 1),
+            "put_world_process_cpu_us": round(world_ns["put"] / len(times["put"]) / 1e3, 1),
+            "query_world_process_cpu_us": round(world_ns["query"] / len(times["query"]) / 1e3, 1),
             "executive_cpu_s": round(cpu_s, 3),
             "load_1min": load,
         },
@@ -372,6 +400,9 @@ def lockstep_rtf(seed: int, max_time: float | None) -> dict[str, object]:
             Path(tmp) / "remote/ticks.jsonl"
         ).read_bytes()
     lw, rw = float(local["wall_time_s"]), float(remote["wall_time_s"])  # type: ignore[arg-type]
+    ticks = int(remote["ticks"]["ticks"])  # type: ignore[index]
+    ahead: dict[str, Any] = remote.get("steps_ahead") or {}  # type: ignore[assignment]
+    waited = ahead.get("waited_s")  # None: the steps did not run ahead
     return {
         "bench": "zenoh_loop",
         "figure": "lockstep_rtf",
@@ -390,6 +421,13 @@ def lockstep_rtf(seed: int, max_time: float | None) -> dict[str, object]:
             3,
         ),
         "identical_ticks": same,
+        "ticks": ticks,
+        "steps_ahead": int(ahead.get("steps", 0)),
+        # per tick: what each side computes, and what the executive still waits for the world
+        "local_cpu_ms_per_tick": round(1e3 * float(local["cpu_s"]) / ticks, 3),  # type: ignore[arg-type]
+        "executive_cpu_ms_per_tick": round(1e3 * float(remote["cpu_s"]) / ticks, 3),  # type: ignore[arg-type]
+        "world_cpu_ms_per_tick": round(1e3 * world_cpu / ticks, 3),
+        "step_wait_ms_per_tick": None if waited is None else round(1e3 * waited / ticks, 3),
         "world": world_line.partition(" stopped after ")[2],
         "load_1min": round(os.getloadavg()[0], 2),
     }

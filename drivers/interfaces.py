@@ -325,6 +325,19 @@ class FrameSnapshot(Protocol):
         """The frame of the snapshot (on the calling thread; the state at the snapshot)."""
 
 
+PixelRegion = tuple[int, int, int, int]
+"""A rectangle of an image, (u0, v0, u1, v1) [px]: columns u0:u1, rows v0:v1 (ends excluded)."""
+
+
+@runtime_checkable
+class RegionSnapshot(Protocol):
+    """A snapshot that can draw only a rectangle of its colour image (a region of interest),
+    which costs a software renderer about the region's share of the frame (MuJoCo cameras)."""
+
+    def render_region(self, region_px: PixelRegion) -> RGBDFrame:
+        """The colour frame with only ``region_px`` drawn, 0 elsewhere (no depth)."""
+
+
 class Camera(Protocol):
     """A fixed or arm-mounted RGB(-D) camera."""
 
@@ -470,6 +483,38 @@ class World(Protocol):
 
     def __exit__(self, *exc: object) -> None:
         """Close the world."""
+
+
+@runtime_checkable
+class SteppingAhead(Protocol):
+    """A world that advances in another process and can step while the executive works on.
+
+    ``begin_advance(d)`` starts what ``advance(d)`` does (with the pending keep-alive and
+    setpoints) and returns at once; ``finish_advance()`` waits for it and takes the new state.
+    In between, reads (arm states, statuses, ground truth, ``now_s``) still see the state
+    before the advance, and any request to the world first finishes the pending step, so the
+    world sees every message in the order of ``keepalive(); advance(d)``. The runner overlaps
+    the step with a tick's recording and job waits (``executive/runner.py``). In-process worlds
+    do not implement it (their ``advance`` runs on the tick's thread).
+    """
+
+    @property
+    def steps_ahead(self) -> bool:
+        """Whether ``begin_advance`` may be used now (a lock-step world; real time: False)."""
+
+    def begin_advance(self, duration_s: float) -> None:
+        """Start advancing by ``duration_s`` [s] (whole servo periods) without waiting.
+
+        Raises:
+            DriverError: negative duration, a step already pending, or the world is lost.
+        """
+
+    def finish_advance(self) -> None:
+        """Wait for the step ``begin_advance`` started and take its state (no-op if none).
+
+        Raises:
+            DriverError: the world's refusal or no reply (``SessionError``: the world is lost).
+        """
 
 
 @runtime_checkable

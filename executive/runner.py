@@ -5,15 +5,33 @@ One run, on one thread, deterministic for a given seed with the simulated clock:
     for k = 0, 1, ...:    t = k * period
         wait for t (wall clock only)
         poll every event source at t, deliver the bus (events -> blackboard)
-        tick the tree once, record status changes and blackboard writes
+        tick the tree once
+        if the run goes on and the world steps ahead (a lock-step world in another process):
+            world.keepalive(); world.begin_advance(period)     # the world steps meanwhile
+        record status changes and blackboard writes (the state at t)
         tick hooks (the live viewer's feed); stop on: root done, --max-time, the exit event,
             a stop request (SIGINT)
         gate (the viewer's debugger: blocks here while paused, before the world advances)
-        world.keepalive(); world.advance(period); jobs.advance_to(t + period)
+        stepping ahead: jobs.advance_to(t + period); poll the sources at t + period (unless
+            one watches the world); world.finish_advance()
+        else:           world.keepalive(); world.advance(period); jobs.advance_to(t + period)
 
 A remote world's liveness is checked before every poll by the built-in driver guard
 (``executive/driver_guard.py``): once the world is lost the leaves that were running fail into
 the tree's fallback, a ``driver_lost`` event is delivered, and the world is no longer advanced.
+
+Stepping ahead (``drivers.interfaces.SteppingAhead``, a lock-step ``RemoteWorld``): the world's
+step runs in its process while this one records the tick and waits for its jobs; reads until
+``finish_advance`` see the state at t, so the recordings are those of the serial loop. The next
+tick's sources are polled meanwhile too, unless one of them watches the world (a
+``WorldObserver``: it must see the state after the step); they read only their own streams and
+the blackboard, which the step does not touch. The driver guard's check then follows the poll
+(a ``driver_lost`` event is queued after that poll's items). With robot listeners (the Foxglove
+channels, whose camera images take snapshots) the step is begun after the robot's sample, so the
+snapshots are of the state at t; a hook that makes a request to the world finishes the step
+first (a snapshot there shows t + period, stamped so). A step is begun only when the tick
+did not end the run (root done, a stop, ``--max-time``) and no debugger gate is set; a run that
+ends with a step pending (a hook's stop) finishes it before the halt.
 
 On every way out the tree is stopped (py_trees ``stop`` runs ``terminate`` on every running
 leaf, so each commands its safe state), the jobs are cancelled, the world is closed and the
@@ -53,7 +71,7 @@ from ambidex.errors import (
 from ambidex.events import Event, EventSource
 from ambidex.session import DEFAULT_DEADMAN_S
 from behaviours.context import LeafContext
-from drivers.interfaces import World, WorldObserver
+from drivers.interfaces import SteppingAhead, World, WorldObserver
 from executive.blackboard_log import BlackboardLog, BlackboardWrite
 from executive.bus import Delivery, EventBus
 from executive.clock import TIME_TOLERANCE_S, SimClock, TickClock, WallClock
@@ -240,6 +258,10 @@ class Runner:
         self.tick_hooks: list[Callable[[Runner], None]] = []
         """Also called after every tick, after ``on_tick`` (the live viewer's feed); they must
         not block (they run on the tick)."""
+        self._stepping: SteppingAhead | None = None
+        """The world whose step was begun and not yet finished (``SteppingAhead``)."""
+        self._steps_ahead = 0
+        self._step_waited_s = 0.0  # wall time spent in ``finish_advance`` [s]
         self.gate: Callable[[Runner], None] | None = None
         """Called after every tick that does not end the run, before the world advances; it
         may block (the debugger's pause: the world does not advance meanwhile)."""
@@ -376,6 +398,11 @@ class Runner:
         bb_drain = self.blackboard_log.drain
         robot = self.robot
         exit_event, max_time_s = opts.exit_event, opts.max_time_s
+        ahead = world if isinstance(world, SteppingAhead) else None
+        # the next tick's sources are polled while the world steps, unless one reads the world
+        poll_ahead = not any(isinstance(source, WorldObserver) for source in sources)
+        polled = False  # this tick's sources were polled already (while the world stepped)
+        self._stepping, self._steps_ahead, self._step_waited_s = None, 0, 0.0
         while True:
             if self._stop_reason is not None:  # e.g. Ctrl-C during setup or the last wait
                 return self._stop_reason
@@ -385,18 +412,36 @@ class Runner:
             self.tick_index, self.now_s = k, t
             if self.guard is not None and (loss := self.guard.check(k, t)) is not None:
                 self._driver_lost(loss)
-            for source in sources:
-                source.poll(t, bus)
+            if not polled:
+                for source in sources:
+                    source.poll(t, bus)
+            polled = False
             delivery = bus.deliver(t)
             if exit_event is not None and delivery and _has_event(delivery, exit_event):
                 self._record(k, t, self._changes(), delivery)
                 return Outcome.EXIT_EVENT
             root.tick_once()
+            ahead_ok = (
+                ahead is not None
+                and ahead.steps_ahead
+                and self.gate is None
+                and root.status is not Status.SUCCESS
+                and root.status is not Status.FAILURE
+                and self._stop_reason is None
+                and not (max_time_s is not None and t + period > max_time_s + TIME_TOLERANCE_S)
+                and not (self.guard is not None and self.guard.lost)
+            )
+            # a robot listener may ask the world (the Foxglove images snapshot the cameras),
+            # which would finish the step first: then begin it after the robot's sample
+            late = ahead_ok and robot is not None and bool(robot.listeners)
+            stepping = ahead_ok and not late and self._begin_advance(k, t, period)
             changes = self.last_changes = self._changes()
             if self._watched:
                 self._sample_keys()
             if robot is not None:  # the robot's state at t, before the world advances
                 robot.tick(k, t)
+            if late:
+                stepping = self._begin_advance(k, t, period)
             samples = self.last_samples = drain()
             if recorder is not None:
                 written = self.last_blackboard = bb_drain(delivery)
@@ -422,9 +467,18 @@ class Runner:
                 self.gate(self)
                 if self._stop_reason is not None:  # stopped while paused
                     return self._stop_reason
-            if world is not None and not (self.guard is not None and self.guard.lost):
-                self._advance_world(world, k, t, period)
-            jobs.advance_to(t + period)
+            if stepping:  # the world steps meanwhile
+                jobs.advance_to(t + period)
+                if poll_ahead:
+                    t_next = (k + 1) * period  # the next tick's t, the same float
+                    for source in sources:
+                        source.poll(t_next, bus)
+                    polled = True
+                self._finish_advance(k, t)
+            else:
+                if world is not None and not (self.guard is not None and self.guard.lost):
+                    self._advance_world(world, k, t, period)
+                jobs.advance_to(t + period)
             k += 1
 
     def _advance_world(self, world: World, k: int, t: float, period: float) -> None:
@@ -433,12 +487,48 @@ class Runner:
             world.keepalive()
             world.advance(period)  # jobs submitted on this tick compute meanwhile
         except DriverError:
-            if self.guard is None:
-                raise
-            loss = self.guard.confirm(k, t, LOST_GRACE_S)
-            if loss is None:
-                raise
-            self._driver_lost(loss)
+            self._on_world_error(k, t)
+
+    def _begin_advance(self, k: int, t: float, period: float) -> bool:
+        """Keep-alive and begin the world's step (``SteppingAhead``) on tick ``k`` (at ``t``);
+        whether one is pending now (a world lost on the way is a loss, as in
+        ``_advance_world``)."""
+        world = self.world
+        if world is None or not isinstance(world, SteppingAhead):
+            return False
+        try:
+            world.keepalive()
+            world.begin_advance(period)
+        except DriverError:
+            self._on_world_error(k, t)
+            return False
+        self._stepping = world
+        return True
+
+    def _finish_advance(self, k: int, t: float) -> None:
+        """Take the step begun on tick ``k`` (at ``t``); its loss is handled as in
+        ``_advance_world``."""
+        world, self._stepping = self._stepping, None
+        if world is None:
+            return
+        t0 = time.perf_counter()
+        try:
+            world.finish_advance()
+        except DriverError:
+            self._on_world_error(k, t)
+        finally:
+            self._step_waited_s += time.perf_counter() - t0
+            self._steps_ahead += 1
+
+    def _on_world_error(self, k: int, t: float) -> None:
+        """After a ``DriverError`` of the world's keep-alive or advance (being handled): a
+        loss if the guard confirms one, else re-raised."""
+        if self.guard is None:
+            raise
+        loss = self.guard.confirm(k, t, LOST_GRACE_S)
+        if loss is None:
+            raise
+        self._driver_lost(loss)
 
     def _driver_lost(self, loss: DriverLoss) -> None:
         """Fail the running leaves into the fallback and tell the tree (``driver_lost``)."""
@@ -454,8 +544,11 @@ class Runner:
         wall_start: float,
     ) -> RunResult:
         """Halt the tree, close the world and complete the recording, whatever ended the run."""
+        stepped = self._finish_last_step()
         halted = self._halt()
         extra: dict[str, Any] = {"halted": halted, "jobs": self.jobs.summary()}
+        if stepped is not None:
+            extra["steps_ahead"] = stepped
         if self.guard is not None and self.guard.loss is not None:
             extra["driver_lost"] = self.guard.loss.summary()
         sources = _source_summaries(self.sources)
@@ -488,6 +581,27 @@ class Runner:
                     raise
                 error.add_note(f"and the recording could not be completed: {e}")
         return result
+
+    def _finish_last_step(self) -> dict[str, Any] | None:
+        """Finish a step still pending when the run ended (a stop requested by a hook, an
+        error after the step was begun), before the halt. Returns the summary of the steps
+        begun ahead: how many, the wall time [s] the runner waited in ``finish_advance``, and
+        why that last step failed if it did (None: none begun).
+
+        A failure of the last step is recorded, not raised: the run's outcome is decided, and
+        the halt that follows meets a lost world as any command to it does."""
+        failed: str | None = None
+        if self._stepping is not None:
+            try:
+                self._finish_advance(self.tick_index, self.now_s)
+            except DriverError as e:
+                failed = f"{type(e).__name__}: {e}"
+        if not self._steps_ahead:
+            return None
+        out: dict[str, Any] = {"steps": self._steps_ahead, "waited_s": self._step_waited_s}
+        if failed is not None:
+            out["last_step_failed"] = failed
+        return out
 
     def _halt(self) -> bool:
         """Stop the tree if anything runs (terminate on running leaves), close the world."""

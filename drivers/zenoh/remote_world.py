@@ -15,12 +15,23 @@ setpoint puts without acknowledgement once one of their type was acknowledged, a
 ``step`` names the last ``seq`` sent so the world applies them before it advances. Opening
 sessions, closing them, monitors, cameras and grippers stay queries. Real time: ``keepalive()``
 is a put and ``advance`` only refreshes the state.
+
+Overlapped lock-step (``drivers.interfaces.SteppingAhead``): ``begin_advance(period)`` sends the
+``step`` that ``advance`` would send and returns; the runner records the tick and waits for its
+jobs while the world steps, then ``finish_advance()`` takes the reply. Until then the cache is
+untouched (reads see the state before the step), and every request or put on the wire (``call``,
+commands, setpoint flushes, opens, cameras, grippers, keep-alives, ``advance``) finishes the
+pending step first, so the world sees the messages in the order of an in-process run. A setpoint
+sent meanwhile is carried by the next step, as it would be after finishing. Frame fetches
+(``RemoteSnapshot.render``, on job threads) do not wait for the step: the snapshot was taken
+before it; the pending step is guarded by a lock, so any thread may finish it.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import logging
+import threading
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import MappingProxyType
@@ -103,11 +114,27 @@ class WorldLink:
                 so leaves fail into the fallback instead of waiting for a timeout).
             DriverError: no reply within the timeout (names the key and the world).
         """
+        return self.receive(key, self.send(key, message))
+
+    def send(self, key: str, message: Mapping[str, Any] | bytes) -> zenoh.Handler[zenoh.Reply]:
+        """Send the query ``message`` on ``key`` and return at once; ``receive`` takes the
+        reply (an overlapped ``step``).
+
+        Raises:
+            SessionError: the world's liveliness token is gone.
+        """
         lost = self.liveness.lost_reason() if self.liveness is not None else None
         if lost is not None:
             raise SessionError("", "", f"{lost}; {key} was not sent")
         payload = message if isinstance(message, bytes) else encode_message(message)
-        replies = self.session.get(key, payload=payload, timeout=self.timeout_s)
+        return self.session.get(key, payload=payload, timeout=self.timeout_s)
+
+    def receive(self, key: str, replies: zenoh.Handler[zenoh.Reply]) -> bytes:
+        """The raw payload of the reply to the query ``send`` sent on ``key``.
+
+        Raises:
+            DriverError: the world answered with an error, or not within the timeout.
+        """
         for reply in replies:
             if reply.ok is not None:
                 return reply.ok.payload.to_bytes()
@@ -713,6 +740,8 @@ class RemoteWorld(NoOperatorStreams):
         self._truth = RemoteGroundTruth(self, objects) if objects is not None else None
         self._publishers: dict[str, Any] = {}  # cmd / setpoint key -> declared publisher
         self._keepalive_pending = False
+        self._step_lock = threading.Lock()  # guards the pending step (job threads fetch frames)
+        self._pending_step: _PendingStep | None = None
         self._closed = False
         self._owned_session = False
 
@@ -736,7 +765,8 @@ class RemoteWorld(NoOperatorStreams):
         """One request; the reply's statuses (and state, if any) refresh the cache. ``flush``:
         put the setpoints the next ``step`` would carry first (False for a request whose
         answer no setpoint changes: a camera snapshot copies the physical state, which only a
-        step moves)."""
+        step moves). A pending step (``begin_advance``) is finished first."""
+        self.finish_advance()
         if flush:
             self._flush_setpoints()
         reply = self.link.request(key, message)
@@ -785,7 +815,9 @@ class RemoteWorld(NoOperatorStreams):
     def _flush_setpoints(self) -> None:
         """Put the setpoints a lock-step ``step`` would carry, before another request: the
         world then applies them in the order an in-process world does (the next ``step``
-        names their ``seq`` and waits for them)."""
+        names their ``seq`` and waits for them). A pending step is finished first: the request
+        that follows reaches the world after it, as in-process."""
+        self.finish_advance()
         carried, self._carried = self._carried, []
         for key, wire_id, seq, message in carried:
             self._publisher(key).put(encode_plain_message(message))
@@ -804,8 +836,11 @@ class RemoteWorld(NoOperatorStreams):
 
     def measured(self) -> _Cache:
         """The cache with the measurement of now (from the latest step's reply; a ``state``
-        query before the first step)."""
+        query before the first step). A step begun and not finished is not waited for: reads
+        see the state before it."""
         cache = self.cache
+        if cache.stale:
+            self.finish_advance()
         if cache.stale:
             cache.update_state(self.link.request(keys.world_state(self._name), {}))
         return cache
@@ -816,6 +851,7 @@ class RemoteWorld(NoOperatorStreams):
 
     def keepalive(self) -> None:
         """Lock-step: carried by the next ``advance``; real time: a put now."""
+        self.finish_advance()
         if self.realtime:
             self.link.session.put(keys.world_keepalive(self._name), b"1")
         else:
@@ -830,6 +866,57 @@ class RemoteWorld(NoOperatorStreams):
         Raises:
             DriverError: negative duration, the world's refusal, or no reply.
         """
+        self.finish_advance()
+        with self._step_lock:
+            self._take_step(self._send_step(duration_s))
+
+    @property
+    def steps_ahead(self) -> bool:
+        """Whether ``begin_advance`` may be used: lock-step only (``SteppingAhead``)."""
+        return not self.realtime
+
+    def begin_advance(self, duration_s: float) -> None:
+        """Lock-step: send the ``step`` query ``advance`` would send (the pending keep-alive
+        and setpoints) and return at once; ``finish_advance`` takes its reply. Meanwhile reads
+        see the state before the step, and every request or put first finishes it
+        (``drivers.interfaces.SteppingAhead``).
+
+        Raises:
+            DriverError: real time, negative duration, or a step pending already.
+            SessionError: the world is lost (nothing was sent).
+        """
+        if self.realtime:
+            raise DriverError(
+                f"world {self._name} runs in real time: its steps cannot be begun ahead; "
+                "use advance"
+            )
+        if self.cache.stale:  # no step yet: the state now, for the reads until the finish
+            self.measured()
+        with self._step_lock:
+            if self._pending_step is not None:
+                raise DriverError(
+                    f"world {self._name}: a step is pending already; finish_advance first"
+                )
+            self._pending_step = self._send_step(duration_s)
+
+    def finish_advance(self) -> None:
+        """Wait for the step ``begin_advance`` sent and take its reply into the cache (no-op
+        when none is pending; safe from any thread).
+
+        Raises:
+            DriverError: the world's refusal, or no reply within the timeout.
+            SessionError: the world is lost.
+        """
+        if self._pending_step is None:  # the common case, without the lock
+            return
+        with self._step_lock:
+            pending, self._pending_step = self._pending_step, None
+            if pending is not None:
+                self._take_step(pending)
+
+    def _send_step(self, duration_s: float) -> _PendingStep:
+        """Send one ``step`` query (under ``_step_lock``): the keep-alive, the carried
+        setpoints and the ``seq`` of those put beforehand; real time: ``after_s``."""
         if duration_s < 0:
             raise DriverError(f"cannot advance by a negative duration {duration_s} s")
         message: dict[str, Any] = {
@@ -838,17 +925,22 @@ class RemoteWorld(NoOperatorStreams):
         }
         if self._carried:
             message["setpoints"] = [[wire_id, m] for _, wire_id, _, m in self._carried]
-            self._carried = []
         if self._unsynced:
             message["sent"] = self._unsynced
-            self._unsynced = {}
-        self._keepalive_pending = False
         clock = self.cache.clock
         if clock is not None and clock.anchored:
             message["after_s"] = self.cache.now_s
+        key = keys.world_step(self._name)
         # built of plain data (the setpoints' commands are ``plain_record`` output): no walk
-        reply = self.link.request(keys.world_step(self._name), encode_plain_message(message))
-        self._run_s += duration_s
+        replies = self.link.send(key, encode_plain_message(message))
+        self._carried, self._unsynced, self._keepalive_pending = [], {}, False  # sent
+        return _PendingStep(key, replies, duration_s)
+
+    def _take_step(self, step: _PendingStep) -> None:
+        """Wait for the reply of ``step`` and take it (under ``_step_lock``)."""
+        reply = check_reply(decode_message(self.link.receive(step.key, step.replies), step.key))
+        self._run_s += step.duration_s
+        clock = self.cache.clock
         if clock is not None:  # first: the reply's stamps map with this anchor
             clock.anchor(float(reply["now_s"]), self._run_s)
         self.cache.update(reply)
@@ -859,6 +951,7 @@ class RemoteWorld(NoOperatorStreams):
         if self._closed:
             return
         self._closed = True
+        self._pending_step = None  # a step begun and never finished: its reply is dropped
         for pub in self._publishers.values():
             pub.undeclare()
         self._publishers.clear()
@@ -878,6 +971,21 @@ class RemoteWorld(NoOperatorStreams):
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+@dataclasses.dataclass(frozen=True)
+class _PendingStep:
+    """A ``step`` query sent and not yet answered.
+
+    Attributes:
+        key: the ``step`` key.
+        replies: zenoh's reply handler of the query.
+        duration_s: the advance it asked for [s].
+    """
+
+    key: str
+    replies: zenoh.Handler[zenoh.Reply]
+    duration_s: float
 
 
 _RELIABLE_NOW: dict[str, Any] = {

@@ -145,7 +145,8 @@ class AckChannel:
 
         Args:
             lost: says why the world is gone, or None while it lives (checked when a sample
-                arrives and every ``POLL_S``).
+                that is not the acknowledgement arrives and every ``POLL_S``; the caller
+                checks it before it sends).
             what: names the request in errors.
 
         Raises:
@@ -153,21 +154,24 @@ class AckChannel:
             DriverError: no acknowledgement within ``timeout_s`` [s].
         """
         deadline = time.monotonic() + timeout_s
+        acks = self._acks
         with self._recv:
             self._wait = (deadline, lost)
             try:
-                while True:
-                    ack = self._acks.get(wire_id)
-                    if ack is not None and int(ack["ack"]) >= seq:
-                        return ack
+                ack = acks.get(wire_id)
+                while ack is None or ack["ack"] < seq:
+                    # one sample at a time: the acknowledgement usually is the first, and the
+                    # others wait in the ring for the next ``wait``
+                    self._take(self._sub.recv())
+                    ack = acks.get(wire_id)
+                    if ack is not None and ack["ack"] >= seq:
+                        break
                     reason = lost()
                     if reason is not None:
                         raise SessionError("", "", f"{reason}; {what} was not acknowledged")
                     if time.monotonic() >= deadline:
                         raise DriverError(f"{what}: no acknowledgement within {timeout_s:g} s")
-                    self._take(self._sub.recv())
-                    while (sample := self._sub.try_recv()) is not None:
-                        self._take(sample)
+                return ack
             finally:
                 self._wait = None
 
@@ -179,12 +183,14 @@ class AckChannel:
         key = str(sample.key_expr)
         try:
             reply = decode_message(payload, key)
-            wire_id, seq = key.split("/")[4], int(reply["ack"])
+            wire_id, seq = key.split("/")[4], reply["ack"]
+            if type(seq) is not int:
+                raise TypeError(f"ack {seq!r} is not an integer")
         except (AmbidexError, KeyError, TypeError, ValueError, IndexError) as e:
             log.warning("undecodable acknowledgement %s: %s", key, e)
             return
         old = self._acks.get(wire_id)
-        if old is None or seq > int(old["ack"]):
+        if old is None or seq > old["ack"]:
             self._acks[wire_id] = reply
 
     def wake(self) -> None:

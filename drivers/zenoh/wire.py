@@ -143,20 +143,43 @@ arrays of ``RECORD_BINARY_MIN_VALUES`` values or more travel as :func:`f64` (a p
 vector). Not for data read by plain ``np.array`` (``info``, gripper states, the truth)."""
 
 
-_ENCODER = json.JSONEncoder(separators=(",", ":"))
-"""One encoder (``json.dumps`` with arguments builds one per call)."""
+def _json_writer() -> Callable[[Any], str]:
+    """The compact JSON writer of session messages, built once.
+
+    ``json.JSONEncoder.encode`` builds its C encoder on every call; this one is built here
+    (``json.encoder.c_make_encoder``, the C writer ``encode`` uses; the pure-Python encoder where
+    the C one is missing), without the check for circular containers (a message is a tree, built
+    fresh by :func:`plain`). Same output as ``JSONEncoder(separators=(",", ":")).encode``; a
+    command's acknowledgement costs 52 instead of 62 thousand instructions (callgrind).
+    """
+    encoder = json.JSONEncoder(separators=(",", ":"), check_circular=False)
+    make = getattr(json.encoder, "c_make_encoder", None)
+    if make is None:  # an interpreter without the C accelerator
+        return encoder.encode
+    # markers (None: no circular check), default, string writer, indent, key and item
+    # separators, sort_keys, skipkeys, allow_nan (NaN and infinities as JSON5 tokens)
+    string = json.encoder.encode_basestring_ascii
+    write = make(None, encoder.default, string, None, ":", ",", False, False, True)
+
+    def to_json(value: Any) -> str:
+        return "".join(write(value, 0))
+
+    return to_json
+
+
+_to_json = _json_writer()
 
 
 def encode_message(message: Mapping[str, Any]) -> bytes:
     """A session message as versioned JSON bytes (``"v"`` added)."""
-    return _ENCODER.encode({"v": WIRE_VERSION, **plain(message)}).encode()
+    return _to_json({"v": WIRE_VERSION, **plain(message)}).encode()
 
 
 def encode_plain_message(message: Mapping[str, Any]) -> bytes:
     """A session message that is JSON-ready already (built of :func:`plain` output, strings and
     numbers) as versioned JSON bytes, without :func:`plain`'s walk (a command's
     acknowledgement: the walk cost as much as the JSON encoding)."""
-    return _ENCODER.encode({"v": WIRE_VERSION, **message}).encode()
+    return _to_json({"v": WIRE_VERSION, **message}).encode()
 
 
 def decode_message(payload: bytes | None, what: str) -> dict[str, Any]:
@@ -207,12 +230,16 @@ _BUILDERS: dict[str, _Convert] = {}
 
 def _builder(cls: type) -> _Convert:
     """A function that builds a ``cls`` record from its plain dict (converters made once per
-    field from the type hints: decoding a status costs microseconds, not a hint walk)."""
+    field from the type hints: decoding a status costs microseconds, not a hint walk).
+
+    It converts the keys the dict carries (the encoder leaves out the fields at their default:
+    a session's status carries 9 of its 22), and skips keys that name no field (``"type"``,
+    and ``"v"`` when a whole message is read as a record)."""
     hints = get_type_hints(cls)
-    fields = [(f.name, _converter(hints[f.name])) for f in dataclasses.fields(cls)]
+    converters = {f.name: _converter(hints[f.name]) for f in dataclasses.fields(cls)}
 
     def build(data: Mapping[str, Any]) -> Any:
-        return cls(**{n: conv(data[n]) for n, conv in fields if n in data})
+        return cls(**{n: converters[n](v) for n, v in data.items() if n in converters})
 
     return build
 
@@ -258,7 +285,7 @@ def _converter(tp: Any) -> _Convert:
         args = get_args(tp)
         if len(args) == 2 and args[1] is Ellipsis:
             item = _converter(args[0])
-            return lambda v: tuple(item(x) for x in v)
+            return lambda v: tuple(map(item, v))
         items = [_converter(a) for a in args]
         return lambda v: tuple(c(x) for c, x in zip(items, v, strict=True))
     if origin in (Mapping, dict):
@@ -271,12 +298,24 @@ def _converter(tp: Any) -> _Convert:
         if dataclasses.is_dataclass(tp):
             return record_from_plain
         if issubclass(tp, StrEnum):
-            return tp
+            return _enum_converter(tp)
         if tp is float:
             return _float
         if tp in (int, bool, str):
             return tp
     return _identity
+
+
+def _enum_converter(tp: type[StrEnum]) -> _Convert:
+    """The member of ``tp`` a JSON string names (a dict lookup; ``tp(value)``, which raises
+    ``ValueError`` for a string that names none, is three times dearer)."""
+    members = {m.value: m for m in tp}
+
+    def member(value: Any) -> StrEnum:
+        found = members.get(value)
+        return tp(value) if found is None else found
+
+    return member
 
 
 def spec_to_plain(spec: ControllerSpec) -> dict[str, Any]:

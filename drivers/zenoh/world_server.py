@@ -83,6 +83,8 @@ from drivers.zenoh.wire import (
 log = logging.getLogger("ambidex.zenoh.world")
 
 _DRIVING = (SessionState.OPEN, SessionState.RUNNING, SessionState.FROZEN)
+_Put = tuple[Any, bytes]
+"""A put to make once the world's lock is released: (publisher, payload)."""
 _MAX_LAG = 5
 """Real time: servo periods the loop may fall behind before it restarts its schedule."""
 PROGRESS_WAIT_S = 0.2
@@ -159,6 +161,7 @@ class WorldServer:
         self._render = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="render")
         self._declared: list[Any] = []
         self._ack_pubs: dict[str, Any] = {}  # status key -> publisher of acknowledgements
+        self._ack_routes: dict[str, tuple[str, Any]] = {}  # cmd key -> wire id, ack publisher
         self._pubs_lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -225,7 +228,9 @@ class WorldServer:
         self._declared.append(
             s.declare_subscriber(keys.session_setpoint_any(w), short(self._setpoint))
         )
-        self._declared.append(s.declare_subscriber(keys.session_cmd_any(w), short(self._cmd_put)))
+        self._declared.append(
+            s.declare_subscriber(keys.session_cmd_any(w), short(self._cmd_put, self._command))
+        )
         self._state_pubs = {
             arm: s.declare_publisher(keys.arm_state(w, arm)) for arm in self.world.robot.arms
         }
@@ -256,6 +261,7 @@ class WorldServer:
             declared = [*self._ack_pubs.values(), *self._declared]
             self._declared.clear()
             self._ack_pubs.clear()
+            self._ack_routes.clear()
         for d in reversed(declared):
             d.undeclare()
         if self._worker is not None:
@@ -292,15 +298,23 @@ class WorldServer:
 
         return enqueue
 
-    def _inline(self, fn: Callable[[Any], None]) -> Callable[[Any], None]:
+    def _inline(
+        self, fn: Callable[[Any], None], held: Callable[[Any], _Put | None] | None = None
+    ) -> Callable[[Any], None]:
         """A zenoh callback that serves a short request (a put, or a ``step``: one servo period
         of physics; ``fn`` takes the world's turn itself) at once on the callback's thread when
         nothing is queued before it and the world's lock comes within ``INLINE_WAIT_S``; else
         queues it as ``_post`` does. A lock-step ``step`` served here saves the request
         thread's wake-up, one thread hand-over per tick. Arrival order holds:
         a message that arrives while one is served inline finds the lock taken (or the queue
-        not empty) and queues behind it."""
+        not empty) and queues behind it.
+
+        ``held``: what ``fn`` does inside its turn, for a caller that holds the lock already
+        (a command: ``_command``); served inline it runs without a second turn, and the put it
+        returns (the acknowledgement) is made once the lock is released. In real time the hold
+        is still reported to ``servo_watch``."""
         queued = self._post(fn)
+        realtime = self.realtime
 
         def serve(message: Any) -> None:
             with self._count:
@@ -312,13 +326,28 @@ class WorldServer:
             if not inline:
                 queued(message)
                 return
+            put = None
+            start = cpu = 0.0
+            if realtime:
+                start, cpu = time.perf_counter(), time.thread_time()
             try:
-                fn(message)  # re-enters the (reentrant) lock in its own ``_turn``
+                if held is None:
+                    fn(message)  # re-enters the (reentrant) lock in its own ``_turn``
+                else:
+                    put = held(message)
             except Exception:  # a handler's own bug: logged, zenoh's thread goes on
                 log.exception("serving %s failed", getattr(message, "key_expr", "?"))
             finally:
-                self._served.notify_all()
+                if realtime:  # the servo loop waits on ``_served`` while requests wait
+                    if held is not None:
+                        what = str(getattr(message, "key_expr", "?"))
+                        self.servo_watch.held(
+                            what, time.perf_counter() - start, time.thread_time() - cpu
+                        )
+                    self._served.notify_all()
                 self._lock.release()
+            if put is not None:
+                put[0].put(put[1])
 
         return serve
 
@@ -347,14 +376,14 @@ class WorldServer:
         with self._lock:
             with self._count:
                 self._waiting -= 1
+            if not self.realtime:  # no servo loop to report to or to wake
+                yield
+                return
             start, cpu = time.perf_counter(), time.thread_time()
             try:
                 yield
             finally:
-                if self.realtime:
-                    self.servo_watch.held(
-                        what, time.perf_counter() - start, time.thread_time() - cpu
-                    )
+                self.servo_watch.held(what, time.perf_counter() - start, time.thread_time() - cpu)
                 self._served.notify_all()
 
     def _handler(
@@ -370,7 +399,7 @@ class WorldServer:
                 except Exception as e:  # a bug on this side: the executive still gets an answer
                     log.exception("request on %s failed", query.key_expr)
                     reply = self._refuse(str(query.key_expr), e)
-                if reply is None:  # held: answered later (``_release_steps``)
+                if reply is None:  # answered by ``fn`` (a step), or held (``_release_steps``)
                     return
             payload = reply if isinstance(reply, bytes) else encode_message(reply)
             query.reply(query.key_expr, payload)
@@ -489,14 +518,21 @@ class WorldServer:
         """The state now (before the first step; later every step's reply carries it)."""
         return {"ok": True, **self._state()}
 
-    def _step(self, query: zenoh.Query) -> bytes | None:
+    def _step(self, query: zenoh.Query) -> None:
+        """Apply the step's setpoints; step and reply now, or hold it (``_may_step``)."""
         req = self._request(query)
         for wire_id, message in req.get("setpoints", ()):  # lock-step: the tick's setpoints
             self._apply_setpoint(str(wire_id), message, str(query.key_expr))
         if not self._may_step(req, time.monotonic() + PROGRESS_WAIT_S):
             self._held_steps.append((query, req, time.monotonic() + PROGRESS_WAIT_S))
-            return None
-        return encode_plain_message(self._do_step(req))  # JSON-ready: no second walk
+            return
+        self._answer_step(query, req)
+
+    def _answer_step(self, query: zenoh.Query, req: Mapping[str, Any]) -> None:
+        """Step and reply (under the lock), then do what the reply need not wait for, still
+        before any later message: the executive's next tick runs meanwhile."""
+        query.reply(query.key_expr, encode_plain_message(self._do_step(req)))  # no second walk
+        self._publish_step(req)
 
     def _may_step(self, req: Mapping[str, Any], deadline: float) -> bool:
         """Whether a ``step`` can be answered now: lock-step, once the setpoints it names have
@@ -522,23 +558,28 @@ class WorldServer:
         held, self._held_steps = self._held_steps, []
         for query, req, deadline in held:
             if self._may_step(req, deadline):
-                query.reply(query.key_expr, encode_plain_message(self._do_step(req)))
+                self._answer_step(query, req)
             else:
                 self._held_steps.append((query, req, deadline))
 
     def _do_step(self, req: Mapping[str, Any]) -> dict[str, Any]:
-        """Keep-alive, advance (lock-step), publish; the reply, JSON-ready (statuses, time,
-        state)."""
+        """Keep-alive, advance (lock-step); the reply, JSON-ready (statuses, time, state)."""
         if req.get("keepalive"):
             self.world.keepalive()
         duration = req.get("duration_s")
         if duration is not None and not self.realtime:
             self.world.advance(float(duration))
+        return {**self._statuses(), "now_s": self.world.now_s(), "state": self._state()}
+
+    def _publish_step(self, req: Mapping[str, Any]) -> None:
+        """After a step's reply: the decimated arm states and the truth, each only while
+        someone subscribes (an operator process watches the world's truth)."""
+        duration = req.get("duration_s")
+        if duration is not None and not self.realtime:
             self._periods_since_state += round(float(duration) / self.world.servo_dt_s)
             self._publish_state()
-        if has_subscribers(self._truth_pub):  # an operator process watches the world
+        if has_subscribers(self._truth_pub):
             self._truth_pub.put(encode_message(truth_message(self.world, self.realtime)))
-        return {**self._statuses(), "now_s": self.world.now_s(), "state": self._state()}
 
     def _truth_query(self, query: zenoh.Query) -> dict[str, Any]:
         """The truth now (``drivers/zenoh/truth_link.py``; later ones follow every step)."""
@@ -675,31 +716,46 @@ class WorldServer:
 
     def _cmd_put(self, sample: zenoh.Sample) -> None:
         """An acknowledged command sent as a put: apply it, then put the acknowledgement (the
-        statuses that reflect it, or the refusal) on the session's ``status`` key."""
+        statuses that reflect it, or the refusal) on the session's ``status`` key (the queued
+        path; inline, ``_inline`` runs ``_command`` under the lock it holds already)."""
+        with self._turn(str(sample.key_expr)):
+            put = self._command(sample)
+        if put is not None:
+            put[0].put(put[1])
+
+    def _command(self, sample: zenoh.Sample) -> _Put | None:
+        """Apply an acknowledged command (under the world's lock); the acknowledgement's put,
+        made once the lock is released, or None for a message without a ``seq`` to acknowledge
+        (undecodable, or for a session this world did not open: the sender times out).
+
+        A session's first command finds its wire id and its acknowledgement publisher; later
+        ones look both up by the command's key (``_ack_routes``)."""
         key = str(sample.key_expr)
-        chunks = key.split("/")
+        route = self._ack_routes.get(key)
         reply: dict[str, Any]
         seq = 0
-        with self._turn(key):
-            self.requests += 1
-            try:
-                wire_id = chunks[4]
-                sid = self._sid(wire_id)
-                req = decode_message(sample.payload.to_bytes(), key)
-                seq = int(req["seq"])
-                self._setpoints.received(wire_id, seq)
-                reply = self._apply(sid, req)
-            except (AmbidexError, KeyError, TypeError, ValueError) as e:
-                reply = self._refuse(key, e)
-            except Exception as e:  # a bug on this side: the executive still gets an answer
-                log.exception("command on %s failed", key)
-                reply = self._refuse(key, e)
-            self._release_steps()
-        if seq:  # an undecodable message has no seq to acknowledge: the sender times out
-            self.acknowledged += 1
-            reply["ack"] = seq
-            ack = encode_plain_message(reply)  # statuses and refusals are plain data already
-            self._ack_publisher("/".join([*chunks[:-1], "status"])).put(ack)
+        self.requests += 1
+        try:
+            wire_id = key.split("/")[4] if route is None else route[0]
+            sid = self._sid(wire_id)
+            req = decode_message(sample.payload.to_bytes(), key)
+            seq = int(req["seq"])
+            self._setpoints.received(wire_id, seq)
+            reply = self._apply(sid, req)
+        except (AmbidexError, KeyError, TypeError, ValueError) as e:
+            reply = self._refuse(key, e)
+        except Exception as e:  # a bug on this side: the executive still gets an answer
+            log.exception("command on %s failed", key)
+            reply = self._refuse(key, e)
+        self._release_steps()
+        if not seq:
+            return None
+        self.acknowledged += 1
+        if route is None:
+            status_key = key.rpartition("/")[0] + "/status"
+            route = self._ack_routes[key] = (wire_id, self._ack_publisher(status_key))
+        reply["ack"] = seq
+        return route[1], encode_plain_message(reply)  # statuses, refusals: plain data already
 
     def _ack_publisher(self, status_key: str) -> Any:
         """The publisher of a session's acknowledgements (declared on its first one)."""

@@ -4,9 +4,10 @@
 also on failure); the same tree, seed and timeline then run in-process and over zenoh
 (``--world zenoh:NAME``) and their ``ticks.jsonl`` and ``signals.jsonl`` must be identical
 byte for byte (the ``truth/...`` signals too: a served simulation sends its object poses with
-every step), and so must robot.jsonl's object poses. Runs are cut with ``--max-time`` so each
-test stays bounded; the cut still covers
-perception (camera snapshots with depth noise), session opens, commands and status reads.
+every step), and so must robot.jsonl (but MuJoCo's ``qpos``), with the world's steps
+overlapped with the executive's recording (``SteppingAhead``). Runs are cut with
+``--max-time`` so each test stays bounded; the cut still covers perception (camera snapshots
+with depth noise), session opens, commands and status reads.
 The codec tests check that every payload family round-trips exactly.
 """
 
@@ -14,13 +15,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import socket
-import subprocess
-import sys
-import threading
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -49,73 +44,12 @@ from drivers.zenoh.wire import (
     record_from_plain,
 )
 from executive.cli import main as ambidex
+from tests.zenoh.processes import Served, free_port, serve, stop
 
 # lock-step runs and codecs: deterministic whatever the load, so they run on the xdist workers
 pytestmark = pytest.mark.untimed
 
 REPO = Path(__file__).resolve().parents[2]
-SERVE_TIMEOUT_S = 25.0
-
-
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that was free a moment ago."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-@dataclass
-class Served:
-    """A world process: its name, endpoint and output lines so far."""
-
-    name: str
-    endpoint: str
-    process: subprocess.Popen[str]
-    lines: list[str]
-
-
-def serve(scene: str, seed: int, name: str, *extra: str) -> Served:
-    """Start ``ambidex serve`` (``extra`` arguments appended) and wait (bounded) for its
-    ``serving`` line."""
-    for _ in range(3):  # a port taken between free_port() and the bind: try another
-        endpoint = f"tcp/127.0.0.1:{free_port()}"
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "executive.cli", "serve", scene, "--seed", str(seed),
-             "--name", name, "--listen", endpoint, *extra],
-            cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-            env={**os.environ, "MUJOCO_GL": "osmesa", "PYOPENGL_PLATFORM": "osmesa"},
-        )  # fmt: skip
-        lines: list[str] = []
-        ready = threading.Event()
-
-        def pump(
-            p: subprocess.Popen[str] = proc,
-            out: list[str] = lines,
-            up: threading.Event = ready,
-        ) -> None:
-            assert p.stdout is not None
-            for line in p.stdout:
-                out.append(line)
-                if line.startswith("serving world"):
-                    up.set()
-            up.set()  # the process ended
-
-        threading.Thread(target=pump, daemon=True).start()
-        if ready.wait(SERVE_TIMEOUT_S) and proc.poll() is None:
-            return Served(name, endpoint, proc, lines)
-        stop(proc)
-    raise RuntimeError(f"ambidex serve {scene} did not start: {''.join(lines)}")
-
-
-def stop(proc: subprocess.Popen[str]) -> None:
-    """Stop a world process (SIGTERM, then SIGKILL after 10 s)."""
-    if proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(10)
 
 
 @pytest.fixture
@@ -145,11 +79,13 @@ def run_tree(tree: str, events: str, seed: int, max_time: float, out: Path, *wor
     )  # fmt: skip
 
 
-def robot_objects(run: Path) -> list[tuple[float, dict[str, list[float]]]]:
-    """``(t, objects)`` of every robot.jsonl sample: the true object poses a served world
-    sends with every step, recorded as in-process (``qpos`` is MuJoCo in-process only)."""
+def robot_rows(run: Path) -> list[dict[str, object]]:
+    """Every robot.jsonl sample without ``qpos`` (MuJoCo in-process only): joint positions,
+    link poses and the true object poses a served world sends with every step."""
     rows = [json.loads(line) for line in (run / "robot.jsonl").open()]
-    return [(row["t"], row["objects"]) for row in rows]
+    for row in rows:
+        row.pop("qpos", None)
+    return rows
 
 
 @pytest.mark.parametrize(
@@ -181,9 +117,13 @@ def test_lockstep_over_zenoh_records_the_same_ticks_as_in_process(
         where = f" from line {first + 1}" if first is not None else " in length"
         assert a == b, f"{system}: {name} differs over zenoh{where}"
     assert len((tmp_path / "local" / "ticks.jsonl").read_bytes().splitlines()) >= 3
-    objects = robot_objects(tmp_path / "remote")
-    assert objects and objects[-1][1], f"{system}: the remote run recorded no object poses"
-    assert objects == robot_objects(tmp_path / "local")
+    rows = robot_rows(tmp_path / "remote")
+    assert rows and rows[-1]["objects"], f"{system}: the remote run recorded no object poses"
+    assert rows == robot_rows(tmp_path / "local"), f"{system}: robot.jsonl differs over zenoh"
+    # every step but the last tick's ran ahead, overlapped with the recording (SteppingAhead)
+    summary = json.loads((tmp_path / "remote" / "summary.json").read_text())
+    assert summary["steps_ahead"]["steps"] == summary["ticks"]["ticks"] - 1
+    assert "steps_ahead" not in json.loads((tmp_path / "local" / "summary.json").read_text())
     assert b'"name":"truth/' in (tmp_path / "remote" / "signals.jsonl").read_bytes()
 
 
