@@ -147,6 +147,9 @@ class ServoManager:
         if io.lifecycle == "unconfigured":
             io.configure()
         self._measurement: Measurement | None = None  # read at the first step (or on demand)
+        self._inputs: tuple[Measurement | None, dict[tuple[str, ...], ServoInput]] = (None, {})
+        """The sessions' inputs of the latest step by joints, with the measurement they slice (a
+        monitor on the same joints reads the same input)."""
         if CommandMode.TORQUE in io.supported_modes:
             load_hybrid_kernel()  # at start-up, not at the first hybrid session's open
         if CommandMode.POSITION in io.supported_modes:
@@ -419,11 +422,14 @@ class ServoManager:
         values = self._values
         dt = self.dt_s
         wrenches = m.wrenches  # one fresh dict per measurement, shared read-only
+        inputs: dict[tuple[str, ...], ServoInput] = {}
+        self._inputs = (m, inputs)
         for s in list(self._active):
             i = s.index
             inp = ServoInput(
                 m.stamp_s, dt, s.joints, m.q[i], m.dq[i], m.tau[i], m.tau_commanded[i], wrenches
             )
+            inputs[s.joints] = inp
             try:
                 out = s.runner.step(inp)
             except Exception as e:  # the controller's fault: hold its joints, report, go on
@@ -575,18 +581,25 @@ class ServoManager:
     def _arm_signals(
         self, m: Measurement, mon: _Monitor, statuses: tuple[ServoStatus, ...]
     ) -> ArmSignals:
-        """One step's signals of a monitor's arm: its joints and its F/T sensors' forces."""
-        i = mon.index
-        inp = ServoInput(
-            m.stamp_s,
-            self.dt_s,
-            mon.sensing.joint_names,
-            m.q[i],
-            m.dq[i],
-            m.tau[i],
-            m.tau_commanded[i],
-            m.wrenches,
-        )
+        """One step's signals of a monitor's arm: its joints and its F/T sensors' forces.
+
+        The joints' input is the step's session input when a session drives exactly these
+        joints (the same measurement, the same slices: equal in every field), else built here.
+        """
+        measured, inputs = self._inputs
+        inp = inputs.get(mon.sensing.joint_names) if measured is m else None
+        if inp is None:
+            i = mon.index
+            inp = ServoInput(
+                m.stamp_s,
+                self.dt_s,
+                mon.sensing.joint_names,
+                m.q[i],
+                m.dq[i],
+                m.tau[i],
+                m.tau_commanded[i],
+                m.wrenches,
+            )
         forces: dict[str, float | None] = {}
         for name in mon.sensing.ft_sensors:
             w = m.wrenches.get(name)

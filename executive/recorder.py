@@ -112,17 +112,21 @@ def _nulled(value: Any, place: str, places: list[str]) -> Any:
     return value
 
 
+_COMPACT = json.JSONEncoder(default=to_json, separators=(",", ":"), allow_nan=False)
+"""The encoder of every compact line (what ``json.dumps`` with these options builds per call)."""
+
+
 def dumps(value: Any, indent: int | None = None) -> str:
     """JSON text (one compact line unless ``indent``), strict: no NaN or infinity (see strict)."""
-    separators = (",", ":") if indent is None else None
+    if indent is None:
+        try:
+            return _COMPACT.encode(value)
+        except ValueError:  # a NaN or infinity somewhere: written as null with a note
+            return _COMPACT.encode(strict(value))
     try:
-        return json.dumps(
-            value, default=to_json, separators=separators, indent=indent, allow_nan=False
-        )
-    except ValueError:  # a NaN or infinity somewhere: written as null with a note
-        return json.dumps(
-            strict(value), default=to_json, separators=separators, indent=indent, allow_nan=False
-        )
+        return json.dumps(value, default=to_json, indent=indent, allow_nan=False)
+    except ValueError:
+        return json.dumps(strict(value), default=to_json, indent=indent, allow_nan=False)
 
 
 TIMELINE_COPY = "timeline.yaml"

@@ -43,6 +43,7 @@ from executive.recorder import dumps
 
 if TYPE_CHECKING:  # robot_state imports pinocchio: only a run with a world needs it
     from executive.robot_state import RobotSample
+    from executive.rounded_json import RoundedJson
 
 ROBOT_VERSION = 1
 """Format version of robot.json / robot.jsonl."""
@@ -117,12 +118,21 @@ class RobotRecording:
         """The content of robot.json (after ``start``)."""
         self.samples = 0
         """Samples written so far."""
+        from executive.rounded_json import RoundedJson  # numba: only runs that record a robot
+
+        self._encoder = RoundedJson({})
+        self._encoder.encode(np.zeros(0))  # loads (or compiles) the writer now, not in a tick
+        self._shape: tuple[Any, ...] | None = None
+        """The record shape ``_encoder`` writes (arms' lengths, links, objects, qpos)."""
         self._step_s = 1.0 / rate_hz
         self._next_s = 0.0
         self._stream: IO[str] | None = None
         n = len(self.sampler.objects)
-        self._truth_last = np.full((n, 3), np.nan)
-        self._truth_t = np.full(n, -math.inf)
+        nan = math.nan
+        self._truth_last: list[tuple[float, float, float]] = [(nan, nan, nan)] * n
+        """Each object's last written position [m] (NaN: none yet)."""
+        self._truth_t: list[float] = [-math.inf] * n
+        """When each object's position was last written [s]."""
         self._truth_names = [
             tuple(f"truth/{name}/{axis}" for axis in "xyz") for name in self.sampler.objects
         ]
@@ -175,7 +185,7 @@ class RobotRecording:
         if stream is None:
             raise ExecutiveError(f"robot recording of '{self.run_dir}' is not started (or closed)")
         sample = self.sampler.sample(t_s)
-        stream.write(dumps(self._line(sample)))
+        stream.write(self._text(sample))
         stream.write("\n")
         stream.flush()
         self.samples += 1
@@ -185,34 +195,97 @@ class RobotRecording:
             listener.robot(self, sample)
         return sample
 
-    def _line(self, sample: RobotSample) -> dict[str, Any]:
-        """The robot.jsonl record of a sample."""
+    def _text(self, sample: RobotSample) -> str:
+        """The robot.jsonl line of a sample: ``dumps(self._line(sample))``, written by the
+        compiled encoder (``executive/rounded_json.py``, the same bytes) whenever it can."""
+        values = self._rounded(sample)
+        t = sample.t_s
+        if type(t) is float and math.isfinite(t):
+            q = sample.q
+            shape = (
+                tuple((arm, len(v)) for arm, v in q.items()),
+                len(sample.links),
+                self.sampler.objects,
+                None if sample.qpos is None else len(sample.qpos),
+            )
+            if shape != self._shape:
+                self._shape = shape
+                self._encoder = self._encoder_of(sample)
+            body = self._encoder.encode(values)
+            if body is not None:  # '{...}' of the record without "t"
+                return '{"t":' + repr(t) + "," + body[1:]
+        return dumps(self._line(sample, values))
+
+    def _encoder_of(self, sample: RobotSample) -> RoundedJson:
+        """The compiled encoder of the records shaped like ``sample`` (keys, list lengths)."""
+        from executive.rounded_json import RoundedJson
+
         s = self.sampler
-        line: dict[str, Any] = {
-            "t": sample.t_s,
-            "q": {a: np.round(q, DECIMALS).tolist() for a, q in sample.q.items()},
-            "links": dict(zip(s.link_keys, np.round(sample.links, DECIMALS).tolist(), strict=True)),
-            "objects": dict(
-                zip(s.objects, np.round(sample.objects, DECIMALS).tolist(), strict=True)
-            ),
+        template: dict[str, Any] = {
+            "q": {arm: [None] * len(v) for arm, v in sample.q.items()},
+            "links": {key: [None] * 7 for key in s.link_keys},
+            "objects": {name: [None] * 7 for name in s.objects},
         }
         if sample.qpos is not None:
-            line["qpos"] = np.round(sample.qpos, DECIMALS).tolist()
+            template["qpos"] = [None] * len(sample.qpos)
+        return RoundedJson(template)
+
+    @staticmethod
+    def _rounded(sample: RobotSample) -> np.ndarray:
+        """Every number of a sample's record but ``t``, in record order, rounded in one
+        ``np.round`` (the same element-wise rounding as per array)."""
+        parts = [*sample.q.values(), sample.links.ravel(), sample.objects.ravel()]
+        if sample.qpos is not None:
+            parts.append(sample.qpos)
+        return np.round(np.concatenate(parts), DECIMALS)
+
+    def _line(self, sample: RobotSample, rounded: np.ndarray | None = None) -> dict[str, Any]:
+        """The robot.jsonl record of a sample (``rounded``: its ``_rounded`` values, if made).
+
+        The lists are cut from one ``tolist`` of the rounded values.
+        """
+        s = self.sampler
+        q = sample.q
+        flat = (self._rounded(sample) if rounded is None else rounded).tolist()
+        at = 0
+        q_lists: dict[str, list[float]] = {}
+        for arm, values in q.items():
+            q_lists[arm] = flat[at : at + len(values)]
+            at += len(values)
+        links: dict[str, list[float]] = {}
+        for key in s.link_keys:
+            links[key] = flat[at : at + 7]
+            at += 7
+        objects: dict[str, list[float]] = {}
+        for name in s.objects:
+            objects[name] = flat[at : at + 7]
+            at += 7
+        line: dict[str, Any] = {"t": sample.t_s, "q": q_lists, "links": links, "objects": objects}
+        if sample.qpos is not None:
+            line["qpos"] = flat[at:]
         return line
 
     def _truth_signals(self, metrics: RunMetrics, sample: RobotSample) -> None:
-        """``truth/<object>/x|y|z`` of the objects that moved or were quiet too long."""
-        positions = sample.objects[:, :3]
-        moved = np.max(np.abs(positions - self._truth_last), axis=1) >= TRUTH_DEADBAND_M
-        stale = sample.t_s - self._truth_t >= TRUTH_HEARTBEAT_S - 1e-9
-        for i in np.flatnonzero(moved | stale | np.isnan(self._truth_last[:, 0])):
-            x, y, z = (float(v) for v in positions[i])
+        """``truth/<object>/x|y|z`` of the objects that moved or were quiet too long.
+
+        On floats: an object moved when its largest coordinate change reached the deadband (a
+        NaN coordinate, as numpy's max would give NaN, counts as not moved); first samples
+        (no last position) and stale ones are written whatever they moved.
+        """
+        t = sample.t_s
+        last, stamps = self._truth_last, self._truth_t
+        for i, (x, y, z) in enumerate(sample.objects[:, :3].tolist()):
+            lx, ly, lz = last[i]
+            dx, dy, dz = abs(x - lx), abs(y - ly), abs(z - lz)
+            moved = dx == dx and dy == dy and dz == dz and max(dx, dy, dz) >= TRUTH_DEADBAND_M
+            if not (moved or t - stamps[i] >= TRUTH_HEARTBEAT_S - 1e-9 or lx != lx):
+                continue
             names = self._truth_names[i]
             metrics.signal(names[0], x)
             metrics.signal(names[1], y)
             metrics.signal(names[2], z)
-            self._truth_last[i] = positions[i]
-            self._truth_t[i] = sample.t_s
+            last[i] = (x, y, z)
+            stamps[i] = t
 
     def close(self) -> None:
         """Close robot.jsonl and every listener (idempotent); before the world closes."""

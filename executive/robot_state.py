@@ -110,8 +110,8 @@ class RobotSampler:
                 )
                 for g in grippers
             ]
-        self._links = np.empty((len(self._link_fids), 7))
         self._objects = np.empty((len(self.objects), 7))
+        """The object poses of a world without ground truth: none."""
 
     def sample(self, t_s: float) -> RobotSample:
         """The state now: measured joints, forward kinematics, true object poses, qpos."""
@@ -130,16 +130,17 @@ class RobotSampler:
                 q_full[cols] = gripper.state().q
         pm, data = self._pm, self._data
         pin.framesForwardKinematics(pm, data, q_full)
-        # one copy of every frame placement: indexing data.oMf costs ~5 us a frame
-        links, oMf, to_xyzquat = self._links, data.oMf.tolist(), pin.SE3ToXYZQUAT
-        for i, fid in enumerate(self._link_fids):
-            links[i] = to_xyzquat(oMf[fid])
+        # one copy of every frame placement (indexing data.oMf costs ~5 us a frame), the poses
+        # stacked by one np.array and reordered by one indexing
+        oMf, to_xyzquat = data.oMf.tolist(), pin.SE3ToXYZQUAT
+        links = np.array([to_xyzquat(oMf[fid]) for fid in self._link_fids]).reshape(-1, 7)
         objects = self._objects
         truth = self._truth
         if truth is not None:
             try:
-                for i, name in enumerate(self.objects):
-                    objects[i] = to_xyzquat(pin.SE3(truth.object_pose(name)))
+                objects = np.array(
+                    [to_xyzquat(pin.SE3(truth.object_pose(name))) for name in self.objects]
+                ).reshape(-1, 7)
             except AmbidexError:  # the truth went away (a remote world): no objects from now
                 self._truth, self.objects = None, ()
                 objects = self._objects = np.empty((0, 7))

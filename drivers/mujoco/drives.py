@@ -68,6 +68,7 @@ class PositionDrive:
         self._act = np.asarray(actuator_ids, dtype=int)
         self._ctrl = contiguous(self._act)
         self._dof = np.asarray(dof_ids, dtype=int)
+        self._dofsel = contiguous(self._dof)
         self._dt = dt_s
         self._q_min = np.asarray(q_min, dtype=float)
         self._q_max = np.asarray(q_max, dtype=float)
@@ -105,14 +106,18 @@ class PositionDrive:
             target = values
         else:
             target = np.where(self._is_position, values, self._target + values * self._dt)
-        # np.clip(t, lo, hi) is minimum(maximum(t, lo), hi), without np.clip's dispatch
-        self._target = np.minimum(np.maximum(target, self._q_min), self._q_max)
-        ref = self._target if self._generator is None else self._generator.step(self._target)
+        # np.clip(t, lo, hi) is minimum(maximum(t, lo), hi), without np.clip's dispatch (the
+        # minimum in place: maximum made a fresh array)
+        clipped = np.maximum(target, self._q_min)
+        self._target = np.minimum(clipped, self._q_max, out=clipped)
+        ref = clipped if self._generator is None else self._generator.step(clipped)
         self._data.ctrl[self._ctrl] = ref
 
     def applied_torque(self) -> np.ndarray:
         """Joint torque the servos applied on the last physics step (gravity compensation incl.)."""
-        return np.array(self._data.qfrc_actuator[self._dof])
+        sel = self._dofsel
+        tau = self._data.qfrc_actuator[sel]
+        return tau.copy() if type(sel) is slice else tau  # fancy indexing copies already
 
 
 class ImpedanceDrive:

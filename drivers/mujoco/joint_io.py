@@ -94,7 +94,17 @@ class MujocoJointIO:
         self._dofsel = contiguous(self._dofadr)
         self.drive = drive
         self._sensors = dict(ft_sensors)
+        self._sensor_items = tuple(self._sensors.items())
         self.faults = faults
+        noise = faults.options.noise
+        self._plain = not faults.options.dropouts and not (
+            noise.force_std_n > 0
+            or noise.torque_std_nm > 0
+            or noise.q_std_rad > 0
+            or noise.dq_std_rad_s > 0
+            or noise.tau_std_nm > 0
+        )
+        """No noise and no dropouts (the options are frozen): a sample copies the state."""
         self._dt = servo_dt_s
         self.substeps = substeps
         n = len(self._joints)
@@ -151,12 +161,23 @@ class MujocoJointIO:
         return JointState(self._data.qpos[self._qadr].copy(), self._data.qvel[self._dofadr].copy())
 
     def _sample(self) -> Measurement:
+        t = float(self._data.time)
+        if self._plain:  # no noise and no dropouts: the sample is the state, copied
+            wrenches = {name: sensor.read() for name, sensor in self._sensor_items}
+            return Measurement(
+                t,
+                self._take(self._qpos, self._qsel),
+                self._take(self._qvel, self._dofsel),
+                self._take(self._qfrc, self._dofsel),
+                self.drive.applied_torque(),
+                wrenches,
+                dict.fromkeys(wrenches, True),
+            )
         faults = self.faults
         noise = faults.options.noise
-        t = float(self._data.time)
-        wrenches: dict[str, np.ndarray] = {}
+        wrenches = {}
         valid: dict[str, bool] = {}
-        for name, sensor in self._sensors.items():
+        for name, sensor in self._sensor_items:
             if faults.dropped(name, t):
                 valid[name] = False
                 continue
@@ -177,10 +198,15 @@ class MujocoJointIO:
             valid=valid,
         )
 
+    @staticmethod
+    def _take(values: np.ndarray, sel: slice | np.ndarray) -> np.ndarray:
+        """The joints' entries of ``values``, a fresh array (fancy indexing copies already)."""
+        return values[sel].copy() if type(sel) is slice else values[sel]
+
     def _noisy(self, values: np.ndarray, sel: slice | np.ndarray, std: float) -> np.ndarray:
         """The joints' entries of ``values`` with the fault injector's noise (a fresh array; the
         same draws as ``faults.noisy``, which is skipped at zero noise: it would only copy)."""
-        out = values[sel].copy() if isinstance(sel, slice) else values[sel]
+        out = self._take(values, sel)
         return self.faults.noisy(out, std) if std > 0 else out
 
     def read(self) -> Measurement:
@@ -229,18 +255,22 @@ class MujocoJointIO:
         self._commanded = True
 
     def actuate(self) -> None:
-        """Turn this period's commands into actuator controls (or hold, when not commanding)."""
-        q = self._noisy(self._qpos, self._qsel, 0.0)  # fresh copies
-        dq = self._noisy(self._qvel, self._dofsel, 0.0)
+        """Turn this period's commands into actuator controls (or hold, when not commanding).
+
+        The drive gets the joints' entries of the state as they are now (views where the
+        joints are consecutive): it reads them within the call and keeps copies only.
+        """
+        q = self._qpos[self._qsel]
+        dq = self._qvel[self._dofsel]
         # q . q is NaN or inf when any value is: one dot product instead of isfinite().all()
         if self._fault is None and not q.dot(q) < math.inf:
             self._fault = "the simulated joint state is not finite"
-        if self._lifecycle == "active" and self._fault is None and self._commanded:
+        if self._commanded and self._fault is None and self._lifecycle == "active":
             self._hold_q = None
             self.drive.apply(self._codes, self._values, q, dq)
             return
         if self._hold_q is None:
-            self._hold_q = np.nan_to_num(q)
+            self._hold_q = np.nan_to_num(q)  # a copy
         self.drive.apply(self._hold_codes, self._hold_q, q, dq)
 
     def simulate(self) -> None:

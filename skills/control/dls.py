@@ -273,9 +273,12 @@ class TaskSpaceDls:
         self._gains = (self.params.position_gain_per_s, self.params.orientation_gain_per_s)
         self._targets: list[np.ndarray] | None = None
         self._targets_stack: tuple[list[np.ndarray], np.ndarray] | None = None
-        """The latest ``set_targets`` list and the (k, 4, 4) array its entries are views of."""
+        """The latest targets list (``set_targets``, ``set_object_target``) and the (k, 4, 4)
+        array its entries are views of."""
         self._object_target: np.ndarray | None = None
         self._T_object_frames: list[np.ndarray] | None = None
+        self._object_frames_stack = np.zeros((0, 4, 4))
+        """``_T_object_frames`` stacked, shape (k, 4, 4) (while an object is held)."""
         self._T_frame0_object: np.ndarray | None = None
         self._held_offset_m = 0.0
         self._last_shifts: list[tuple[float, float, float]] = [
@@ -418,6 +421,7 @@ class TaskSpaceDls:
         T_o = np.array(T_world_object, dtype=float)
         T_o_inv = np.linalg.inv(T_o)
         self._T_object_frames = [T_o_inv @ np.asarray(T, dtype=float) for T in T_world_frames]
+        self._object_frames_stack = np.array(self._T_object_frames)
         self._T_frame0_object = np.linalg.inv(self._T_object_frames[0])
         self._held_offset_m = 0.0 if self._squeeze is None else self._squeeze.offset_m
         self.set_object_target(T_o)
@@ -430,7 +434,11 @@ class TaskSpaceDls:
         if T_od.shape != (4, 4):
             raise SkillError(f"DLS: object target must be a 4x4 pose, got shape {T_od.shape}")
         self._object_target = T_od
-        self._targets = [T_od @ T for T in self._T_object_frames]
+        # one matmul over the stacked grasp (the same products as one per frame, to the bit):
+        # the compiled step takes the stack as it is
+        stack = np.matmul(T_od, self._object_frames_stack)
+        self._targets = list(stack)
+        self._targets_stack = (self._targets, stack)
 
     def release_object(self) -> None:
         """Leave the held-object task; the current targets stay."""

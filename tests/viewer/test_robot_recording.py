@@ -277,6 +277,33 @@ def test_a_world_without_ground_truth_records_arms_and_links_only(tmp_path: Path
     assert metrics.samples() == []  # no truth/... signals
 
 
+def test_lines_are_written_as_json_dumps_writes_the_record_also_when_it_falls_back(
+    tmp_path: Path,
+) -> None:
+    """The compiled line writer (``executive/rounded_json.py``) gives the bytes of
+    ``dumps(_line(sample))``: on a real sample, with values below 1e-4 and negative zeros, and
+    (through the fallback) with a NaN or a value too large for it."""
+    import dataclasses
+
+    from executive.recorder import dumps
+
+    with build_world("dual_panda", 1, {}) as world:
+        recording = RobotRecording(world, tmp_path, 50.0)
+        world.advance(0.05)
+        sample = recording.sampler.sample(0.05)
+        qpos = sample.qpos
+        assert qpos is not None
+        small = qpos.copy()
+        small[:4] = (3e-5, -7e-5, -0.0, 1e-7)
+        nan, huge = qpos.copy(), qpos.copy()
+        nan[2], huge[3] = np.nan, 3e9
+        for q in (qpos, small, nan, huge):
+            s = dataclasses.replace(sample, qpos=q)
+            assert recording._text(s) == dumps(recording._line(s))
+        assert '"nonfinite":["qpos[2]"]' in recording._text(dataclasses.replace(sample, qpos=nan))
+        recording.close()
+
+
 def _free_endpoint() -> str:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
