@@ -19,6 +19,7 @@ from py_trees.common import Status
 
 from ambidex.errors import BehaviourError, DriverError
 from behaviours.context import JobQueue, MetricsSink, PendingJob, context_from_kwargs
+from behaviours.perception.camera_warm import warm_cameras
 from drivers.interfaces import Camera, FrameSnapshot, RGBDFrame
 
 R = TypeVar("R")
@@ -84,13 +85,15 @@ class DepthImageLeaf(py_trees.behaviour.Behaviour, Generic[R]):
             self._bb.register_key(key, access=py_trees.common.Access.WRITE)
 
     def setup(self, **kwargs: Any) -> None:
-        """Take the camera, the job queue and the metrics sink; import the backends."""
+        """Take the camera, the job queue and the metrics sink; import the backends and warm
+        the camera's renderer on the job worker (``camera_warm``)."""
         for module in self.backends:
             importlib.import_module(module)
         ctx = context_from_kwargs(kwargs, self.name)
         self._camera = ctx.camera(self._camera_name, self.name)
         self._jobs = ctx.jobs
         self._metrics = ctx.metrics
+        warm_cameras(ctx.jobs, [self._camera])
 
     def initialise(self) -> None:
         """Nothing to start: the snapshot is taken on the first tick."""

@@ -3,6 +3,15 @@
 Each capture is a snapshot of every camera taken on the tick (microseconds); rendering and
 localising run as one ``tags`` job off the tick (``LeafContext.jobs``), and the estimate is
 written on the tick the job is done (docs/architecture.md, "Work off the tick").
+
+When continuous with ``region_of_interest`` (off by default), a camera that found the box in the
+previous look renders and searches only the region where the tags of that estimate project now
+(``skills.perception.tag_region``; cameras whose snapshots can draw a region,
+``RegionSnapshot``), and the whole image on every ``full_frame_every``-th capture and after any
+look that did not find the box, so that a box that really left the region is searched for
+everywhere before the lost-object clock runs out. Off by default because a served world's
+cameras (zenoh, Robot Raconteur) draw whole frames: a tree with it on records different
+estimates in-process and over the wire (the world server would have to draw regions).
 """
 
 from __future__ import annotations
@@ -16,12 +25,19 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from ambidex.errors import BehaviourError, DriverError
 from behaviours.context import EventView, JobQueue, MetricsSink, PendingJob, context_from_kwargs
+from behaviours.perception.camera_warm import warm_cameras
 from behaviours.perception.depth_leaf import read_only_copy
 from behaviours.registry import bb_write, register_leaf
-from drivers.interfaces import Camera, FrameSnapshot
+from drivers.interfaces import Camera, FrameSnapshot, RegionSnapshot
 from skills.perception.tag_detector import TagDetector
 from skills.perception.tag_fusion import FusedBoxEstimate, fuse_box_estimates
 from skills.perception.tag_layout import GRASP_FACES, default_box_layout
+from skills.perception.tag_region import (
+    PixelRegion,
+    TagRegionParams,
+    predict_tag_region,
+    tag_points_by_face,
+)
 from skills.perception.tags import BoxTagEstimate, BoxTagLocaliser, BoxTagLocaliserParams
 
 
@@ -59,6 +75,20 @@ class LocaliseBoxTagsParams(BaseModel):
     lost_after_s: float = Field(
         0.5, gt=0.0, description="continuous: fail when no estimate for this long [s]"
     )
+    region_of_interest: bool = Field(
+        False,
+        description="continuous: a camera that found the box renders and searches only where "
+        "the tags of the previous estimate project now (plus a margin), not the whole image "
+        "(about 17 % less CPU per look on system A; estimates move by a few tenths of a mm). "
+        "Cameras of a served world draw whole frames, so a run over zenoh then differs from "
+        "the same run in-process",
+    )
+    full_frame_every: int = Field(
+        10,
+        ge=1,
+        description="continuous with region_of_interest: every n-th capture of a camera is of "
+        "the whole image (1: always) [count]",
+    )
     latency_s: float | None = Field(
         None,
         ge=0.0,
@@ -91,10 +121,12 @@ class TagLook(NamedTuple):
     Attributes:
         fused: the fused estimate of the cameras that localised the box, or None when none did.
         misses: the reason of each camera that did not (it names the camera and the tags).
+        region_looks: cameras that rendered and searched a region of interest only.
     """
 
     fused: FusedBoxEstimate | None
     misses: list[str]
+    region_looks: int = 0
 
 
 def unseen_grasp_faces(est: FusedBoxEstimate) -> tuple[str, ...]:
@@ -128,6 +160,11 @@ class LocaliseBoxTags(py_trees.behaviour.Behaviour):
         self._last_capture_s = -np.inf
         self._last_found_s = 0.0
         self._estimates = 0
+        self._region = TagRegionParams()
+        self._tag_points = tag_points_by_face(self._layout)
+        self._region_from: dict[str, np.ndarray] = {}  # camera -> box pose it last found
+        self._region_looks_left: dict[str, int] = {}  # camera -> region looks before a full one
+        self._region_looks = 0
         self._bb = self.attach_blackboard_client(name=name)
         self._bb.register_key(params.pose_key, access=py_trees.common.Access.WRITE)
         self._bb.register_key(params.grasp_poses_key, access=py_trees.common.Access.WRITE)
@@ -135,10 +172,12 @@ class LocaliseBoxTags(py_trees.behaviour.Behaviour):
             self._bb.register_key(params.unseen_faces_key, access=py_trees.common.Access.WRITE)
 
     def setup(self, **kwargs: Any) -> None:
-        """Take the cameras, the event view (for the clock) and the metrics sink."""
+        """Take the cameras, the event view (for the clock) and the metrics sink; warm the
+        cameras' renderer on the job worker (``camera_warm``)."""
         ctx = context_from_kwargs(kwargs, self.name)
         self._cameras = [ctx.camera(c, self.name) for c in self.params.cameras]
         self._view, self._metrics, self._jobs = ctx.events, ctx.metrics, ctx.jobs
+        warm_cameras(ctx.jobs, self._cameras)
 
     def _parts(self) -> tuple[list[Camera], EventView, JobQueue]:
         if not self._cameras or self._view is None or self._jobs is None:
@@ -152,6 +191,9 @@ class LocaliseBoxTags(py_trees.behaviour.Behaviour):
         self._last_capture_s = -np.inf
         self._last_found_s = view.now_s()
         self._estimates = 0
+        self._region_from.clear()
+        self._region_looks_left.clear()
+        self._region_looks = 0
 
     def update(self) -> Status:
         """Capture (at most once per period, one job in flight), publish what the job found."""
@@ -161,18 +203,25 @@ class LocaliseBoxTags(py_trees.behaviour.Behaviour):
         due = not p.continuous or now - self._last_capture_s >= p.period_s - 1e-9
         if self._job is None and due:
             self._last_capture_s = now
+            regions = [self._next_region(camera) for camera in cameras]
             snapshots = [camera.snapshot(depth=False) for camera in cameras]
-            self._job = jobs.submit("tags", self._look, snapshots, latency_s=p.latency_s)
+            self._job = jobs.submit("tags", self._look, snapshots, regions, latency_s=p.latency_s)
         if self._job is None or not self._job.done():
             if self._estimates == 0:
                 self.feedback_message = f"localising from {list(p.cameras)}"
             return Status.RUNNING
         job, self._job = self._job, None
         try:
-            fused, misses = job.result()
+            fused, misses, region_looks = job.result()
         except DriverError as e:  # a camera could not render (e.g. its render process died)
             self.feedback_message = f"cameras {list(p.cameras)}: {e}"
             return Status.FAILURE
+        self._region_looks += region_looks
+        for name in p.cameras:  # the next look of a camera that missed searches everywhere
+            if fused is not None and name in fused.cameras:
+                self._region_from[name] = fused.T_world_box
+            else:
+                self._region_from.pop(name, None)
         if fused is None:
             self.feedback_message = "; ".join(misses)
             if p.continuous and now - self._last_found_s <= p.lost_after_s:
@@ -193,14 +242,44 @@ class LocaliseBoxTags(py_trees.behaviour.Behaviour):
             )
         return Status.RUNNING if p.continuous else Status.SUCCESS
 
-    def _look(self, snapshots: list[FrameSnapshot]) -> TagLook:
-        """Render every snapshot, localise the box in each and fuse the estimates (in a worker)."""
+    def _next_region(self, camera: Camera) -> PixelRegion | None:
+        """The region the next capture of ``camera`` renders and searches, or None (all of it):
+        where the box it last found projects from its pose now, except on every
+        ``full_frame_every``-th capture."""
+        p = self.params
+        T_world_box = self._region_from.get(camera.name)
+        left = self._region_looks_left.get(camera.name, 0)
+        if not (p.continuous and p.region_of_interest) or T_world_box is None or left <= 0:
+            self._region_looks_left[camera.name] = p.full_frame_every - 1
+            return None
+        self._region_looks_left[camera.name] = left - 1
+        intr = camera.intrinsics
+        return predict_tag_region(
+            T_world_box,
+            self._tag_points,
+            camera.pose(),
+            intr.K,
+            intr.width_px,
+            intr.height_px,
+            self._region,
+        )
+
+    def _look(self, snapshots: list[FrameSnapshot], regions: list[PixelRegion | None]) -> TagLook:
+        """Render every snapshot (a region of it where one is given), localise the box in each
+        and fuse the estimates (in a worker)."""
         found: list[BoxTagEstimate] = []
         misses: list[str] = []
-        for camera, snapshot in zip(self.params.cameras, snapshots, strict=True):
-            frame = snapshot.render()
+        region_looks = 0
+        for camera, snapshot, region in zip(self.params.cameras, snapshots, regions, strict=True):
+            if region is not None and isinstance(snapshot, RegionSnapshot):
+                frame = snapshot.render_region(region)
+                detections = self._detector.detect_region(frame.rgb, region)
+                region_looks += 1
+            else:
+                frame = snapshot.render()
+                detections = self._detector.detect(frame.rgb)
             est = self._localiser.localise(
-                self._detector.detect(frame.rgb),
+                detections,
                 frame.intrinsics.K,
                 frame.intrinsics.dist,
                 frame.T_world_camera,
@@ -212,8 +291,9 @@ class LocaliseBoxTags(py_trees.behaviour.Behaviour):
             else:
                 misses.append(est.message)
         if not found:
-            return TagLook(None, misses)
-        return TagLook(fuse_box_estimates(found, self._layout, self.params.palm_standoff_m), misses)
+            return TagLook(None, misses, region_looks)
+        fused = fuse_box_estimates(found, self._layout, self.params.palm_standoff_m)
+        return TagLook(fused, misses, region_looks)
 
     def _write(self, est: FusedBoxEstimate, unseen: tuple[str, ...]) -> None:
         p = self.params
@@ -234,7 +314,10 @@ class LocaliseBoxTags(py_trees.behaviour.Behaviour):
             self._metrics.signal(f"{self.name}.reprojection_px", est.reprojection_px)
 
     def terminate(self, new_status: Status) -> None:
-        """Report how many estimates were written; drop a job still running (nothing moves)."""
+        """Report how many estimates were written and how many camera looks searched a region
+        only; drop a job still running (nothing moves)."""
         self._job = None
         if self._metrics is not None and self._view is not None:
             self._metrics.report(f"{self.name}.estimates", self._estimates)
+            if self.params.continuous and self.params.region_of_interest:
+                self._metrics.report(f"{self.name}.region_looks", self._region_looks)

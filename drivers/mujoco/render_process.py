@@ -59,6 +59,7 @@ class RenderRequest:
         mocap_quat: mocap orientations (w, x, y, z), shape (nmocap, 4).
         geom_rgba: geom colours, shape (ngeom, 4).
         shm_name: the shared memory block the child writes the images into.
+        region_px: draw only this rectangle (u0, v0, u1, v1) [px] of the colour image, or None.
     """
 
     camera_id: int
@@ -70,6 +71,7 @@ class RenderRequest:
     mocap_quat: np.ndarray
     geom_rgba: np.ndarray
     shm_name: str
+    region_px: tuple[int, int, int, int] | None = None
 
 
 def image_views(buf: Any, width_px: int, height_px: int) -> tuple[np.ndarray, np.ndarray]:
@@ -133,6 +135,7 @@ def _serve(conn: multiprocessing.connection.Connection) -> None:
                     req.geom_rgba,
                     rgb,
                     depth if req.depth else None,
+                    req.region_px,
                 )
                 del rgb, depth  # no views may outlive the blocks' close below
                 conn.send(("ok", None))
@@ -222,8 +225,10 @@ class RenderProcess:
         mocap_pos: np.ndarray,
         mocap_quat: np.ndarray,
         geom_rgba: np.ndarray,
+        region_px: tuple[int, int, int, int] | None = None,
     ) -> tuple[np.ndarray, np.ndarray | None]:
-        """Draw one image in the child: (RGB uint8 H x W x 3, raw depth float32 H x W or None).
+        """Draw one image in the child: (RGB uint8 H x W x 3, raw depth float32 H x W or None);
+        with ``region_px`` only that rectangle of the colour image (``camera.draw_region``).
 
         The depth is MuJoCo's, before range clipping and noise (the camera applies those).
 
@@ -256,6 +261,7 @@ class RenderProcess:
                 mocap_quat,
                 geom_rgba,
                 block.name,
+                region_px,
             )
             if self._conn is None:
                 raise DriverError("render process: not running")

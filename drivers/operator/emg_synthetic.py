@@ -1,14 +1,31 @@
-"""Synthetic EMG source: the seeded surface-EMG model of ``skills.operator.emg_synthesis``."""
+"""Synthetic EMG source: the seeded surface-EMG model of ``skills.operator.emg_synthesis``.
+
+A scripted (fixed) activation profile is synthesised ``LOOKAHEAD_S`` at a time and handed out
+in the per-tick chunks the executive reads: the model is the same per-sample arithmetic in any
+chunking (streaming filters, sequential generator draws), so the samples are the ones a tick's
+worth at a time would give, for a twentieth of the calls. A live profile (the closed-loop
+operator appends keyframes as the run goes) is synthesised up to the tick only.
+"""
 
 from __future__ import annotations
 
 from dataclasses import replace
 
+import numpy as np
+
 from drivers.interfaces import EmgChunk
 from skills.operator.emg_calibration import EmgThresholds, calibrate_thresholds
 from skills.operator.emg_classes import EmgClass
 from skills.operator.emg_envelope import EmgEnvelope, EmgEnvelopeParams
-from skills.operator.emg_synthesis import ActivationProfile, EmgSynthesisParams, EmgSynthesizer
+from skills.operator.emg_synthesis import (
+    ActivationProfile,
+    EmgSynthesisParams,
+    EmgSynthesizer,
+    LiveActivationProfile,
+)
+
+LOOKAHEAD_S = 0.25
+"""How far ahead a fixed profile is synthesised [s] (25 ticks of 10 ms)."""
 
 
 class SyntheticEmgSource:
@@ -32,6 +49,9 @@ class SyntheticEmgSource:
     ) -> None:
         self._synth = EmgSynthesizer(profile, params, seed, start_s)
         self.channels = channels
+        self._ahead = 0 if isinstance(profile, LiveActivationProfile) else LOOKAHEAD_S
+        self._buffer = np.zeros((0, 2))  # synthesised, not yet read: samples _read.._read+n
+        self._read = 0
 
     @property
     def rate_hz(self) -> float:
@@ -40,11 +60,18 @@ class SyntheticEmgSource:
 
     def read(self, now_s: float) -> list[EmgChunk]:
         """One chunk with every sample up to ``now_s`` not yet read (none if no sample is due)."""
-        first = self._synth.samples_done
-        samples = self._synth.generate_until(now_s + 1e-12)
-        if samples.shape[0] == 0:
+        synth = self._synth
+        # the samples due: every one whose time is before now_s + 1e-12 (generate_until's rule)
+        due = int(np.ceil((now_s + 1e-12 - synth.start_s) * synth.params.rate_hz - 1e-9))
+        n = due - self._read
+        if n <= 0:
             return []
-        return [EmgChunk(self._synth.time_of(first), self.rate_hz, samples, self.channels)]
+        if n > self._buffer.shape[0]:
+            more = synth.generate_until(now_s + 1e-12 + self._ahead)
+            self._buffer = np.concatenate([self._buffer, more]) if self._buffer.size else more
+        samples, self._buffer = self._buffer[:n], self._buffer[n:]
+        first, self._read = self._read, self._read + n
+        return [EmgChunk(synth.time_of(first), self.rate_hz, samples, self.channels)]
 
 
 CALIBRATION_PROTOCOL: tuple[tuple[str, float], ...] = (

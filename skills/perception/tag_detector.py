@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -73,6 +73,33 @@ class TagDetector:
 
     def detect(self, image: np.ndarray) -> list[TagDetection]:
         """Every tag in a grey (H, W) or RGB (H, W, 3) uint8 image, sorted by id."""
+        return self._detect(image, None)
+
+    def detect_region(
+        self, image: np.ndarray, region_px: tuple[int, int, int, int]
+    ) -> list[TagDetection]:
+        """Every tag inside ``region_px`` (u0, v0, u1, v1) [px] of ``image``, with corners in the
+        whole image's pixels, sorted by id.
+
+        Only the region is searched (its cost is about its share of the image). The smallest
+        marker perimeter stays the one of the whole image (``min_marker_perimeter_rate`` of its
+        larger side), so a region finds what the whole image would where it has no edge nearby.
+
+        Raises:
+            SkillError: not a uint8 image, or a region outside it.
+        """
+        u0, v0, u1, v1 = region_px
+        h, w = image.shape[:2]
+        if not (0 <= u0 < u1 <= w and 0 <= v0 < v1 <= h):
+            raise SkillError(
+                f"region {list(region_px)} is not inside the {w}x{h} image "
+                "(u0 < u1 <= width, v0 < v1 <= height, all >= 0)"
+            )
+        found = self._detect(image[v0:v1, u0:u1], max(h, w))
+        offset = np.array([u0, v0], dtype=float)
+        return [TagDetection(d.tag_id, d.corners_px + offset) for d in found]
+
+    def _detect(self, image: np.ndarray, full_side_px: int | None) -> list[TagDetection]:
         import cv2
 
         if image.dtype != np.uint8 or image.ndim not in (2, 3):
@@ -80,7 +107,10 @@ class TagDetector:
                 f"tag detection needs a uint8 grey or RGB image, got {image.dtype} {image.shape}"
             )
         gray = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY) if image.ndim == 3 else image
-        corners, ids, _ = self._detector.detectMarkers(gray)
+        detector = self._detector
+        if full_side_px is not None and full_side_px != max(gray.shape):
+            detector = self._region_detector(full_side_px / max(gray.shape))
+        corners, ids, _ = detector.detectMarkers(gray)
         if ids is None:
             return []
         found = []
@@ -90,6 +120,16 @@ class TagDetector:
                 c = refine_corners_on_edges(gray, c, self.params.edge_samples)
             found.append(TagDetection(int(i), c))
         return sorted(found, key=lambda d: d.tag_id)
+
+    def _region_detector(self, scale: float) -> Any:
+        """A detector for a crop whose larger side is 1 / ``scale`` of the image's: the same
+        parameters with the smallest perimeter scaled, so it keeps its size in pixels (the
+        largest, 4 sides of the crop, excludes nothing a crop can hold). About 1 us to make."""
+        import cv2
+
+        dp = self._detector.getDetectorParameters()
+        dp.minMarkerPerimeterRate = self.params.min_marker_perimeter_rate * scale
+        return cv2.aruco.ArucoDetector(tag_dictionary(), dp)
 
 
 class _Line(NamedTuple):

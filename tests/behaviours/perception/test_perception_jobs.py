@@ -12,6 +12,7 @@ import pytest
 from py_trees.common import Status
 
 from behaviours.context import LeafContext
+from behaviours.perception.camera_warm import WARM_JOB
 from behaviours.perception.estimate_box_cloud import EstimateBoxCloud, EstimateBoxCloudParams
 from behaviours.perception.localise_box_tags import LocaliseBoxTags, LocaliseBoxTagsParams
 from drivers.interfaces import RGBDFrame
@@ -101,7 +102,8 @@ def test_continuous_tag_localisation_keeps_one_job_in_flight_at_the_camera_rate(
 
     class CountingJobs(JobService):
         def submit(self, name: str, fn: Any, *args: Any, latency_s: float | None = None) -> Any:
-            submits.append(self.now_s())
+            if name != WARM_JOB:  # the camera warm-up at setup is not a capture
+                submits.append(self.now_s())
             return super().submit(name, fn, *args, latency_s=latency_s)
 
     with build_world("torso_dual_arm", seed=1, options={"randomize": False}) as w:
