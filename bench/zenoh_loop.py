@@ -89,12 +89,12 @@ def free_port() -> int:
 class WorldProcess:
     """``ambidex serve SCENE`` in a subprocess on a free port (context manager)."""
 
-    def __init__(self, scene: str, seed: int, name: str) -> None:
+    def __init__(self, scene: str, seed: int, name: str, *extra: str) -> None:
         self.name = name
         self.endpoint = f"tcp/127.0.0.1:{free_port()}"
         self._cmd = [
             sys.executable, "-m", "executive.cli", "serve", scene, "--seed", str(seed),
-            "--name", name, "--listen", self.endpoint,
+            "--name", name, "--listen", self.endpoint, *extra,
         ]  # fmt: skip
 
     def __enter__(self) -> WorldProcess:
@@ -378,7 +378,9 @@ def _run(argv: list[str], out: Path) -> dict[str, object]:
     return summary
 
 
-def lockstep_rtf(seed: int, max_time: float | None) -> dict[str, object]:
+def lockstep_rtf(
+    seed: int, max_time: float | None, serve_options: list[str] | None = None
+) -> dict[str, object]:
     """Wall time of system A's task in-process and over zenoh (lock-step), and CPU time (the
     figure that means something on a loaded machine: in-process vs executive + world)."""
     tree = str(REPO / "trees/system_a/box_task.yaml")
@@ -388,7 +390,8 @@ def lockstep_rtf(seed: int, max_time: float | None) -> dict[str, object]:
         base += ["--max-time", f"{max_time:g}"]
     with tempfile.TemporaryDirectory() as tmp:
         local = _run([*base, "--scene", "torso_dual_arm"], Path(tmp) / "local")
-        with WorldProcess("torso_dual_arm", seed, "bench_a") as wp:
+        extra = [a for o in serve_options or [] for a in ("--scene-option", o)]
+        with WorldProcess("torso_dual_arm", seed, "bench_a", *extra) as wp:
             world_cpu0 = wp.cpu_s()  # the scene build before the run
             remote = _run(
                 [*base, "--world", f"zenoh:{wp.name}", "--connect", wp.endpoint],
@@ -441,6 +444,10 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--rtf-runs", type=int, default=1, help="lockstep_rtf runs (one line each)")
     parser.add_argument("--only", choices=("rtt", "rtf"), help="measure one figure only")
+    parser.add_argument(
+        "--serve-option", action="append", default=[], metavar="KEY=VALUE",
+        help="lockstep_rtf: a scene option of the served world (e.g. render=process)",
+    )  # fmt: skip
     parser.add_argument("--echo", metavar="ENDPOINT", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.echo:
@@ -453,7 +460,8 @@ def main() -> None:
             print(json.dumps(line), flush=True)
     if args.only != "rtt":
         for _ in range(args.rtf_runs):
-            print(json.dumps(lockstep_rtf(args.seed, args.max_time)), flush=True)
+            line = lockstep_rtf(args.seed, args.max_time, args.serve_option)
+            print(json.dumps({**line, "serve_options": args.serve_option}), flush=True)
 
 
 if __name__ == "__main__":
