@@ -236,9 +236,10 @@ class WorldServer:
         }
         self._declared.extend(self._state_pubs.values())
         self._declared.append(s.liveliness().declare_token(keys.world_alive(w)))
-        if self.realtime:
+        if self.realtime or self.world.renderers.mode == "process":
             # GL contexts (or the render process) before serving, on the thread that renders:
-            # built on the first capture they held the GIL, and the servo loop, for 270 ms
+            # built on the first capture they held the GIL, and the servo loop, for 270 ms;
+            # a render process spawned on the first capture took 1.7 s of a lock-step run
             cpu0, wall0 = time.process_time(), time.perf_counter()
             self._render.submit(self.world.warm_cameras).result()
             log.info(
@@ -246,6 +247,7 @@ class WorldServer:
                 len(self.world.robot.cameras), (time.perf_counter() - wall0) * 1e3,
                 (time.process_time() - cpu0) * 1e3,
             )  # fmt: skip
+        if self.realtime:
             self._thread = threading.Thread(target=self._free_run, name="world-realtime")
             self._thread.start()
         log.info("world %s serving scene %s (seed %d)", w, self.scene, self.seed)
