@@ -66,6 +66,10 @@ class PendingJob(Protocol[T_co]):
     def result(self) -> T_co:
         """The computation's value (its exception is raised here)."""
 
+    def wait(self, timeout_s: float) -> bool:
+        """Wait up to ``timeout_s`` [s] of wall time for the computation; whether it finished.
+        Only a leaf's ``setup`` may wait (camera warm-up): on the tick, poll ``done()``."""
+
 
 class JobQueue(Protocol):
     """Where leaves put work longer than about 1 ms, so ``update`` never blocks.
@@ -92,6 +96,9 @@ class _Finished(Generic[T]):
             self._value, self._error = None, e
 
     def done(self) -> bool:
+        return True
+
+    def wait(self, timeout_s: float) -> bool:
         return True
 
     def result(self) -> T:

@@ -48,7 +48,5 @@ def warm_cameras(jobs: JobQueue, cameras: Sequence[Camera]) -> PendingJob[int]:
         sizes.setdefault((intr.width_px, intr.height_px), camera)
     snapshots = [c.snapshot(depth=False) for c in sizes.values()]
     job = jobs.submit(WARM_JOB, _draw, snapshots, latency_s=0.0)
-    wait = getattr(job, "wait", None)  # not in PendingJob: leaves never wait on the tick
-    if callable(wait):
-        wait(WARM_TIMEOUT_S)
+    job.wait(WARM_TIMEOUT_S)  # at setup, never on the tick
     return job
