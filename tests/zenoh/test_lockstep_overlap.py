@@ -14,22 +14,22 @@ from __future__ import annotations
 
 import json
 import socket
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
 import zenoh
 
 from ambidex.errors import DriverError
-from ambidex.events import EventSource
 from ambidex.session import Freeze
 from drivers.interfaces import SteppingAhead
 from drivers.zenoh.liveliness import LivelinessToken, LivelinessWatcher, apply_lease
 from drivers.zenoh.remote_world import RemoteWorld
 from executive.loader import load_tree
 from executive.runner import Outcome, Runner, RunOptions
+from tests.zenoh.test_liveliness import GUARDED_TREE
+from tests.zenoh.watched_world import WatchedWorld
 
 PERIOD_S = 0.01
 
@@ -130,33 +130,20 @@ def test_a_real_time_world_does_not_step_ahead() -> None:
         world.begin_advance(PERIOD_S)
 
 
-class _SteppingWorld:
-    """A world that steps ahead and whose process liveness is a real zenoh watcher; its step
-    fails once the watcher saw the world go (a lock-step step query that finds no world)."""
+class _SteppingWorld(WatchedWorld):
+    """A ``WatchedWorld`` that steps ahead and logs its calls; its step fails once the watcher
+    saw the world go (a lock-step step query that finds no world)."""
 
-    def __init__(self, liveness: LivelinessWatcher) -> None:
-        self.liveness = liveness
-        self.calls: list[str] = []
-        self.advanced_s = 0.0
-        self._pending: float | None = None
-
-    name = "w"
-    robot: Any = None
-    skeleton = None
-    emg = None
-    ground_truth = None
     steps_ahead = True
 
-    @property
-    def event_sources(self) -> Sequence[EventSource]:
-        return ()
-
-    def now_s(self) -> float:
-        return self.advanced_s
+    def __init__(self, liveness: LivelinessWatcher) -> None:
+        super().__init__(liveness)
+        self.calls: list[str] = []
+        self._pending: float | None = None
 
     def advance(self, duration_s: float) -> None:
         self.calls.append("advance")
-        self.advanced_s += duration_s
+        super().advance(duration_s)
 
     def begin_advance(self, duration_s: float) -> None:
         if self._pending is not None:
@@ -178,27 +165,7 @@ class _SteppingWorld:
 
     def close(self) -> None:
         self.calls.append("close")
-
-    def __enter__(self) -> _SteppingWorld:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-
-GUARDED_TREE = """
-root:
-  selector:
-    name: task_or_fallback
-    memory: true
-    children:
-      - wait: {name: long_motion, duration_s: 100}
-      - sequence:
-          name: fallback
-          children:
-            - wait_for_event: {name: notice, event: driver_lost}
-            - wait: {name: settle, duration_s: 0.1}
-"""
+        super().close()
 
 
 @pytest.fixture
@@ -238,7 +205,7 @@ def test_a_world_lost_while_its_step_is_pending_fails_the_tree_through_the_drive
     assert result.outcome is Outcome.SUCCESS  # the fallback ran
     lost = result.extra["driver_lost"]
     assert lost["tick"] == 20  # seen when the pending step failed, as a failing advance is
-    assert lost["failed"] == ["/task_or_fallback/long_motion"]
+    assert lost["failed"] == ["/task_or_fallback/task/long_motion"]
     assert world.advanced_s == pytest.approx(0.20)  # up to the loss, never after
     assert "advance" not in world.calls  # every step ran ahead
     assert world.calls.count("begin") == world.calls.count("finish") == 21
