@@ -19,6 +19,7 @@ Every service is at ``rr+tcp://127.0.0.1:PORT?service=NAME`` (:attr:`RRWorldServ
 
 from __future__ import annotations
 
+import contextlib
 import signal
 import sys
 import threading
@@ -30,7 +31,7 @@ import RobotRaconteur as RR  # noqa: N817 - the library's own spelling
 from RobotRaconteurCompanion.InfoParser import InfoParser
 from RobotRaconteurCompanion.StdRobDef import RegisterStdRobDefServiceTypes
 
-from ambidex.errors import AmbidexError, ConfigError
+from ambidex.errors import AmbidexError, ConfigError, DriverError
 from ambidex.session import DEFAULT_DEADMAN_S
 from drivers.interfaces import World
 from drivers.mujoco.camera import MujocoCamera
@@ -154,7 +155,8 @@ class RRWorldServer:
 
     def start(self) -> None:
         """Listen on 127.0.0.1:PORT, register every service, start the physics thread, and
-        (with ``render: process``) draw one frame so the render process runs before a client asks.
+        (with ``render: process``) draw every camera once so the render process runs before a
+        client asks (``MujocoWorld.warm_cameras``: no noise drawn).
 
         Raises:
             ConfigError: the port cannot be listened on.
@@ -175,11 +177,14 @@ class RRWorldServer:
         for name, obj in self.services.items():
             self.node.RegisterService(name, self._types[name], obj)
         self.loop.start()
-        cameras = [c for c in self.services.values() if isinstance(c, CameraService)]
-        if cameras and self.world.options.get("render") == "process":
+        if self.world.options.get("render") == "process":
             # the render process takes seconds to start (longer than a client's request timeout
-            # on a loaded machine): start it now, so the services are ready when announced
-            cameras[0].warm_up()
+            # on a loaded machine): start it and draw every camera now, so the services are
+            # ready when announced. Unlocked: the images are discarded, so a state copied while
+            # the physics thread steps cannot matter. An error is left for the first
+            # capture_frame to report.
+            with contextlib.suppress(DriverError):
+                self.world.warm_cameras()
 
     def close(self) -> None:
         """Stop the physics thread, shut the node down (clients see the connection close),

@@ -19,7 +19,6 @@ wrist camera moves with the arm; read it next to the frame).
 
 from __future__ import annotations
 
-import contextlib
 import threading
 from typing import Any
 
@@ -142,14 +141,6 @@ class CameraService:
             self._device_info, self._frames
         )
         return image
-
-    def warm_up(self) -> None:
-        """Render one frame and drop it (starts the world's render process; an error is left for
-        the first ``capture_frame`` to report)."""
-        with self._lock:
-            snapshot = self._camera.snapshot(depth=self._depth)
-        with contextlib.suppress(DriverError):
-            snapshot.render()
 
     def _unsupported(self, what: str) -> None:
         raise RR.InvalidOperationException(
