@@ -249,7 +249,7 @@ class _Tail:
             if isinstance(value, dict) and _is_int(value.get("version")):
                 self.header = value
                 return False
-            damage.append(f"{where}: damaged line (no format header {{\"version\": ...}})")
+            damage.append(f'{where}: damaged line (no format header {{"version": ...}})')
             return False
         problem = self.problem_of(value)
         if problem is not None:
