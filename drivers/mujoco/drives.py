@@ -11,6 +11,9 @@ servo manager's sessions) and writes the robot's actuator controls:
   compensated by the drive (as the Franka's controller does). Torque commands go straight to the
   motors; position and velocity commands are realised by a joint impedance
   ``tau = K (q_d - q) + D (dq_d - dq)``.
+
+Each period's arithmetic is one compiled call (``drivers.mujoco.fused_period``); the numpy
+``apply_reference`` of each drive is what it is tested against, bit for bit.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import mujoco
 import numpy as np
 
 from ambidex.servo import CommandMode
+from drivers.mujoco.fused_period import impedance_drive, position_drive
 from drivers.mujoco.industrial import DeadTimeLagGenerator
 
 MODE_CODES: dict[CommandMode, int] = {
@@ -50,6 +54,8 @@ class PositionDrive:
         q_min: lower position limits [rad], shape (n,).
         q_max: upper position limits [rad], shape (n,).
         generator: the industrial trajectory generator, or None for a direct servo.
+        compiled: one compiled call per period (``fused_period.position_drive``); False: the
+            numpy reference it is tested against.
     """
 
     supported = frozenset({CommandMode.POSITION, CommandMode.VELOCITY})
@@ -63,6 +69,7 @@ class PositionDrive:
         q_min: np.ndarray,
         q_max: np.ndarray,
         generator: DeadTimeLagGenerator | None = None,
+        compiled: bool = True,
     ) -> None:
         self._data = data
         self._act = np.asarray(actuator_ids, dtype=int)
@@ -73,6 +80,9 @@ class PositionDrive:
         self._q_min = np.asarray(q_min, dtype=float)
         self._q_max = np.asarray(q_max, dtype=float)
         self._generator = generator
+        self.compiled = compiled
+        self._limits = np.array([self._q_min, self._q_max])
+        self._no_ring = np.empty((0, len(self._act)))
         self._target = np.zeros(len(self._act))
         self._modes: np.ndarray | None = None
         self._all_position = True
@@ -97,6 +107,28 @@ class PositionDrive:
 
     def apply(self, modes: np.ndarray, values: np.ndarray, q: np.ndarray, dq: np.ndarray) -> None:
         """Write this servo period's controls from per-joint ``modes`` and ``values``."""
+        if not self.compiled:
+            self.apply_reference(modes, values, q, dq)
+            return
+        gen = self._generator
+        if gen is None:  # no delay line (0 rows): the reference and lag arguments are unused
+            position_drive(
+                modes, values, self._target, self._limits, self._dt, self._no_ring, 0,
+                self._target, self._limits, 1.0, self._data.ctrl, self._act,
+            )  # fmt: skip
+            return
+        ring, head, ref, lag, alpha = gen.kernel_state()
+        ctrl = self._data.ctrl
+        head = position_drive(
+            modes, values, self._target, self._limits, self._dt, ring, head, ref, lag, alpha,
+            ctrl, self._act,
+        )  # fmt: skip
+        gen.set_head(head)
+
+    def apply_reference(
+        self, modes: np.ndarray, values: np.ndarray, q: np.ndarray, dq: np.ndarray
+    ) -> None:
+        """:meth:`apply` in numpy (the compiled call's reference)."""
         del q, dq
         if modes is not self._modes:  # the JointIO passes one array per set of modes
             self._modes = modes
@@ -131,6 +163,8 @@ class ImpedanceDrive:
         stiffness: joint impedance stiffness [N m/rad], shape (n,).
         damping: joint impedance damping [N m s/rad], shape (n,).
         tau_max: torque limits [N m], shape (n,).
+        compiled: one compiled call per period (``fused_period.impedance_drive``); False: the
+            numpy reference it is tested against.
     """
 
     supported = frozenset(CommandMode)
@@ -144,7 +178,9 @@ class ImpedanceDrive:
         stiffness: np.ndarray,
         damping: np.ndarray,
         tau_max: np.ndarray,
+        compiled: bool = True,
     ) -> None:
+        self.compiled = compiled
         self._data = data
         self._act = np.asarray(actuator_ids, dtype=int)
         self._ctrl = contiguous(self._act)
@@ -163,6 +199,7 @@ class ImpedanceDrive:
         self._masks = (self._last_modes == _POS, self._last_modes == _VEL, self._last_modes == _TRQ)
         self._all_torque = False
         self._no_velocity = True
+        self._gains = np.array([self._K, self._D, self._tau_min, self._tau_max])
 
     @property
     def target(self) -> np.ndarray:
@@ -177,13 +214,23 @@ class ImpedanceDrive:
 
     def apply(self, modes: np.ndarray, values: np.ndarray, q: np.ndarray, dq: np.ndarray) -> None:
         """Write this servo period's motor torques (gravity compensation is added by MuJoCo)."""
+        if not self.compiled:
+            self.apply_reference(modes, values, q, dq)
+            return
         if modes is not self._modes:  # the JointIO passes one array per set of modes
-            self._last_modes = self._modes_now
-            self._modes = modes
-            self._modes_now = modes.copy()
-            self._masks = (modes == _POS, modes == _VEL, modes == _TRQ)
-            self._all_torque = bool(self._masks[2].all())
-            self._no_velocity = not self._masks[1].any()
+            self._see(modes)
+        impedance_drive(
+            self._modes_now, self._last_modes, values, q, dq, self._target, self._gains,
+            self._dt, self._tau, self._data.ctrl, self._act,
+        )  # fmt: skip
+        self._last_modes = self._modes_now
+
+    def apply_reference(
+        self, modes: np.ndarray, values: np.ndarray, q: np.ndarray, dq: np.ndarray
+    ) -> None:
+        """:meth:`apply` in numpy (the compiled call's reference)."""
+        if modes is not self._modes:  # the JointIO passes one array per set of modes
+            self._see(modes)
         steady = self._last_modes is self._modes_now  # no joint changed mode this period
         if steady and self._all_torque:
             # every joint in torque mode since the previous period: the general case below
@@ -212,6 +259,15 @@ class ImpedanceDrive:
         self._tau = np.minimum(np.maximum(tau, self._tau_min), self._tau_max)
         self._last_modes = self._modes_now
         self._data.ctrl[self._ctrl] = self._tau
+
+    def _see(self, modes: np.ndarray) -> None:
+        """A new set of modes from this period on (what each joint leaves is kept)."""
+        self._last_modes = self._modes_now
+        self._modes = modes
+        self._modes_now = modes.copy()
+        self._masks = (modes == _POS, modes == _VEL, modes == _TRQ)
+        self._all_torque = bool(self._masks[2].all())
+        self._no_velocity = not self._masks[1].any()
 
     def applied_torque(self) -> np.ndarray:
         """The commanded torque of the last period, gravity excluded [N m] (Franka's tau_d)."""

@@ -48,6 +48,11 @@ class WristFtSensor:
         self._torque = data.sensordata[t0 : t0 + 3]
         self._com_in_site = tuple(com_in_site.tolist())
         self._weight = tuple(weight.tolist())
+        self.kernel_index = (self._site, f0, t0)
+        """(site id, force sensor address, torque sensor address): ``read``'s inputs in
+        ``data.site_xmat`` and ``data.sensordata`` (``fused_period.sample_plain``)."""
+        self.kernel_values = (*self._com_in_site, *self._weight)
+        """(centre of mass in the site frame [m], hand weight in world axes [N])."""
 
     def read(self) -> np.ndarray:
         """Environment wrench on the hand, (force [N], torque [N m]) in world axes, shape (6,).

@@ -9,8 +9,6 @@ clipped to the joint velocity limits. Its output is the reference of the stiff j
 
 from __future__ import annotations
 
-from collections import deque
-
 import numpy as np
 
 from ambidex.errors import ConfigError
@@ -47,10 +45,14 @@ class DeadTimeLagGenerator:
         )
         self._step_max = np.asarray(dq_max, dtype=float) * dt_s
         self._step_min = -self._step_max
+        self._lag = np.array([self._step_min, self._step_max])
+        """(step_min, step_max) per period [rad], shape (2, n): the compiled drive's copy."""
         self._ref = np.array(q0, dtype=float)
-        self._line: deque[np.ndarray] = deque(
-            [self._ref.copy() for _ in range(self._delay_steps)], maxlen=self._delay_steps + 1
-        )
+        self._ring = np.empty((self._delay_steps + 1, len(self._ref)))
+        """The delay line: the commands of the last ``d`` periods from row ``_head`` on
+        (cyclically), one free row for this period's (a deque's append, then popleft)."""
+        self._head = 0
+        self.reset(q0)
 
     @property
     def dead_time_s(self) -> float:
@@ -65,13 +67,26 @@ class DeadTimeLagGenerator:
     def reset(self, q: np.ndarray) -> None:
         """Fill the delay line and the lag state with ``q`` [rad] (robot at rest at ``q``)."""
         self._ref = np.array(q, dtype=float)
-        self._line.clear()
-        self._line.extend(self._ref.copy() for _ in range(self._delay_steps))
+        self._ring[:] = self._ref
+        self._head = 0
+
+    def kernel_state(self) -> tuple[np.ndarray, int, np.ndarray, np.ndarray, float]:
+        """The arrays ``drivers.mujoco.fused_period.position_drive`` steps in place: (delay
+        line, its head, reference, (step_min, step_max), alpha); pass the head it returns to
+        :meth:`set_head`."""
+        return self._ring, self._head, self._ref, self._lag, self._alpha
+
+    def set_head(self, head: int) -> None:
+        """The delay line's head after a compiled step (see :meth:`kernel_state`)."""
+        self._head = head
 
     def step(self, q_command: np.ndarray) -> np.ndarray:
-        """Accept this period's command [rad]; return this period's servo reference [rad]."""
-        self._line.append(np.array(q_command, dtype=float))
-        delayed = self._line.popleft()
+        """Accept this period's command [rad]; return this period's servo reference [rad]
+        (the numpy reference of the compiled step)."""
+        rows = self._delay_steps + 1
+        self._ring[(self._head + rows - 1) % rows] = q_command
+        delayed = self._ring[self._head]
+        self._head = (self._head + 1) % rows
         # np.clip(x, lo, hi) is minimum(maximum(x, lo), hi), without np.clip's dispatch
         increment = np.minimum(
             np.maximum(self._alpha * (delayed - self._ref), self._step_min), self._step_max

@@ -27,10 +27,14 @@ from drivers.interfaces import Measurement
 from drivers.mujoco.drives import MODE_CODES, contiguous
 from drivers.mujoco.faults import FaultInjector
 from drivers.mujoco.ft_sensor import WristFtSensor
+from drivers.mujoco.fused_period import sample_plain
 
 
 class Drive(Protocol):
     """What the JointIO needs of a drive (see ``drivers.mujoco.drives``)."""
+
+    compiled: bool
+    """One compiled call per period (False: the numpy reference path)."""
 
     @property
     def supported(self) -> frozenset[CommandMode]: ...
@@ -104,13 +108,35 @@ class MujocoJointIO:
             or noise.dq_std_rad_s > 0
             or noise.tau_std_nm > 0
         )
-        """No noise and no dropouts (the options are frozen): a sample copies the state."""
+        """No noise and no dropouts (the options are frozen): a sample copies the state (with
+        F/T sensors in one compiled call, ``fused_period.sample_plain``; without, three numpy
+        copies cost less than the call's boxing)."""
+        k = len(self._sensor_items)
+        self._kernel_args = (
+            data.qpos,
+            data.qvel,
+            data.qfrc_actuator,
+            self._qadr.astype(np.int64),
+            self._dofadr.astype(np.int64),
+            data.site_xmat,
+            data.sensordata,
+            np.array([s.kernel_index for _, s in self._sensor_items], dtype=np.int64).reshape(k, 3),
+            np.array([s.kernel_values for _, s in self._sensor_items], dtype=float).reshape(k, 6),
+        )
+        n = len(self._joints)
+        self._cuts = (n, 2 * n, 3 * n)
+        self._wrench_cuts = tuple(
+            (name, 3 * n + 6 * i, 3 * n + 6 * i + 6)
+            for i, (name, _) in enumerate(self._sensor_items)
+        )
+        self._all_valid = dict.fromkeys(self._sensors, True)
         self._dt = servo_dt_s
         self.substeps = substeps
         n = len(self._joints)
         self._codes = np.full(n, _POSITION, dtype=int)
-        self._hold_codes = np.full(n, _POSITION, dtype=int)  # one array: drives cache per array
-        self._hold_codes.flags.writeable = False
+        # one array: drives cache per array (writeable, as the compiled drives' other mode
+        # arrays: a read-only one would be a second machine-code variant to compile)
+        self._hold_codes = np.full(n, _POSITION, dtype=int)
         self._values = np.zeros(n)
         self._modes_seen: Sequence[CommandMode] | None = None
         self._commanded = False
@@ -156,22 +182,40 @@ class MujocoJointIO:
         self._history.clear()
         self._latest_stamp = -1.0
 
+    def use_reference_paths(self) -> None:
+        """Sample and drive through the numpy reference paths from now on (the general sample,
+        which draws noise and dropouts, and the drive's ``apply_reference``): what the compiled
+        calls are tested against."""
+        self._plain = False
+        self.drive.compiled = False
+
     def true_state(self) -> JointState:
         """Noise- and latency-free joint positions and velocities now (tests and metrics)."""
         return JointState(self._data.qpos[self._qadr].copy(), self._data.qvel[self._dofadr].copy())
 
     def _sample(self) -> Measurement:
         t = float(self._data.time)
-        if self._plain:  # no noise and no dropouts: the sample is the state, copied
-            wrenches = {name: sensor.read() for name, sensor in self._sensor_items}
+        if self._plain and not self._sensor_items:  # no noise, dropouts or sensors
             return Measurement(
                 t,
                 self._take(self._qpos, self._qsel),
                 self._take(self._qvel, self._dofsel),
                 self._take(self._qfrc, self._dofsel),
                 self.drive.applied_torque(),
-                wrenches,
-                dict.fromkeys(wrenches, True),
+                {},
+                {},
+            )
+        if self._plain:  # no noise and no dropouts: the sample is the state, copied
+            buf = sample_plain(*self._kernel_args)  # fresh: views of it are the sample's own
+            a, b, c = self._cuts
+            return Measurement(
+                t,
+                buf[:a],
+                buf[a:b],
+                buf[b:c],
+                self.drive.applied_torque(),
+                {name: buf[i:j] for name, i, j in self._wrench_cuts},
+                self._all_valid.copy(),
             )
         faults = self.faults
         noise = faults.options.noise
@@ -247,10 +291,9 @@ class MujocoJointIO:
                 )
             self._codes = np.array([MODE_CODES[m] for m in modes], dtype=int)
             self._modes_seen = modes
-        if np.shape(values) != (len(self._joints),):
-            raise DriverError(
-                f"need {len(self._joints)} command values, got shape {np.shape(values)}"
-            )
+        shape = values.shape if type(values) is np.ndarray else np.shape(values)
+        if shape != (len(self._joints),):
+            raise DriverError(f"need {len(self._joints)} command values, got shape {shape}")
         self._values[:] = values
         self._commanded = True
 

@@ -759,5 +759,6 @@ class _CompiledStep:
             st.squeeze_offset_m = offset
             s = offset - dls._held_offset_m
             dls._last_shifts = [(s * ax, s * ay, s * az), (-s * ax, -s * ay, -s * az)]
+        poses.flags.writeable = False  # fresh every step; its views go out in the status
         st.frame_poses = dls._kin.poses = tuple(poses)
         return out

@@ -362,16 +362,25 @@ class DlsSession:
     def _sensor_forces(self) -> dict[str, float | None]:
         """|force| [N] per F/T sensor of the latest step (None: the sensor gave no reading)."""
         forces: dict[str, float | None] = {}
+        wrenches = self._wrenches
         for name in self._sensor_names:
-            w = self._wrenches.get(name)
-            forces[name] = None if w is None else math.sqrt(float(w[:3] @ w[:3]))
+            w = wrenches.get(name)
+            if w is None:
+                forces[name] = None
+            else:
+                # on floats, summed in index order: numpy's w[:3] @ w[:3] to the bit (a 3-term
+                # dot is not contracted into FMAs; tests/skills/control/test_kind_dls.py checks)
+                fx, fy, fz = w[:3].tolist()
+                forces[name] = math.sqrt(fx * fx + fy * fy + fz * fz)
         return forces
 
     def monitor_snapshot(self, session: str, arm: str) -> ServoStatus:
         """What the servo monitors read of the latest step (``ambidex.servo.MonitoredSession``):
         the fields of :meth:`snapshot` they use, without the set points and object estimates."""
-        st = self._dls.status
+        dls = self._dls
+        st = dls.status
         f = st.squeeze_force_n
+        poses = st.frame_poses
         return ServoStatus(
             session=session,
             kind=KIND,
@@ -379,7 +388,8 @@ class DlsSession:
             stamp_s=st.stamp_s,
             forces_n=self._sensor_forces(),
             squeeze_force_n=None if self._squeeze is None or math.isnan(f) else f,
-            frame_poses=tuple(_read_only(T) for T in st.frame_poses),
+            # the compiled step's poses are views of one read-only array already
+            frame_poses=poses if dls.compiled else tuple(_read_only(T) for T in poses),
         )
 
 

@@ -147,6 +147,28 @@ def test_the_squeeze_regulates_the_force_and_freeze_stops_its_integrator(
     assert servo.run(session, 1).squeeze_offset_m == 0.0
 
 
+def test_the_snapshots_force_magnitudes_are_numpys_norm_of_the_force_to_the_bit(
+    torso_model: RobotModel, torso_home: np.ndarray
+) -> None:
+    """``forces_n`` is summed on floats; it must equal ``sqrt(w[:3] @ w[:3])`` (numpy's dot, as
+    the recordings were written) bit for bit, over forces of every scale."""
+    session = _session(torso_model, torso_home, squeeze={})
+    names = tuple(torso_model.joint_names)
+    z = np.zeros_like(torso_home)
+    rng = np.random.default_rng(5)
+    for _ in range(400):
+        wrenches = {
+            n: rng.normal(size=6) * 10.0 ** rng.uniform(-4, 4) for n in ("left_ft", "right_ft")
+        }
+        session.step(ServoInput(0.0, DT_S, names, torso_home.copy(), z, z, z, wrenches))
+        for st in (
+            session.monitor_snapshot("s1", "both"),
+            session.snapshot("s1", "both", SessionState.RUNNING, Lifecycle.ACTIVE),
+        ):
+            for n, w in wrenches.items():
+                assert st.forces_n[n] == math.sqrt(float(w[:3] @ w[:3]))
+
+
 def test_a_missing_sensor_makes_the_squeeze_force_unobservable_and_names_the_sensor(
     torso_model: RobotModel, torso_home: np.ndarray
 ) -> None:
