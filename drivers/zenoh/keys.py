@@ -13,7 +13,8 @@ key expression                                     how      what
 ``ambidex/<world>/<arm>/session/<id>/setpoint``    put      streamed targets + seq, latest wins
 ``ambidex/<world>/<arm>/session/<id>/status``      put/qry  acks of cmd puts; a status on query
 ``ambidex/<world>/<arm>/monitor/<op>``             query    attach / report / reset / detach
-``ambidex/<world>/step``                           query    advance one period (real time: wait)
+``ambidex/<world>/step``                           put      advance one period (real time: wait)
+``ambidex/<world>/_step/session/<id>/status``      put      a step's reply (its seq as ack)
 ``ambidex/<world>/keepalive``                      put      the executive is alive
 ``ambidex/<world>/state``                          query    measurement now (read lazily)
 ``ambidex/<world>/camera/<name>``                  query    snapshot, then fetch one frame
@@ -149,8 +150,18 @@ def monitor_any(world: str) -> str:
 
 
 def world_step(world: str) -> str:
-    """Query: lock-step advance by N servo periods (keep-alive carried); reply: new sim time."""
+    """Put: advance by N servo periods (lock-step; real time: wait for progress), keep-alive and
+    the tick's setpoints carried, with its ``seq``; the reply is put on ``step_ack``."""
     return f"{_world(world)}/step"
+
+
+def step_ack(world: str, reply_to: str) -> str:
+    """Put by the world: the reply to a ``step`` of the executive whose steps carry
+    ``reply_to`` (its ``ack`` is the step's ``seq``). Shaped as a session's status key so that
+    the executive's one acknowledgement channel (``AckChannel``, subscribed to
+    ``session_status_any``) keeps the step replies as the acknowledgements of "session"
+    ``reply_to`` (``step-<hex>``; sessions' wire ids are ``s1``, ``s2``, ...)."""
+    return f"{_world(world)}/_step/session/{check_name(reply_to, 'step reply id')}/status"
 
 
 def world_state(world: str) -> str:

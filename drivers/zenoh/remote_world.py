@@ -2,8 +2,9 @@
 interfaces, so every tree runs unchanged (``ambidex run TREE --world zenoh:NAME``).
 
 Lock-step (the world is not ``--realtime``): ``keepalive()`` is remembered and carried by the
-next ``advance(period)``, which is one ``step`` query; the world runs ``keepalive(); advance``
-exactly as the runner does in-process, and replies with its state (time, measurement, the
+next ``advance(period)``, which is one ``step`` put; the world runs ``keepalive(); advance``
+exactly as the runner does in-process, and puts its reply on this executive's ``step_ack`` key
+(received by the acknowledgement channel, as a command's), with its state (time, measurement, the
 whole configuration, gripper states, true object poses for ``ground_truth``, the statuses of
 this executive's sessions and monitors): one round trip per tick. Reads between steps
 (``arm.state()``, ``frame_pose`` through the executive's own pinocchio model built from the URDF
@@ -31,6 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import secrets
 import threading
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -60,6 +62,7 @@ from drivers.interfaces import (
     CameraIntrinsics,
     GripperState,
     JointLimits,
+    PixelRegion,
     RGBDFrame,
 )
 from drivers.world_streams import NoOperatorStreams
@@ -68,13 +71,13 @@ from drivers.zenoh.liveliness import LivelinessToken, LivelinessWatcher
 from drivers.zenoh.security import config_for
 from drivers.zenoh.sequencing import STREAMED_COMMANDS, AckChannel
 from drivers.zenoh.wire import (
-    array_from_wire,
     decode_frame,
     decode_message,
     encode_message,
     encode_plain_message,
     plain,
     plain_record,
+    read_state_block,
     record_from_plain,
     spec_to_plain,
 )
@@ -194,7 +197,6 @@ class _Cache:
         self.measurement: dict[str, Any] = {}
         self.q_model = np.zeros(0)
         self.grippers: dict[str, GripperState] = {}
-        self._raw_objects: Mapping[str, Any] = {}
         self._objects: dict[str, np.ndarray] = {}
 
     def update(self, reply: Mapping[str, Any]) -> None:
@@ -254,43 +256,27 @@ class _Cache:
             self._reports[mid] = report
         return report
 
-    def update_state(self, reply: Mapping[str, Any]) -> None:
-        """Take a ``state`` reply (measurement, configuration, grippers; arrays as ``$f64``,
-        read-only)."""
-        m = reply["measurement"]
-        self.measurement = {
-            "stamp_s": self.run_time(float(m["stamp_s"])),
-            **{k: array_from_wire(m[k]) for k in ("q", "dq", "tau")},
-            "wrenches": {n: array_from_wire(w) for n, w in m["wrenches"].items()},
-        }
-        self.q_model = array_from_wire(reply["q_model"])
-        grippers = {n: record_from_plain_gripper(g) for n, g in reply["grippers"].items()}
+    def update_state(self, state: Mapping[str, Any]) -> None:
+        """Take a ``state`` (a step's reply, or the ``state`` query's): measurement,
+        configuration, grippers and object poses, read-only views into its one block
+        (``wire.read_state_block``)."""
+        block = read_state_block(state)
+        self.measurement = block.measurement
         if self.clock is not None:  # real time: stamps on the run's clock
-            grippers = {
+            self.measurement["stamp_s"] = self.run_time(block.measurement["stamp_s"])
+            self.grippers = {
                 n: dataclasses.replace(st, stamp_s=self.run_time(st.stamp_s))
-                for n, st in grippers.items()
+                for n, st in block.grippers.items()
             }
-        self.grippers = grippers
-        self._raw_objects = reply.get("objects", {})  # decoded when read (metrics only)
-        self._objects = {}
+        else:
+            self.grippers = block.grippers
+        self.q_model = block.q_model
+        self._objects = block.objects
         self.stale = False
 
     def object_pose(self, name: str) -> np.ndarray:
         """The true ``T_world_object`` [m] of the latest state (KeyError: not in it)."""
-        T = self._objects.get(name)
-        if T is None:
-            T = self._objects[name] = array_from_wire(self._raw_objects[name])
-        return T
-
-
-def record_from_plain_gripper(data: Mapping[str, Any]) -> GripperState:
-    """A gripper state sent as plain data."""
-    return GripperState(
-        stamp_s=float(data["stamp_s"]),
-        q=np.array(data["q"], dtype=float),
-        in_contact=bool(data["in_contact"]),
-        contact_force_n=float(data["contact_force_n"]),
-    )
+        return self._objects[name]
 
 
 class RemoteGroundTruth:
@@ -580,8 +566,21 @@ class RemoteSnapshot:
         return self._stamp
 
     def render(self) -> RGBDFrame:
-        """Fetch the rendered frame (blocks until the world has rendered it)."""
-        raw = self._world.link.request_bytes(self._key, {"op": "fetch", "snapshot_id": self._id})
+        """Have the world render the frame and fetch it (blocks until it is rendered)."""
+        return self._fetch({"op": "fetch", "snapshot_id": self._id})
+
+    def render_region(self, region_px: PixelRegion) -> RGBDFrame:
+        """The colour frame with only ``region_px`` (u0, v0, u1, v1) [px] drawn and 0 elsewhere,
+        rendered by the world (``RegionSnapshot``; as ``CameraSnapshot.render_region``).
+
+        Raises:
+            DriverError: a snapshot with depth, or a region outside the image (the world's).
+        """
+        u0, v0, u1, v1 = (int(x) for x in region_px)
+        return self._fetch({"op": "fetch", "snapshot_id": self._id, "region_px": [u0, v0, u1, v1]})
+
+    def _fetch(self, message: Mapping[str, Any]) -> RGBDFrame:
+        raw = self._world.link.request_bytes(self._key, message)
         if raw[:4] != b"AMBF":
             check_reply(decode_message(raw, self._key))
         frame = decode_frame(raw)
@@ -610,8 +609,9 @@ class RemoteCamera:
         return self._intr
 
     def pose(self) -> np.ndarray:
-        """``T_world_camera`` now (the pose of the latest snapshot's frame)."""
-        return self.capture(depth=False).T_world_camera
+        """``T_world_camera`` now [m] (one round trip, nothing rendered)."""
+        reply = self._world.call(self._key, {"op": "pose"}, flush=False)
+        return _ro(reply["T_world_camera"])
 
     def snapshot(self, depth: bool = True) -> RemoteSnapshot:
         """Have the world take a frame now (one round trip); render it later, on any thread."""
@@ -739,6 +739,10 @@ class RemoteWorld(NoOperatorStreams):
         objects = info.get("objects")
         self._truth = RemoteGroundTruth(self, objects) if objects is not None else None
         self._publishers: dict[str, Any] = {}  # cmd / setpoint key -> declared publisher
+        self._step_key = keys.world_step(name)
+        self._step_pub = self._publisher(self._step_key)
+        self._step_seq = 0
+        self._step_reply_to = f"step-{secrets.token_hex(6)}"  # this executive's step replies
         self._keepalive_pending = False
         self._step_lock = threading.Lock()  # guards the pending step (job threads fetch frames)
         self._pending_step: _PendingStep | None = None
@@ -858,8 +862,8 @@ class RemoteWorld(NoOperatorStreams):
             self._keepalive_pending = True
 
     def advance(self, duration_s: float) -> None:
-        """Lock-step: one ``step`` query (keep-alive first when one is pending, the last
-        setpoint ``seq`` per session named). Real time: a ``step`` query that refreshes the
+        """Lock-step: one ``step`` put and its reply (keep-alive first when one is pending, the
+        last setpoint ``seq`` per session named). Real time: a ``step`` that refreshes the
         statuses once the world has run at least one servo step since the previous one, and
         anchors the world's clock to the run's (``clock_map``).
 
@@ -876,7 +880,7 @@ class RemoteWorld(NoOperatorStreams):
         return not self.realtime
 
     def begin_advance(self, duration_s: float) -> None:
-        """Lock-step: send the ``step`` query ``advance`` would send (the pending keep-alive
+        """Lock-step: put the ``step`` ``advance`` would send (the pending keep-alive
         and setpoints) and return at once; ``finish_advance`` takes its reply. Meanwhile reads
         see the state before the step, and every request or put first finishes it
         (``drivers.interfaces.SteppingAhead``).
@@ -915,11 +919,22 @@ class RemoteWorld(NoOperatorStreams):
                 self._take_step(pending)
 
     def _send_step(self, duration_s: float) -> _PendingStep:
-        """Send one ``step`` query (under ``_step_lock``): the keep-alive, the carried
-        setpoints and the ``seq`` of those put beforehand; real time: ``after_s``."""
+        """Put one ``step`` (under ``_step_lock``): its ``seq`` and ``reply_to``, the
+        keep-alive, the carried setpoints and the ``seq`` of those put beforehand; real time:
+        ``after_s``. The world puts the reply on ``keys.step_ack`` (``_take_step``).
+
+        Raises:
+            SessionError: the world is lost (nothing was sent).
+        """
         if duration_s < 0:
             raise DriverError(f"cannot advance by a negative duration {duration_s} s")
+        lost = self._lost()
+        if lost is not None:
+            raise SessionError("", "", f"{lost}; its step was not sent")
+        self._step_seq += 1
         message: dict[str, Any] = {
+            "seq": self._step_seq,
+            "reply_to": self._step_reply_to,
             "keepalive": self._keepalive_pending,
             "duration_s": duration_s,
         }
@@ -930,15 +945,18 @@ class RemoteWorld(NoOperatorStreams):
         clock = self.cache.clock
         if clock is not None and clock.anchored:
             message["after_s"] = self.cache.now_s
-        key = keys.world_step(self._name)
         # built of plain data (the setpoints' commands are ``plain_record`` output): no walk
-        replies = self.link.send(key, encode_plain_message(message))
+        self._step_pub.put(encode_plain_message(message))
         self._carried, self._unsynced, self._keepalive_pending = [], {}, False  # sent
-        return _PendingStep(key, replies, duration_s)
+        return _PendingStep(self._step_seq, duration_s)
 
     def _take_step(self, step: _PendingStep) -> None:
         """Wait for the reply of ``step`` and take it (under ``_step_lock``)."""
-        reply = check_reply(decode_message(self.link.receive(step.key, step.replies), step.key))
+        reply = check_reply(
+            self.acks.wait(
+                self._step_reply_to, step.seq, self.link.timeout_s, self._lost, self._step_key
+            )
+        )
         self._run_s += step.duration_s
         clock = self.cache.clock
         if clock is not None:  # first: the reply's stamps map with this anchor
@@ -975,16 +993,14 @@ class RemoteWorld(NoOperatorStreams):
 
 @dataclasses.dataclass(frozen=True)
 class _PendingStep:
-    """A ``step`` query sent and not yet answered.
+    """A ``step`` put and not yet answered.
 
     Attributes:
-        key: the ``step`` key.
-        replies: zenoh's reply handler of the query.
+        seq: its ``seq`` (the reply's ``ack``).
         duration_s: the advance it asked for [s].
     """
 
-    key: str
-    replies: zenoh.Handler[zenoh.Reply]
+    seq: int
     duration_s: float
 
 

@@ -3,16 +3,16 @@
 Three payload families, each starting with its version:
 
 - **Session messages** (requests, replies, commands, specs, statuses, monitor reports): UTF-8
-  JSON objects with ``"v": 4``. Records are dicts with their class name in ``"type"`` (as
+  JSON objects with ``"v": 5``. Records are dicts with their class name in ``"type"`` (as
   ``ambidex.session.to_message`` writes them; a field at its default of None or an empty
   container is left out), arrays as nested lists; a float array of more than
   ``BINARY_MIN_VALUES`` values (a sampled plan: 2,001 poses) as ``{"$f64": base64 of its
   little-endian float64 bytes, "shape": [...]}`` (JSON lists cost 40 ms per 2,000 poses each
   way, base64 about 1 ms). What a lock-step tick sends and receives is binary from
   ``RECORD_BINARY_MIN_VALUES`` values on (:func:`plain_record`: commands, statuses and monitor
-  reports, whose decoder knows the array fields from the type hints) and always for the arrays of
-  a ``step`` reply's ``state`` (:func:`f64`): a pose costs 4 us instead of 12 to write and 6
-  instead of 13 to read, a step reply of system A 0.1 ms fewer on each side. Floats are written with
+  reports, whose decoder knows the array fields from the type hints); a ``step`` reply's
+  ``state`` is one float64 block with its layout (:func:`state_block`, :func:`read_state_block`).
+  A pose costs 4 us instead of 12 to write and 6 instead of 13 to read. Floats are written with
   Python's shortest round-trip repr, so a float64 arrives bit for bit; non-finite floats are the
   JSON5 tokens ``NaN``, ``Infinity``, ``-Infinity`` (a status's ``stamp_s`` is NaN before the
   first step, and that must survive the trip).
@@ -38,7 +38,7 @@ import types
 import typing
 from collections.abc import Callable, Mapping, Sequence
 from enum import StrEnum
-from typing import Any, Literal, get_args, get_origin, get_type_hints
+from typing import Any, Literal, NamedTuple, get_args, get_origin, get_type_hints
 
 import numpy as np
 
@@ -52,13 +52,14 @@ from ambidex.session import (
     ServoStatus,
     Trip,
 )
-from drivers.interfaces import CameraIntrinsics, RGBDFrame
+from drivers.interfaces import CameraIntrinsics, GripperState, RGBDFrame
 
-WIRE_VERSION = 4
+WIRE_VERSION = 5
 """Version of every payload family; a peer with another version is refused by name (3: a
 lock-step ``step`` carries the tick's setpoints, ``"setpoints": [[wire_id, message], ...]``;
 4: the arrays of a step reply's ``state`` are ``$f64``, and those of commands, statuses and
-monitor reports from ``RECORD_BINARY_MIN_VALUES`` values on)."""
+monitor reports from ``RECORD_BINARY_MIN_VALUES`` values on; 5: a ``state`` is one ``$f64``
+block with its layout, :func:`state_block`, and a camera ``fetch`` may carry ``region_px``)."""
 
 RgbEncoding = Literal["raw", "png"]
 DepthEncoding = Literal["f32", "mm16"]
@@ -316,6 +317,118 @@ def _enum_converter(tp: type[StrEnum]) -> _Convert:
         return tp(value) if found is None else found
 
     return member
+
+
+class StateBlock(NamedTuple):
+    """What a ``state`` (a step's reply, or the ``state`` query) says, read from its block.
+
+    Every array is a read-only view into the one decoded block (no copies).
+
+    Attributes:
+        measurement: ``stamp_s`` [s], ``q`` [rad], ``dq`` [rad/s], ``tau`` [N m] of the world's
+            joint I/O and ``wrenches`` {sensor: (fx, fy, fz, tx, ty, tz)} [N, N m] (the valid
+            ones).
+        q_model: the whole robot's configuration in the model's joint order [rad].
+        grippers: gripper states by name.
+        objects: true ``T_world_object`` [m] by name (metrics only).
+    """
+
+    measurement: dict[str, Any]
+    q_model: np.ndarray
+    grippers: dict[str, GripperState]
+    objects: dict[str, np.ndarray]
+
+
+def state_block(
+    stamp_s: float,
+    q: np.ndarray,
+    dq: np.ndarray,
+    tau: np.ndarray,
+    wrenches: Mapping[str, np.ndarray],
+    q_model: np.ndarray,
+    grippers: Mapping[str, GripperState],
+    objects: Mapping[str, np.ndarray],
+) -> dict[str, Any]:
+    """A world's state as one float64 block and its layout (wire version 5), JSON-ready.
+
+    The block (``{"$f64", "shape"}``, bit for bit) holds, in this order: the stamp [s]; ``q``,
+    ``dq``, ``tau`` (``"joints"`` values each); 6 values per wrench of ``"wrenches"``;
+    ``q_model`` (``"q_model"`` values); per gripper of ``"grippers"`` ([name, finger count]) its
+    stamp, in_contact (1 or 0), contact force and finger positions; per object of
+    ``"objects"`` its 4x4 pose, row-major. One array instead of ten ``$f64`` objects: on
+    system A's step 0.03 ms fewer to write and 0.04 ms fewer to read (CPU, loaded machine).
+    """
+    n, nq = np.size(q), np.size(q_model)
+    fingers = [np.size(g.q) for g in grippers.values()]
+    block = np.empty(
+        1 + 3 * n + 6 * len(wrenches) + nq + 3 * len(fingers) + sum(fingers) + 16 * len(objects),
+        dtype="<f8",
+    )
+    block[0] = stamp_s
+    block[1 : 1 + n] = q
+    block[1 + n : 1 + 2 * n] = dq
+    k = 1 + 3 * n
+    block[1 + 2 * n : k] = tau
+    for w in wrenches.values():
+        block[k : k + 6] = w
+        k += 6
+    block[k : k + nq] = q_model
+    k += nq
+    for g, m in zip(grippers.values(), fingers, strict=True):
+        block[k : k + 3] = (g.stamp_s, 1.0 if g.in_contact else 0.0, g.contact_force_n)
+        block[k + 3 : k + 3 + m] = g.q
+        k += 3 + m
+    for T in objects.values():
+        block[k : k + 16] = np.ravel(T)
+        k += 16
+    return {
+        **f64(block),
+        "joints": int(n),
+        "q_model": int(nq),
+        "wrenches": list(wrenches),
+        "grippers": [[name, int(m)] for name, m in zip(grippers, fingers, strict=True)],
+        "objects": list(objects),
+    }
+
+
+def read_state_block(data: Mapping[str, Any]) -> StateBlock:
+    """The state a :func:`state_block` describes (views into the decoded block, read-only).
+
+    Raises:
+        WireError: a block that does not decode, or whose length does not fit its layout.
+    """
+    block = array_from_wire(data)
+    try:
+        n, nq = int(data["joints"]), int(data["q_model"])
+        wrenches = [str(w) for w in data["wrenches"]]
+        grippers = [(str(g), int(k)) for g, k in data["grippers"]]
+        objects = [str(o) for o in data["objects"]]
+    except (KeyError, TypeError, ValueError) as e:
+        raise WireError(f"state block without a valid layout: {e}") from e
+    size = 1 + 3 * n + 6 * len(wrenches) + nq + sum(3 + k for _, k in grippers) + 16 * len(objects)
+    if block.ndim != 1 or block.size != size:
+        raise WireError(
+            f"state block of {block.size} values; its layout ({n} joints, {len(wrenches)} "
+            f"wrenches, {nq} model joints, grippers {grippers}, objects {objects}) needs {size}"
+        )
+    k = 1 + 3 * n
+    measurement: dict[str, Any] = {
+        "stamp_s": float(block[0]),
+        "q": block[1 : 1 + n],
+        "dq": block[1 + n : 1 + 2 * n],
+        "tau": block[1 + 2 * n : k],
+    }
+    measurement["wrenches"] = {w: block[k + 6 * i : k + 6 * i + 6] for i, w in enumerate(wrenches)}
+    k += 6 * len(wrenches)
+    q_model = block[k : k + nq]
+    k += nq
+    states = {}
+    for name, fingers in grippers:
+        stamp, contact, force = block[k : k + 3].tolist()
+        states[name] = GripperState(stamp, block[k + 3 : k + 3 + fingers], contact != 0.0, force)
+        k += 3 + fingers
+    poses = {o: block[k + 16 * i : k + 16 * i + 16].reshape(4, 4) for i, o in enumerate(objects)}
+    return StateBlock(measurement, q_model, states, poses)
 
 
 def spec_to_plain(spec: ControllerSpec) -> dict[str, Any]:

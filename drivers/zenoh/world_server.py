@@ -10,7 +10,8 @@ MuJoCo world with its servo manager) and serves it on a zenoh session::
     <arm>/session/<wire_id>/setpoint (put) a streamed command, no ack; stale seqs dropped
     <arm>/session/<wire_id>/status (put) acknowledgements of the cmd puts (with the statuses)
     <arm>/monitor/<op> (query) attach / report / reset / detach
-    step      (query)  lock-step: keep-alive, then advance by duration_s; reply: statuses,
+    step      (put)    lock-step: keep-alive, then advance by duration_s; reply (a put on
+                       ``_step/session/<reply_to>/status``, its seq as ack): statuses,
                        the measurement, configuration, gripper states and object poses
     keepalive (put)    the executive is alive (real-time mode)
     camera/<name> (query) snapshot now (ordered with the steps), then fetch the rendered frame
@@ -73,11 +74,10 @@ from drivers.zenoh.wire import (
     encode_message,
     encode_plain_message,
     encode_state,
-    f64,
-    plain,
     plain_record,
     record_from_plain,
     spec_from_plain,
+    state_block,
 )
 
 log = logging.getLogger("ambidex.zenoh.world")
@@ -114,7 +114,7 @@ class WorldServer:
         session: an open zenoh session (the caller closes it after ``close``).
         scene: the scene the world was built from (reported in ``info``).
         seed: its seed (reported).
-        realtime: free-run on the wall clock instead of waiting for ``step`` queries.
+        realtime: free-run on the wall clock instead of waiting for ``step`` puts.
         state_every: servo periods between two ``<arm>/state`` puts (>= 1).
         rgb: camera RGB encoding ("raw" or "png").
         depth: camera depth encoding ("f32" or "mm16").
@@ -147,7 +147,7 @@ class WorldServer:
         self._pending = 0  # messages queued for the request thread or being served by it
         self._count = threading.Lock()
         self._setpoints = SetpointFilter()
-        self._held_steps: list[tuple[zenoh.Query, dict[str, Any], float]] = []
+        self._held_steps: list[tuple[dict[str, Any], float, Any]] = []  # req, deadline, pub
         self._streamed = frozenset(t.__name__ for t in STREAMED_COMMANDS)
         self._state_every = state_every
         self._periods_since_state = 0
@@ -156,12 +156,13 @@ class WorldServer:
         self._sessions: dict[str, str] = {}  # wire id -> manager session id
         self._watched: dict[str, str] = {}  # manager id -> wire id, reported in replies
         self._monitors: dict[str, Any] = {}  # monitor id -> handle
-        self._snapshots: dict[str, concurrent.futures.Future[bytes]] = {}
+        self._snapshots: dict[str, Any] = {}  # snapshot id -> camera snapshot, until fetched
         self._snap_ids = (f"f{k}" for k in itertools.count(1))
         self._render = concurrent.futures.ThreadPoolExecutor(1, thread_name_prefix="render")
         self._declared: list[Any] = []
         self._ack_pubs: dict[str, Any] = {}  # status key -> publisher of acknowledgements
         self._ack_routes: dict[str, tuple[str, Any]] = {}  # cmd key -> wire id, ack publisher
+        self._step_routes: dict[str, Any] = {}  # a step's reply_to -> its reply publisher
         self._pubs_lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -198,7 +199,7 @@ class WorldServer:
             "world %s: controller kinds %s imported and built on %d arm(s) in %.0f ms of CPU",
             w, ", ".join(warm.kinds), len({arm for arm, _ in warm.built}), warm.cpu_s * 1e3,
         )  # fmt: skip
-        serve: list[tuple[str, Callable[[zenoh.Query], dict[str, Any] | bytes | None]]] = [
+        serve: list[tuple[str, Callable[[zenoh.Query], dict[str, Any] | bytes]]] = [
             (keys.world_info(w), self._info),
             (keys.world_state(w), self._state_query),
             (keys.arm_open_any(w), self._open),
@@ -219,10 +220,10 @@ class WorldServer:
         post, short = self._post, self._inline
         for key, handler in serve:
             self._declared.append(s.declare_queryable(key, post(self._handler(handler))))
-        # a step (a few ms of physics) is served on its callback's thread when nothing is
-        # queued: one thread wake per tick fewer (``_inline``)
-        step = self._handler(self._step)
-        self._declared.append(s.declare_queryable(keys.world_step(w), short(step)))
+        # a step (a few ms of physics) is a put, served on its callback's thread when nothing
+        # is queued (``_inline``: one thread wake per tick fewer); its reply a put on
+        # ``step_ack`` (a query and its reply cost ~150 us of CPU more per round trip)
+        self._declared.append(s.declare_subscriber(keys.world_step(w), short(self._step)))
         self._declared.append(s.declare_queryable(keys.camera_any(w), post(self._camera)))
         self._declared.append(s.declare_subscriber(keys.world_keepalive(w), short(self._keepalive)))
         self._declared.append(
@@ -264,6 +265,7 @@ class WorldServer:
             self._declared.clear()
             self._ack_pubs.clear()
             self._ack_routes.clear()
+            self._step_routes.clear()
         for d in reversed(declared):
             d.undeclare()
         if self._worker is not None:
@@ -389,7 +391,7 @@ class WorldServer:
                 self._served.notify_all()
 
     def _handler(
-        self, fn: Callable[[zenoh.Query], dict[str, Any] | bytes | None]
+        self, fn: Callable[[zenoh.Query], dict[str, Any] | bytes]
     ) -> Callable[[zenoh.Query], None]:
         def handle(query: zenoh.Query) -> None:
             with self._turn(str(query.key_expr)):
@@ -401,8 +403,6 @@ class WorldServer:
                 except Exception as e:  # a bug on this side: the executive still gets an answer
                     log.exception("request on %s failed", query.key_expr)
                     reply = self._refuse(str(query.key_expr), e)
-                if reply is None:  # answered by ``fn`` (a step), or held (``_release_steps``)
-                    return
             payload = reply if isinstance(reply, bytes) else encode_message(reply)
             query.reply(query.key_expr, payload)
 
@@ -500,40 +500,63 @@ class WorldServer:
     def _state(self) -> dict[str, Any]:
         """The measurement now (what the executive's arms read: joint state and the valid
         wrenches), the whole configuration, the gripper states and the true object poses
-        (``T_world_object`` [m], metrics only), JSON-ready: every array as ``$f64`` (wire
-        version 4)."""
+        (``T_world_object`` [m], metrics only), as one float64 block (``wire.state_block``,
+        wire version 5)."""
         w = self.world
         m = w.io.read()
         truth = w.ground_truth
-        return {
-            "measurement": {
-                "stamp_s": float(m.stamp_s),
-                "q": f64(m.q), "dq": f64(m.dq), "tau": f64(m.tau),
-                "wrenches": {n: f64(x) for n, x in m.wrenches.items()},
-            },
-            "q_model": f64(w.q_model()),
-            "grippers": {n: plain(g.state()) for n, g in w.robot.grippers.items()},
-            "objects": {n: f64(truth.object_pose(n)) for n in truth.objects},
-        }  # fmt: skip
+        return state_block(
+            float(m.stamp_s), m.q, m.dq, m.tau, m.wrenches, w.q_model(),
+            {n: g.state() for n, g in w.robot.grippers.items()},
+            {n: truth.object_pose(n) for n in truth.objects},
+        )  # fmt: skip
 
     def _state_query(self, query: zenoh.Query) -> dict[str, Any]:
         """The state now (before the first step; later every step's reply carries it)."""
         return {"ok": True, **self._state()}
 
-    def _step(self, query: zenoh.Query) -> None:
-        """Apply the step's setpoints; step and reply now, or hold it (``_may_step``)."""
-        req = self._request(query)
-        for wire_id, message in req.get("setpoints", ()):  # lock-step: the tick's setpoints
-            self._apply_setpoint(str(wire_id), message, str(query.key_expr))
-        if not self._may_step(req, time.monotonic() + PROGRESS_WAIT_S):
-            self._held_steps.append((query, req, time.monotonic() + PROGRESS_WAIT_S))
-            return
-        self._answer_step(query, req)
+    def _step(self, sample: zenoh.Sample) -> None:
+        """A ``step`` put: apply its setpoints; step and put the reply now, or hold it
+        (``_may_step``). A step without a ``seq`` (undecodable) gets no reply: the executive
+        times out, as for a command."""
+        key = str(sample.key_expr)
+        with self._turn(key):
+            self.requests += 1
+            try:
+                req = decode_message(sample.payload.to_bytes(), key)
+                seq = int(req["seq"])
+                pub = self._step_routes.get(req["reply_to"])
+                if pub is None:  # the executive's first step
+                    reply_to = str(req["reply_to"])
+                    pub = self._ack_publisher(keys.step_ack(self.name, reply_to))
+                    self._step_routes[reply_to] = pub
+            except (AmbidexError, KeyError, TypeError, ValueError) as e:
+                self._refuse(key, e)
+                return
+            try:
+                for wire_id, message in req.get("setpoints", ()):  # lock-step: the tick's
+                    self._apply_setpoint(str(wire_id), message, key)
+                deadline = time.monotonic() + PROGRESS_WAIT_S
+                if not self._may_step(req, deadline):
+                    self._held_steps.append((req, deadline, pub))
+                    return
+            except (AmbidexError, KeyError, TypeError, ValueError) as e:
+                pub.put(encode_plain_message({**self._refuse(key, e), "ack": seq}))
+                return
+            self._answer_step(req, pub)
 
-    def _answer_step(self, query: zenoh.Query, req: Mapping[str, Any]) -> None:
-        """Step and reply (under the lock), then do what the reply need not wait for, still
-        before any later message: the executive's next tick runs meanwhile."""
-        query.reply(query.key_expr, encode_plain_message(self._do_step(req)))  # no second walk
+    def _answer_step(self, req: Mapping[str, Any], pub: Any) -> None:
+        """Step and put the reply on ``pub`` (under the lock; a failure, an unstable
+        simulation, is the reply), then do what the reply need not wait for, still before any
+        later message: the executive's next tick runs meanwhile."""
+        try:
+            reply = self._do_step(req)
+        except Exception as e:  # the executive still gets an answer (a bug: logged too)
+            if not isinstance(e, AmbidexError):
+                log.exception("step %s failed", req.get("seq"))
+            reply = self._refuse(keys.world_step(self.name), e)
+        reply["ack"] = int(req["seq"])
+        pub.put(encode_plain_message(reply))  # plain data already: no second walk
         self._publish_step(req)
 
     def _may_step(self, req: Mapping[str, Any], deadline: float) -> bool:
@@ -554,15 +577,15 @@ class WorldServer:
         return True
 
     def _release_steps(self) -> None:
-        """Answer the held ``step`` queries that may run now (under the lock)."""
+        """Answer the held ``step`` puts that may run now (under the lock)."""
         if not self._held_steps:
             return
         held, self._held_steps = self._held_steps, []
-        for query, req, deadline in held:
+        for req, deadline, pub in held:
             if self._may_step(req, deadline):
-                self._answer_step(query, req)
+                self._answer_step(req, pub)
             else:
-                self._held_steps.append((query, req, deadline))
+                self._held_steps.append((req, deadline, pub))
 
     def _do_step(self, req: Mapping[str, Any]) -> dict[str, Any]:
         """Keep-alive, advance (lock-step); the reply, JSON-ready (statuses, time, state)."""
@@ -816,34 +839,42 @@ class WorldServer:
         return {"ok": True}
 
     def _camera(self, query: zenoh.Query) -> None:
-        """``snapshot`` (under the lock, in order with the steps; rendered off it) or ``fetch``
-        (replied when the render is done, from the render thread)."""
+        """``snapshot`` (under the lock, in order with the steps: copies what the image shows),
+        ``pose`` (the camera's pose now, under the lock) or ``fetch`` (renders the snapshot, or
+        only its ``region_px`` of the colour image, on the render thread and replies from it).
+
+        A snapshot is rendered when its fetch comes, not before: a region of interest is known
+        only then (``RemoteSnapshot.render_region``), and a snapshot nobody fetches costs no
+        render."""
         key = str(query.key_expr)
         try:
             req = self._request(query)
             name = key.split("/")[3]
-            if req.get("op") == "snapshot":
+            op = req.get("op")
+            if op in ("snapshot", "pose"):
                 with self._turn(key):
                     self.requests += 1
-                    cameras = self.world.robot.cameras
-                    if name not in cameras:
-                        raise SessionError(
-                            name,
-                            "",
-                            f"world {self.name} has no camera {name!r}; "
-                            f"cameras are {sorted(cameras)}",
-                        )
-                    snap = cameras[name].snapshot(depth=bool(req.get("depth", True)))
-                    sid = next(self._snap_ids)
-                    self._snapshots[sid] = self._render.submit(self._render_frame, snap)
-                query.reply(
-                    query.key_expr,
-                    encode_message({"ok": True, "snapshot_id": sid, "stamp_s": snap.stamp_s}),
-                )
+                    camera = self._camera_named(name)
+                    if op == "pose":
+                        reply: dict[str, Any] = {"ok": True, "T_world_camera": camera.pose()}
+                    else:
+                        snap = camera.snapshot(depth=bool(req.get("depth", True)))
+                        sid = next(self._snap_ids)
+                        self._snapshots[sid] = snap
+                        reply = {"ok": True, "snapshot_id": sid, "stamp_s": snap.stamp_s}
+                query.reply(query.key_expr, encode_message(reply))
                 return
-            future = self._snapshots.pop(str(req.get("snapshot_id")), None)
-            if future is None:
+            if op != "fetch":
+                raise SessionError(
+                    name, "", f"unknown camera operation {op!r}; use snapshot, pose, fetch"
+                )
+            snap = self._snapshots.pop(str(req.get("snapshot_id")), None)
+            if snap is None:
                 raise SessionError(name, "", f"no pending snapshot {req.get('snapshot_id')!r}")
+            region = req.get("region_px")
+            future = self._render.submit(
+                self._render_frame, snap, None if region is None else _region(region, name)
+            )
         except AmbidexError as e:
             query.reply(query.key_expr, encode_message(self._refuse(key, e)))
             return
@@ -856,5 +887,30 @@ class WorldServer:
 
         future.add_done_callback(send)
 
-    def _render_frame(self, snap: Any) -> bytes:
-        return encode_frame(snap.render(), rgb=self._rgb, depth=self._depth)  # type: ignore[arg-type]
+    def _camera_named(self, name: str) -> Any:
+        cameras = self.world.robot.cameras
+        if name not in cameras:
+            raise SessionError(
+                name, "", f"world {self.name} has no camera {name!r}; cameras are {sorted(cameras)}"
+            )
+        return cameras[name]
+
+    def _render_frame(self, snap: Any, region_px: tuple[int, int, int, int] | None) -> bytes:
+        """The frame of ``snap`` (only ``region_px`` of its colour image, if given), encoded."""
+        frame = snap.render() if region_px is None else snap.render_region(region_px)
+        return encode_frame(frame, rgb=self._rgb, depth=self._depth)  # type: ignore[arg-type]
+
+
+def _region(value: Any, camera: str) -> tuple[int, int, int, int]:
+    """The ``region_px`` of a fetch, (u0, v0, u1, v1) [px].
+
+    Raises:
+        SessionError: not four integers.
+    """
+    try:
+        u0, v0, u1, v1 = (int(x) for x in value)
+    except (TypeError, ValueError) as e:
+        raise SessionError(
+            camera, "", f"region_px {value!r} is not four integers (u0, v0, u1, v1) [px]: {e}"
+        ) from e
+    return u0, v0, u1, v1

@@ -11,15 +11,15 @@ Topology overrides (an attacker or a careless set-up, built on the proper config
   ``--gossip``                     peer mode with gossip scouting on.
 
 ``--probe`` subscribes to ``ambidex/**``, queries info/open/cmd/step/camera, puts a setpoint, a
-keep-alive, an operator event (as operator ``--publish-as``, default ``probe``) and a forged arm
-state (payloads carry ``--marker``), waits up to
-``--wait-s`` for an arm state and prints one JSON line: ``connected``, ``error``, ``replies``
-(query name -> number of replies, ok or error), ``received`` (keys seen), ``executives`` (executive
-liveliness tokens seen). It also holds ``ambidex/operator/<publish-as>/alive`` and tries to
-hold ``ambidex/executive/<marker>/alive``. ``--serve`` instead holds
-``ambidex/executive/serving/alive`` and prints each sample (``{"key", "payload"}``) and
-liveliness token (``{"token"}``) it sees on ``ambidex/**`` as a JSON line (after
-``{"ready": true}``) until stdin closes.
+keep-alive, an operator event (as operator ``--publish-as``, default ``probe``), a forged arm
+state (payloads carry ``--marker``) and a zero-duration step, waits up to ``--wait-s`` for an
+arm state and prints one JSON line: ``connected``, ``error``, ``replies`` (query name -> number
+of replies, ok or error; ``step`` counts the step put's reply too), ``received`` (keys seen),
+``executives`` (executive liveliness tokens seen). It also holds
+``ambidex/operator/<publish-as>/alive`` and tries to hold ``ambidex/executive/<marker>/alive``.
+``--serve`` instead holds ``ambidex/executive/serving/alive`` and prints each sample
+(``{"key", "payload"}``) and liveliness token (``{"token"}``) it sees on ``ambidex/**`` as a
+JSON line (after ``{"ready": true}``) until stdin closes.
 """
 
 from __future__ import annotations
@@ -34,6 +34,7 @@ import zenoh
 
 from drivers.zenoh import keys
 from drivers.zenoh.security import config_for
+from drivers.zenoh.wire import encode_plain_message
 
 
 def _config(args: argparse.Namespace) -> zenoh.Config:
@@ -135,6 +136,11 @@ def _probe(
         state_key,
     ):
         session.put(key, json.dumps({"marker": marker}))
+    # a step is a put (``ambidex serve``, wire version 5) whose reply the world puts on the
+    # step's ``reply_to`` key: a zero-duration step, which moves nothing
+    step_ack = keys.step_ack(world, "step-probe")
+    step = {"seq": 1, "reply_to": "step-probe", "duration_s": 0.0, "marker": marker}
+    session.put(keys.world_step(world), encode_plain_message(step))
     queries = {
         "info": keys.world_info(world),
         "open": keys.arm_open(world, arm),
@@ -148,6 +154,8 @@ def _probe(
         replies[name] = sum(1 for _reply in answers)  # an answer, even an error, got through
     state_seen.wait(wait_s)
     executive_seen.wait(0.2 if executives else 0.0)
+    replies["step"] += step_ack in received  # the reply to the step put
+    received.discard(step_ack)
     for token in held:
         token.undeclare()
     watcher.undeclare()

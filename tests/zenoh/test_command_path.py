@@ -60,7 +60,8 @@ def test_every_command_is_acknowledged_with_the_status_that_reflects_it(
         assert handle.status().state is want
     assert server.acknowledged == acknowledged + 6
     assert server.requests == requests + 6
-    assert len(server._ack_pubs) == 1  # one publisher per session, declared on its first ack
+    sessions = [k for k in server._ack_pubs if "/_step/" not in k]  # the steps' aside
+    assert len(sessions) == 1  # one publisher per session, declared on its first ack
     handle.close()
 
 

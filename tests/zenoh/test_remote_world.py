@@ -125,6 +125,10 @@ def test_lockstep_over_zenoh_records_the_same_ticks_as_in_process(
     assert summary["steps_ahead"]["steps"] == summary["ticks"]["ticks"] - 1
     assert "steps_ahead" not in json.loads((tmp_path / "local" / "summary.json").read_text())
     assert b'"name":"truth/' in (tmp_path / "remote" / "signals.jsonl").read_bytes()
+    if system == "system_a":  # the tag tracker drew regions of interest, in the world too
+        looks = summary["metrics"]["track_box.region_looks"]
+        local_summary = json.loads((tmp_path / "local" / "summary.json").read_text())
+        assert looks > 0 and looks == local_summary["metrics"]["track_box.region_looks"]
 
 
 def test_run_on_a_world_nobody_serves_is_a_configuration_error(tmp_path: Path) -> None:

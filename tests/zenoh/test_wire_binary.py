@@ -1,8 +1,9 @@
-"""Wire version 4: what a lock-step tick sends travels as base64 float64, bit for bit.
+"""Wire versions 4 and 5: what a lock-step tick sends travels as base64 float64, bit for bit.
 
-A step reply's ``state`` carries every array as ``$f64``; commands, statuses and monitor reports
-(``plain_record``) carry float arrays of ``RECORD_BINARY_MIN_VALUES`` values or more that way.
-The executive's cache reads them back exactly as the in-process world hands them out.
+A step reply's ``state`` is one ``$f64`` block with its layout (version 5); commands, statuses
+and monitor reports (``plain_record``) carry float arrays of ``RECORD_BINARY_MIN_VALUES`` values
+or more as ``$f64``. The executive's cache reads them back exactly as the in-process world hands
+them out.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from drivers.scenes import build_world
 from drivers.zenoh.remote_world import _Cache
 from drivers.zenoh.wire import (
     RECORD_BINARY_MIN_VALUES,
+    WireError,
     decode_message,
     encode_plain_message,
     plain_record,
@@ -78,7 +80,7 @@ def test_the_step_state_is_binary_and_reads_back_as_in_process(server: WorldServ
     world = server.world
     payload = encode_plain_message({"ok": True, **server._state()})
     state = decode_message(payload, "state")
-    assert set(state["measurement"]["q"]) == {"$f64", "shape"}
+    assert {"$f64", "shape", "joints", "wrenches", "grippers", "objects"} <= set(state)
     cache = _Cache()
     cache.update_state(state)
     m = world.io.read()
@@ -92,3 +94,12 @@ def test_the_step_state_is_binary_and_reads_back_as_in_process(server: WorldServ
     for name in world.ground_truth.objects:
         assert np.array_equal(cache.object_pose(name), world.ground_truth.object_pose(name))
     assert cache.grippers.keys() == world.robot.grippers.keys()
+    for name, gripper in world.robot.grippers.items():
+        st, want = cache.grippers[name], gripper.state()
+        assert (st.stamp_s, st.in_contact, st.contact_force_n) == (
+            want.stamp_s, want.in_contact, want.contact_force_n,
+        )  # fmt: skip
+        assert np.array_equal(st.q, want.q)
+    assert not cache.measurement["q"].flags.writeable
+    with pytest.raises(WireError, match="needs"):  # a block that does not fit its layout
+        cache.update_state({**state, "joints": state["joints"] + 1})

@@ -43,6 +43,7 @@ root:
                         - localise_box_tags:
                             name: track_box
                             continuous: true
+                            region_of_interest: true
                             min_votes: $min_votes
                             lost_after_s: $lost_after_s
             - sequence:
