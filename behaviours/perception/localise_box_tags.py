@@ -9,9 +9,10 @@ previous look renders and searches only the region where the tags of that estima
 (``skills.perception.tag_region``; cameras whose snapshots can draw a region,
 ``RegionSnapshot``), and the whole image on every ``full_frame_every``-th capture and after any
 look that did not find the box, so that a box that really left the region is searched for
-everywhere before the lost-object clock runs out. Off by default because a served world's
-cameras (zenoh, Robot Raconteur) draw whole frames: a tree with it on records different
-estimates in-process and over the wire (the world server would have to draw regions).
+everywhere before the lost-object clock runs out. Off by default; system A's tracker turns it
+on. A zenoh world draws the region it is asked for (wire version 5), so a run records the same
+estimates in-process and over zenoh; a Robot Raconteur world's cameras draw whole frames, so a
+run there with it on differs from the same run in-process.
 """
 
 from __future__ import annotations
@@ -80,8 +81,9 @@ class LocaliseBoxTagsParams(BaseModel):
         description="continuous: a camera that found the box renders and searches only where "
         "the tags of the previous estimate project now (plus a margin), not the whole image "
         "(about 17 % less CPU per look on system A; estimates move by a few tenths of a mm). "
-        "Cameras of a served world draw whole frames, so a run over zenoh then differs from "
-        "the same run in-process",
+        "A zenoh world draws the region too (same estimates as in-process); a Robot Raconteur "
+        "world's cameras draw whole frames, so a run there then differs from the same run "
+        "in-process",
     )
     full_frame_every: int = Field(
         10,
