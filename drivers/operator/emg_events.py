@@ -89,6 +89,10 @@ class EmgEventSource:
         self._envelope_params = envelope or EmgEnvelopeParams()
         self._detector_params = detector or ContractionParams()
         self._chain: _Chain | None = None
+        # the chain is built on the first chunk, in a tick: its compiled kernels load now
+        from skills.operator.emg_smoothing import warm_up
+
+        warm_up()
         self.source_name = source_name
         self.commands: list[ContractionCommand] = []
         self.gaps = 0

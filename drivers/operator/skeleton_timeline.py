@@ -9,6 +9,7 @@ held. Optional Gaussian joint noise (seeded) imitates tracker jitter.
 
 from __future__ import annotations
 
+import bisect
 import itertools
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -78,6 +79,10 @@ class ScriptedSkeletonSource:
     _pairs: dict[int, tuple[tuple[str, ...], np.ndarray, np.ndarray]] = field(
         default_factory=dict, init=False
     )
+    _orders: dict[tuple[str, ...], tuple[np.ndarray, list[str]]] = field(
+        default_factory=dict, init=False
+    )
+    """Per joint-name tuple: its rows in sorted name order and the sorted names (the noise)."""
     """Per keyframe index i: the joint names of keyframe i and, stacked (n, 3) in that order,
     its positions and those of keyframe i + 1 (its own where i + 1 lacks a joint)."""
 
@@ -89,12 +94,23 @@ class ScriptedSkeletonSource:
             raise DriverError(f"skeleton keyframe times must not decrease: {times}")
         if self.rate_hz <= 0:
             raise DriverError(f"rate_hz must be > 0, got {self.rate_hz}")
-        self._times = np.array(times)
+        self._time_list: list[float] = [float(t) for t in times]
         self._rng = np.random.default_rng(self.seed)
 
     def frame_at(self, t_s: float) -> SkeletonFrame | None:
         """The (noise-free) frame at ``t_s``, or None where tracking is lost."""
-        i = int(np.searchsorted(self._times, t_s, side="right")) - 1
+        at = self._interpolated(t_s)
+        if at is None:
+            return None
+        names, X, conf = at
+        joints = dict(zip(names, X, strict=True))
+        return SkeletonFrame(t_s, joints, dict.fromkeys(joints, conf))
+
+    def _interpolated(self, t_s: float) -> tuple[tuple[str, ...], np.ndarray, float] | None:
+        """The joint names, their stacked noise-free positions (n, 3) [m] and the confidence at
+        ``t_s``; None where tracking is lost."""
+        # bisect on the list: np.searchsorted's index (NaN too: after every time), without numpy
+        i = bisect.bisect_right(self._time_list, t_s) - 1
         ks = self.keyframes
         if i < 0:
             a = b = ks[0]
@@ -109,9 +125,8 @@ class ScriptedSkeletonSource:
             return None
         names, A, B = self._pair(i, a, b)
         # one interpolation of the stacked joints (the same arithmetic per joint); rows as joints
-        joints = dict(zip(names, (1.0 - w) * A + w * B, strict=True))
         conf = a.confidence if b.lost else (1.0 - w) * a.confidence + w * b.confidence
-        return SkeletonFrame(t_s, joints, dict.fromkeys(joints, conf))
+        return names, (1.0 - w) * A + w * B, conf
 
     def _pair(
         self, i: int, a: SkeletonKeyframe, b: SkeletonKeyframe
@@ -130,14 +145,25 @@ class ScriptedSkeletonSource:
         while self._next / self.rate_hz <= now_s + 1e-12:
             t = self._next / self.rate_hz
             self._next += 1
-            frame = self.frame_at(t)
-            if frame is None:
+            at = self._interpolated(t)
+            if at is None:
                 continue
+            names, X, conf = at
             if self.noise_m > 0:
-                names = sorted(frame.joints_m)
+                # noise drawn for the joints in name order, added to their rows in that order
+                order, by_name = self._name_order(names)
                 noise = self._rng.normal(0.0, self.noise_m, size=(len(names), 3))
-                stacked = np.array([frame.joints_m[n] for n in names]).reshape(-1, 3)
-                joints = dict(zip(names, stacked + noise, strict=True))
-                frame = SkeletonFrame(t, joints, frame.confidence)
-            frames.append(frame)
+                joints = dict(zip(by_name, X[order] + noise, strict=True))
+            else:
+                joints = dict(zip(names, X, strict=True))
+            frames.append(SkeletonFrame(t, joints, dict.fromkeys(names, conf)))
         return frames
+
+    def _name_order(self, names: tuple[str, ...]) -> tuple[np.ndarray, list[str]]:
+        """The rows of ``names`` in sorted name order, and the sorted names (kept per tuple)."""
+        order = self._orders.get(names)
+        if order is None:
+            by_name = sorted(names)
+            index = {n: k for k, n in enumerate(names)}
+            order = self._orders[names] = (np.array([index[n] for n in by_name]), by_name)
+        return order

@@ -16,6 +16,7 @@ parameter model (the leaves and the controller kinds nest it).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from typing import Protocol
 
@@ -105,10 +106,22 @@ def braking_lead_m(velocity_m_s: np.ndarray, linear: tuple[float, float, float])
         velocity_m_s: the goal's linear velocity [m/s], shape (3,).
         linear: the smoother's (velocity [m/s], acceleration [m/s^2], jerk [m/s^3]) limits.
     """
+    return np.array(_braking_lead(np.asarray(velocity_m_s, dtype=float).tolist(), linear))
+
+
+def _braking_lead(velocity_m_s: list[float], linear: tuple[float, float, float]) -> list[float]:
+    """:func:`braking_lead_m` on floats, per axis: the same IEEE operations as numpy's
+    ``where``/``sqrt``/``sign`` on the arrays (``sqrt`` is correctly rounded in both), so the
+    same floats, at a tenth of the per-call cost (a leaf sends a moving goal every tick)."""
     _, a, j = linear
-    v = np.abs(np.asarray(velocity_m_s, dtype=float))
-    d = np.where(v < a * a / j, v * np.sqrt(v / j), v * v / (2 * a) + v * a / (2 * j))
-    return np.sign(velocity_m_s) * d
+    knee = a * a / j
+    out = []
+    for x in velocity_m_s:
+        v = abs(x)
+        d = v * math.sqrt(v / j) if v < knee else v * v / (2 * a) + v * a / (2 * j)
+        # np.sign: +-1, 0.0 for either zero, NaN for NaN
+        out.append((1.0 if x > 0 else -1.0 if x < 0 else 0.0 if x == 0 else math.nan) * d)
+    return out
 
 
 class SmoothedTargets(_TargetFeed):
@@ -168,15 +181,17 @@ class SmoothedTargets(_TargetFeed):
             G = np.array(T, dtype=float)
             if velocities_m_s is not None:
                 v = np.asarray(velocities_m_s[i], dtype=float).reshape(-1)
-                if v.shape != (3,) or not np.all(np.isfinite(v)):
+                vs = v.tolist()
+                if len(vs) != 3 or not all(map(math.isfinite, vs)):
                     raise SkillError(
                         f"smoothed targets: a velocity is 3 finite values [m/s], got {v}"
                     )
-                G[:3, 3] += braking_lead_m(v, self._linear)
+                G[:3, 3] += _braking_lead(vs, self._linear)
             self._goals.append(G)
         if self._smoothers is not None:
             for s, G, G_before in zip(self._smoothers, self._goals, previous, strict=True):
-                if not np.array_equal(G, G_before):  # a leaf re-sends its goal every tick
+                # a leaf re-sends its goal every tick (np.array_equal without its wrapping)
+                if G.shape != G_before.shape or not np.equal(G, G_before).all():
                     s.set_target(G)
 
     def step(self, inp: ServoInput) -> np.ndarray:

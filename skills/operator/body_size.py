@@ -15,6 +15,7 @@ centres rather than the bony (biacromial) 0.259 H.
 
 from __future__ import annotations
 
+import bisect
 import contextlib
 import math
 from collections import deque
@@ -91,12 +92,20 @@ REFERENCE_BODY = BodySize(shoulder_width_m=0.36, leg_length_m=0.84, arm_length_m
 """The adult of the module docstring; used until a stream has shown enough frames."""
 
 
-def _length(sk: Skeleton, pairs: tuple[tuple[str, str], ...], side: str) -> float | None:
+def _mirrored(pairs: tuple[tuple[str, str], ...]) -> tuple[tuple[str, str], ...]:
+    return tuple((a.replace("left_", "right_"), b.replace("left_", "right_")) for a, b in pairs)
+
+
+_SIDES: tuple[tuple[str, tuple[tuple[tuple[str, str], ...], ...]], ...] = tuple(
+    (name, (pairs, _mirrored(pairs))) for name, pairs in _SEGMENTS.items()
+)
+"""Body measure -> its joint pairs on the left and on the right side."""
+
+
+def _length(joints_m: Mapping[str, np.ndarray], pairs: tuple[tuple[str, str], ...]) -> float | None:
     total = 0.0
     for a, b in pairs:
-        if side == "right":
-            a, b = (j.replace("left_", "right_") for j in (a, b))
-        pa, pb = sk.joints_m.get(a), sk.joints_m.get(b)
+        pa, pb = joints_m.get(a), joints_m.get(b)
         if pa is None or pb is None:
             return None
         total += norm(pa - pb)
@@ -104,14 +113,22 @@ def _length(sk: Skeleton, pairs: tuple[tuple[str, str], ...], side: str) -> floa
 
 
 def measure_segments(sk: Skeleton) -> dict[str, float | None]:
-    """Each body measure of one frame (mean of both sides where both are tracked), or None."""
+    """Each body measure of one frame (mean of both sides where both are tracked), or None.
+
+    The mean of two sides is ``(left + right) / 2``, as ``np.mean`` of the two computes it.
+    """
     out: dict[str, float | None] = {}
-    for name, pairs in _SEGMENTS.items():
-        sides = [_length(sk, pairs, s) for s in ("left", "right")]
-        values = [v for v in sides if v is not None and math.isfinite(v) and v > 0]
-        if name == "shoulder_width_m":
-            values = values[:1]
-        out[name] = float(np.mean(values)) if values else None
+    joints_m = sk.joints_m
+    for name, sides in _SIDES:
+        values = [
+            v
+            for v in (_length(joints_m, pairs) for pairs in sides)
+            if v is not None and math.isfinite(v) and v > 0
+        ]
+        if name == "shoulder_width_m" or len(values) == 1:
+            out[name] = values[0] if values else None
+        else:
+            out[name] = (values[0] + values[1]) / 2 if values else None
     return out
 
 
@@ -136,7 +153,11 @@ class BodySizeEstimator:
             raise SkillError(f"need 1 <= min_frames <= window, got {min_frames}, {window}")
         self.prior = prior
         self.min_frames = min_frames
-        self._samples: dict[str, deque[float]] = {k: deque(maxlen=window) for k in _SEGMENTS}
+        self.window = window
+        self._samples: dict[str, deque[float]] = {k: deque() for k in _SEGMENTS}
+        """Per measure, the last ``window`` measurements in arrival order."""
+        self._sorted: dict[str, list[float]] = {k: [] for k in _SEGMENTS}
+        """The same measurements in ascending order (the median is read off the middle)."""
         self._current = prior
         self._since_update = STRIDE - 1  # measure the first frame
 
@@ -152,14 +173,30 @@ class BodySizeEstimator:
             self._since_update = 0
             for name, value in measure_segments(sk).items():
                 if value is not None:
-                    self._samples[name].append(value)
+                    self._add(name, value)
             values = {
-                name: float(np.median(s))
-                if len(s) >= self.min_frames
-                else getattr(self.prior, name)
-                for name, s in self._samples.items()
+                name: _median(s) if len(s) >= self.min_frames else getattr(self.prior, name)
+                for name, s in self._sorted.items()
             }
             # a tracker reporting nonsense lengths: keep the last good size
             with contextlib.suppress(SkillError):
                 self._current = BodySize(**values)
         return self._current
+
+    def _add(self, name: str, value: float) -> None:
+        """Append a measurement to its window, dropping the oldest one beyond ``window``."""
+        arrival, ordered = self._samples[name], self._sorted[name]
+        if len(arrival) == self.window:
+            del ordered[bisect.bisect_left(ordered, arrival.popleft())]
+        arrival.append(value)
+        bisect.insort(ordered, value)
+
+
+def _median(ordered: list[float]) -> float:
+    """The median of ascending finite floats, as ``np.median`` computes it: the middle value,
+    or ``(a + b) / 2`` of the two middle ones (``np.mean`` of two floats)."""
+    n = len(ordered)
+    middle = n // 2
+    if n % 2:
+        return ordered[middle]
+    return (ordered[middle - 1] + ordered[middle]) / 2

@@ -17,7 +17,7 @@ import numpy as np
 
 from ambidex.errors import SkillError
 from skills.control.orientation import matrix_from_rotation_vector, rotation_vector
-from skills.operator.vec3 import cross, norm
+from skills.operator.vec3 import cross3, dot3, norm, norm3, scaled3, sub3
 
 _X, _Y = np.eye(3)[0], np.eye(3)[1]
 """The operator frame's x and y axes: the roll references after up and the last z."""
@@ -101,22 +101,30 @@ def compute_box_pose_operator(
     Raises:
         SkillError: coincident hands, or a reference parallel to the ray.
     """
-    ray = np.asarray(left_hand_m, float) - np.asarray(right_hand_m, float)
-    n = norm(ray)
+    # on floats (``skills.operator.vec3``): the operations numpy did on the 3-vectors, per frame
+    left = np.asarray(left_hand_m, float).tolist()
+    right = np.asarray(right_hand_m, float).tolist()
+    zr = np.asarray(z_reference, float).tolist()
+    ray = sub3(left, right)
+    n = norm3(ray)
     if n < 1e-9:
         raise SkillError("hands coincide: the hand-to-hand ray is undefined")
-    y = ray / n
-    z = np.asarray(z_reference, float) - float(np.asarray(z_reference, float) @ y) * y
-    nz = norm(z)
+    y = scaled3(ray, n)
+    s = dot3(zr, y)
+    z = (zr[0] - s * y[0], zr[1] - s * y[1], zr[2] - s * y[2])
+    nz = norm3(z)
     if nz < 1e-9:
         raise SkillError("the roll reference is parallel to the hand-to-hand ray")
-    z = z / nz
-    T = np.eye(4)
-    T[:3, 0] = cross(y, z)
-    T[:3, 1] = y
-    T[:3, 2] = z
-    T[:3, 3] = 0.5 * (np.asarray(left_hand_m, float) + np.asarray(right_hand_m, float))
-    return T
+    z = scaled3(z, nz)
+    x = cross3(y, z)
+    return np.array(
+        (
+            (x[0], y[0], z[0], 0.5 * (left[0] + right[0])),
+            (x[1], y[1], z[1], 0.5 * (left[1] + right[1])),
+            (x[2], y[2], z[2], 0.5 * (left[2] + right[2])),
+            (0.0, 0.0, 0.0, 1.0),
+        )
+    )
 
 
 @dataclass(frozen=True)
@@ -145,6 +153,8 @@ class BoxPoseCommander:
         self.params = params or BoxPoseParams()
         self._last: BoxPoseCommand | None = None
         self._z_operator = self.params.up_operator / np.linalg.norm(self.params.up_operator)
+        self._up = self.params.up_operator / norm(self.params.up_operator)
+        """The unit up reference (the params are frozen: computed once, not per frame)."""
 
     @property
     def last(self) -> BoxPoseCommand | None:
@@ -201,19 +211,20 @@ class BoxPoseCommander:
             or not (np.isfinite(left_hand_m).all() and np.isfinite(right_hand_m).all())
             or not math.isfinite(stamp_s)
             or not confidence >= p.min_hand_confidence
-            or norm(np.subtract(left_hand_m, right_hand_m)) < p.min_hand_distance_m
         ):
             return self._hold()
         ray = np.subtract(left_hand_m, right_hand_m)
-        ray = ray / norm(ray)
-        up = p.up_operator / norm(p.up_operator)
-        candidates = (up, self._z_operator, _X, _Y)
+        distance = norm(ray)
+        if distance < p.min_hand_distance_m:
+            return self._hold()
+        ray = ray / distance
+        candidates = (self._up, self._z_operator, _X, _Y)
         z_ref = next(c for c in candidates if abs(float(ray @ c)) <= p.max_ray_up_cos)
         T_op = compute_box_pose_operator(left_hand_m, right_hand_m, z_ref)
         self._z_operator = T_op[:3, 2].copy()
         target = self.map_to_world(T_op)
         clipped = np.clip(target[:3, 3], p.workspace_min_m, p.workspace_max_m)
-        clamped = bool(np.any(clipped != target[:3, 3]))
+        clamped = bool((clipped != target[:3, 3]).any())
         target[:3, 3] = clipped
         limited = False
         if self._last is not None:

@@ -134,6 +134,12 @@ class ContractionDetector:
         )
         self._strong_span = th.strong_flexion - th.weak_flexion
         self._smooth_n = p.samples(p.smooth_s)
+        # numba imported here, not with the module (start-up that systems without EMG skip);
+        # the compiled smoothing is loaded now rather than in the first tick
+        from skills.operator.emg_smoothing import moving_means_at, warm_up
+
+        warm_up()
+        self._means_at = moving_means_at
         self._stride = p.samples(DECISION_PERIOD_S)
         self.contractions = 0
         self.reset()
@@ -156,17 +162,11 @@ class ContractionDetector:
         self._peak = 0.0
 
     def _smoothed_at(self, envelope: np.ndarray, picked: np.ndarray) -> np.ndarray:
-        """Moving mean over ``smooth_s`` ending at each ``picked`` sample of ``envelope``."""
-        n = self._smooth_n
-        h = self._history.shape[0]
-        x = np.concatenate([self._history, envelope]) if h else envelope
-        c = np.empty((x.shape[0] + 1, 2))
-        c[0] = 0.0
-        np.cumsum(x, axis=0, out=c[1:])
-        k = picked + h + 1  # cumulative index just after each picked sample
-        lo = np.maximum(0, k - n)
-        out = (c[k] - c[lo]) / (k - lo)[:, None]
-        self._history = x[max(0, x.shape[0] - (n - 1)) :] if n > 1 else x[:0]
+        """Moving mean over ``smooth_s`` ending at each ``picked`` sample of ``envelope``
+        (one compiled call: ``skills.operator.emg_smoothing``)."""
+        out, self._history = self._means_at(
+            self._history, np.ascontiguousarray(envelope), picked, self._smooth_n
+        )
         return out
 
     def update(self, envelope: np.ndarray, stamp_s: float) -> list[ContractionCommand]:

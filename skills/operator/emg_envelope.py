@@ -74,6 +74,12 @@ class EmgEnvelope:
             sos = np.vstack([hp, sos])
         self._sos = sos
         self._filter = SosStream(sos, n_channels)
+        # here, as scipy: numba's import is start-up that systems without EMG skip; the compiled
+        # moving mean is loaded now rather than in the first tick
+        from skills.operator.emg_smoothing import rectified_means, warm_up
+
+        warm_up()
+        self._means = rectified_means
         self.reset()
 
     def reset(self) -> None:
@@ -98,17 +104,8 @@ class EmgEnvelope:
             return np.zeros((0, self.n_channels))
         # channel-major so the filters run along the last (contiguous) axis
         y = self._filter.process(x.T)
-        rectified = np.concatenate([self._history, np.abs(y)], axis=1)
-        self._history = rectified[:, rectified.shape[1] - self._history.shape[1] :]
-        # each output sums the same window of samples in the same order whatever the chunking:
-        # the windows are a strided view of ``rectified`` (C-contiguous: the concatenation's),
-        # (n_channels, n, window) as ``sliding_window_view`` makes it, without its checks
-        w = self.params.window_samples
-        step_c, step_s = rectified.strides
-        windows = np.ndarray(
-            (rectified.shape[0], rectified.shape[1] - w + 1, w),
-            dtype=rectified.dtype,
-            buffer=rectified,
-            strides=(step_c, step_s, step_s),
-        )
-        return np.ascontiguousarray((windows.sum(axis=2) / w).T)
+        # rectify and average in one compiled call: each output sums the same window of samples
+        # in the same order whatever the chunking (numpy's pairwise order, as ``sum`` of the
+        # windows' strided view did; ``skills.operator.emg_smoothing``)
+        out, self._history = self._means(self._history, y, self.params.window_samples)
+        return out

@@ -41,7 +41,7 @@ from ambidex.errors import SkillError
 from skills.operator.body_size import BodySize, BodySizeEstimator
 from skills.operator.skeleton import Skeleton
 from skills.operator.trigger import HysteresisTrigger, TriggerParams
-from skills.operator.vec3 import cross, norm
+from skills.operator.vec3 import Vec3, cross, cross3, dot3, norm, norm3, scaled3, sub3
 
 GESTURE_MEANINGS: Mapping[str, tuple[str, ...]] = {
     "kick": ("start", "exit"),
@@ -260,13 +260,23 @@ class GestureDetection:
     meanings: tuple[str, ...]
 
 
+def _unit_f(v: Vec3) -> tuple[float, float, float] | None:
+    """``v`` over its norm; None for a (near) zero vector. The recogniser's per-frame features
+    are computed on floats like this (``skills.operator.vec3``), the same operations numpy did on
+    the 3-vectors, for a fraction of the per-call cost."""
+    n = norm3(v)
+    return scaled3(v, n) if n > 1e-9 else None
+
+
+def _horizontal_f(v: Vec3, up: Vec3) -> tuple[float, float, float]:
+    """``v`` without its component along the unit ``up``."""
+    s = dot3(v, up)
+    return (v[0] - s * up[0], v[1] - s * up[1], v[2] - s * up[2])
+
+
 def _unit(v: np.ndarray) -> np.ndarray | None:
     n = norm(v)
     return v / n if n > 1e-9 else None
-
-
-def _horizontal(v: np.ndarray, up: np.ndarray) -> np.ndarray:
-    return v - float(v @ up) * up
 
 
 def facing_direction(sk: Skeleton, up: np.ndarray) -> np.ndarray | None:
@@ -290,23 +300,35 @@ class KickGeometry:
     straightness: float
 
 
+def _kick_geometry(
+    joints: Mapping[str, Vec3], up: Vec3, leg_length_m: float, side: str
+) -> KickGeometry | None:
+    """:func:`compute_kick_geometry` on float joints (the same operations in the same order)."""
+    facing = _unit_f(cross3(sub3(joints["left_hip"], joints["right_hip"]), up))
+    if facing is None:
+        return None
+    other = "right" if side == "left" else "left"
+    hip, knee = joints[f"{side}_hip"], joints[f"{side}_knee"]
+    ankle, support = joints[f"{side}_ankle"], joints[f"{other}_ankle"]
+    limb = norm3(sub3(knee, hip)) + norm3(sub3(ankle, knee))
+    straightness = norm3(sub3(ankle, hip)) / limb if limb > 1e-9 else 0.0
+    return KickGeometry(
+        lift=dot3(sub3(ankle, support), up) / leg_length_m,
+        reach=dot3(sub3(ankle, hip), facing) / leg_length_m,
+        straightness=straightness,
+    )
+
+
 def compute_kick_geometry(
     sk: Skeleton, up: np.ndarray, leg_length_m: float, side: str = "left"
 ) -> KickGeometry | None:
     """Lift, reach and straightness of the kicking leg; None without a facing direction."""
-    facing = facing_direction(sk, up)
-    if facing is None:
-        return None
+    if facing_direction(sk, up) is None:
+        return None  # before the leg's joints are looked up, as ever
     other = "right" if side == "left" else "left"
-    hip, knee = sk.position(f"{side}_hip"), sk.position(f"{side}_knee")
-    ankle, support = sk.position(f"{side}_ankle"), sk.position(f"{other}_ankle")
-    limb = norm(knee - hip) + norm(ankle - knee)
-    straightness = norm(ankle - hip) / limb if limb > 1e-9 else 0.0
-    return KickGeometry(
-        lift=float((ankle - support) @ up) / leg_length_m,
-        reach=float((ankle - hip) @ facing) / leg_length_m,
-        straightness=straightness,
-    )
+    names = ("left_hip", "right_hip", f"{side}_hip", f"{side}_knee", f"{side}_ankle")
+    joints = {n: sk.position(n).tolist() for n in (*names, f"{other}_ankle")}
+    return _kick_geometry(joints, np.asarray(up, dtype=float).tolist(), leg_length_m, side)
 
 
 def compute_hand_distance(sk: Skeleton) -> float:
@@ -318,15 +340,16 @@ class _Track:
     """Recent positions of one point, for its speed over a time span."""
 
     def __init__(self) -> None:
-        self._samples: deque[tuple[float, np.ndarray]] = deque()
+        self._samples: deque[tuple[float, Vec3]] = deque()
 
     def clear(self) -> None:
         self._samples.clear()
 
-    def speed(self, stamp_s: float, p: np.ndarray, span_s: float, up: np.ndarray | None) -> float:
+    def speed(self, stamp_s: float, p: Vec3, span_s: float, up: Vec3 | None) -> float:
         """Speed [m/s] from the sample about ``span_s`` ago; inf until half the span is seen.
 
         Args:
+            p: the point now, 3 floats [m].
             up: if given, only the horizontal part of the motion counts.
         """
         self._samples.append((stamp_s, p))
@@ -335,10 +358,10 @@ class _Track:
         t0, p0 = self._samples[0]
         if stamp_s - t0 < 0.5 * span_s:
             return float("inf")
-        d = p - p0
+        d = sub3(p, p0)
         if up is not None:
-            d = _horizontal(d, up)
-        return norm(d) / (stamp_s - t0)
+            d = _horizontal_f(d, up)
+        return norm3(d) / (stamp_s - t0)
 
 
 class _Floor:
@@ -360,13 +383,14 @@ class _Floor:
         return self._samples[0][1]
 
 
-def _finite_names(sk: Skeleton) -> set[str]:
-    """The joints of a frame whose positions are finite (one vectorised check per frame)."""
-    names = list(sk.joints_m)
-    if not names:
-        return set()
-    ok = np.isfinite(np.array([sk.joints_m[n] for n in names], dtype=float)).all(axis=1)
-    return {n for n, good in zip(names, ok, strict=True) if good}
+def _float_joints(sk: Skeleton) -> tuple[dict[str, list[float]], set[str]]:
+    """Every joint of a frame as 3 floats, and the names of those that are finite."""
+    joints = {name: v.tolist() for name, v in sk.joints_m.items()}
+    isfinite = math.isfinite
+    finite = {
+        name for name, (x, y, z) in joints.items() if isfinite(x) and isfinite(y) and isfinite(z)
+    }
+    return joints, finite
 
 
 class GestureRecogniser:
@@ -381,6 +405,9 @@ class GestureRecogniser:
     def __init__(self, params: GestureParams | None = None) -> None:
         self.params = p = params or GestureParams()
         self._up = p.up
+        self._up_f: Vec3 = self._up.tolist()
+        other = "right" if p.kick_side == "left" else "left"
+        self._kicking_ankle, self._support_ankle = f"{p.kick_side}_ankle", f"{other}_ankle"
         self._triggers = {g: HysteresisTrigger(p.trigger(g)) for g in p.enabled}
         self._joints = {g: gesture_joints(g, p.kick_side) for g in p.enabled}
         self._fixed_body = (
@@ -406,23 +433,25 @@ class GestureRecogniser:
         conf = sk.min_confidence(joints)
         return conf if conf >= self.params.min_joint_confidence else None
 
-    def _kick_feature(self, sk: Skeleton, body: BodySize) -> float:
-        """The kick's lift [leg lengths] when every gate passes, else 0."""
-        p, up, leg = self.params, self._up, body.leg_length_m
-        other = "right" if p.kick_side == "left" else "left"
-        t = sk.stamp_s
-        support = sk.position(f"{other}_ankle")
-        kicking = sk.position(f"{p.kick_side}_ankle")
-        floor = self._floor.update(
-            t, min(float(support @ up), float(kicking @ up)), p.floor_window_s
-        )
-        body_speed = self._pelvis.speed(t, sk.position("pelvis"), p.speed_window_s, up)
+    def _kick_feature(self, j: Mapping[str, Vec3], t: float, body: BodySize) -> float:
+        """The kick's lift [leg lengths] when every gate passes, else 0.
+
+        Args:
+            j: the frame's joints as floats (every joint of the kick is there and finite).
+            t: the frame's time [s].
+        """
+        p, up, leg = self.params, self._up_f, body.leg_length_m
+        support = j[self._support_ankle]
+        kicking = j[self._kicking_ankle]
+        support_height = dot3(support, up)
+        floor = self._floor.update(t, min(support_height, dot3(kicking, up)), p.floor_window_s)
+        body_speed = self._pelvis.speed(t, j["pelvis"], p.speed_window_s, up)
         support_speed = self._support.speed(t, support, p.speed_window_s, None)
-        geometry = compute_kick_geometry(sk, up, leg, p.kick_side)
+        geometry = _kick_geometry(j, up, leg, p.kick_side)
         if geometry is None:
             return 0.0
         standing = (
-            float(support @ up) - floor <= p.kick_support_floor_tol * leg
+            support_height - floor <= p.kick_support_floor_tol * leg
             and body_speed <= p.kick_max_body_speed * leg
             and support_speed <= p.kick_max_support_speed * leg
         )
@@ -432,28 +461,39 @@ class GestureRecogniser:
         )
         return geometry.lift if standing and extended else 0.0
 
-    def _hand_features(self, sk: Skeleton, body: BodySize) -> tuple[float, float]:
-        """Hands-together distance [shoulder widths] and hands-apart span [arm spans]."""
-        p, up = self.params, self._up
-        pelvis, neck = sk.position("pelvis"), sk.position("neck")
-        hands = (sk.position("left_hand"), sk.position("right_hand"))
-        distance = compute_hand_distance(sk)
-        trunk = float((neck - pelvis) @ up)
-        across = sk.position("left_shoulder") - sk.position("right_shoulder")
-        facing = _unit(cross(across, up))
+    def _hand_features(
+        self, j: Mapping[str, Vec3], t: float, body: BodySize
+    ) -> tuple[float, float]:
+        """Hands-together distance [shoulder widths] and hands-apart span [arm spans].
+
+        Args:
+            j: the frame's joints as floats (every joint of the hand gestures is there and
+                finite).
+            t: the frame's time [s].
+        """
+        p, up = self.params, self._up_f
+        pelvis, neck = j["pelvis"], j["neck"]
+        left, right = j["left_hand"], j["right_hand"]
+        distance = norm3(sub3(left, right))
+        trunk = dot3(sub3(neck, pelvis), up)
+        facing = _unit_f(cross3(sub3(j["left_shoulder"], j["right_shoulder"]), up))
         together = float("inf")
         if trunk > 1e-6 and facing is not None:
-            height = min(float((h - pelvis) @ up) for h in hands) / trunk
-            forward = min(float((h - pelvis) @ facing) for h in hands) / body.shoulder_width_m
+            height = min(dot3(sub3(left, pelvis), up), dot3(sub3(right, pelvis), up)) / trunk
+            forward = (
+                min(dot3(sub3(left, pelvis), facing), dot3(sub3(right, pelvis), facing))
+                / body.shoulder_width_m
+            )
             if height >= p.hands_together_min_height and forward >= p.hands_together_min_forward:
                 together = distance / body.shoulder_width_m
-        reach = min(norm(_horizontal(h - neck, up)) for h in hands)
+        reach = min(
+            norm3(_horizontal_f(sub3(left, neck), up)), norm3(_horizontal_f(sub3(right, neck), up))
+        )
         span = body.arm_span_m
-        level = abs(float((hands[0] - hands[1]) @ up)) <= p.hands_apart_max_height_diff * span
-        t = sk.stamp_s
+        level = abs(dot3(sub3(left, right), up)) <= p.hands_apart_max_height_diff * span
         speed = max(
-            self._left_hand.speed(t, hands[0], p.speed_window_s, None),
-            self._right_hand.speed(t, hands[1], p.speed_window_s, None),
+            self._left_hand.speed(t, left, p.speed_window_s, None),
+            self._right_hand.speed(t, right, p.speed_window_s, None),
         )
         still = speed <= p.hands_apart_max_speed * span
         spread = reach / span >= p.hands_apart_min_reach and level and still
@@ -479,7 +519,7 @@ class GestureRecogniser:
         fired: list[GestureDetection] = []
         features: dict[str, float | None] = {}
         confidence: dict[str, float] = {}
-        finite = _finite_names(sk)
+        joints, finite = _float_joints(sk)
         for gesture in self._triggers:
             conf = self._observed(sk, gesture, finite)
             if conf is None:
@@ -490,10 +530,10 @@ class GestureRecogniser:
             confidence[gesture] = conf if conf is not None else 0.0
             features[gesture] = None if conf is None else 0.0
         if features.get("kick") is not None:
-            features["kick"] = self._kick_feature(sk, body)
+            features["kick"] = self._kick_feature(joints, t, body)
         hands = [g for g in ("hands_together", "hands_apart") if features.get(g) is not None]
         if hands:
-            together, apart = self._hand_features(sk, body)
+            together, apart = self._hand_features(joints, t, body)
             features.update({"hands_together": together, "hands_apart": apart})
             for g in ("hands_together", "hands_apart"):
                 if g not in hands:

@@ -178,7 +178,8 @@ class Skeleton:
 
     def min_confidence(self, joints: tuple[str, ...]) -> float:
         """Lowest confidence among ``joints``; 0 for a joint that is missing."""
-        return min((self.confidence.get(j, 0.0) if j in self.joints_m else 0.0) for j in joints)
+        joints_m, confidence = self.joints_m, self.confidence
+        return min([confidence.get(j, 0.0) if j in joints_m else 0.0 for j in joints])
 
 
 def tracker_table(tracker: str) -> Mapping[str, str]:

@@ -161,6 +161,11 @@ def plan_joint_motion(start: np.ndarray, goal: np.ndarray, limits: JerkLimits) -
     return PlannedMotion(traj)
 
 
+_WORKING, _FINISHED = ruckig.Result.Working, ruckig.Result.Finished
+_ADVANCED = (_WORKING, _FINISHED)
+"""The results of an update that moved on (anything else is an error)."""
+
+
 class OnlineJerkLimited:
     """Online jerk-limited generator at a fixed period; the target may change at any time."""
 
@@ -174,7 +179,10 @@ class OnlineJerkLimited:
         self._inp = _input(limits, start, start)
         self._out = ruckig.OutputParameter(limits.dofs)
         self._finished = True
-        self._state = TrajectorySample(start.copy(), np.zeros(limits.dofs), np.zeros(limits.dofs))
+        self._state: TrajectorySample | None = TrajectorySample(
+            start.copy(), np.zeros(limits.dofs), np.zeros(limits.dofs)
+        )
+        """The latest state; None after an update until asked for (built from ``_out``)."""
 
     @property
     def finished(self) -> bool:
@@ -184,7 +192,15 @@ class OnlineJerkLimited:
     @property
     def state(self) -> TrajectorySample:
         """The latest generated state."""
-        return self._state
+        state = self._state
+        if state is None:  # the output of the last update, which holds until the next
+            out = self._out
+            state = self._state = TrajectorySample(
+                np.array(out.new_position),
+                np.array(out.new_velocity),
+                np.array(out.new_acceleration),
+            )
+        return state
 
     @property
     def target(self) -> np.ndarray:
@@ -203,20 +219,28 @@ class OnlineJerkLimited:
 
     def update(self) -> TrajectorySample:
         """Advance one period and return the new state."""
+        self._advance()
+        return self.state
+
+    def update_position(self) -> list[float]:
+        """Advance one period and return the new position only, as floats.
+
+        For a caller that runs every servo step and needs no velocity or acceleration (the
+        Cartesian smoother): ``state`` is then built only if asked for.
+        """
+        self._advance()
+        return self._out.new_position  # type: ignore[no-any-return]
+
+    def _advance(self) -> None:
         try:
             result = self._otg.update(self._inp, self._out)
         except RuntimeError as e:
             raise SkillError(f"ruckig update failed: {e}") from e
-        if result not in (ruckig.Result.Working, ruckig.Result.Finished):
+        if result not in _ADVANCED:
             raise SkillError(f"ruckig update failed: {result}")
         self._out.pass_to_input(self._inp)
-        self._finished = result == ruckig.Result.Finished
-        self._state = TrajectorySample(
-            np.array(self._out.new_position),
-            np.array(self._out.new_velocity),
-            np.array(self._out.new_acceleration),
-        )
-        return self._state
+        self._finished = result == _FINISHED
+        self._state = None
 
 
 @dataclass(frozen=True)
@@ -332,21 +356,26 @@ class CartesianJerkLimited:
     def _coords(self, T: np.ndarray) -> np.ndarray:
         return np.r_[T[:3, 3], rotation_vector(self._R0.T @ T[:3, :3])]
 
-    def _pose(self, x: np.ndarray) -> np.ndarray:
-        """``[R0 exp(x[3:]), x[:3]]`` (4x4) on floats: this runs every servo step."""
-        px, py, pz, rx, ry, rz = x.tolist()
+    def _pose(self, x: Sequence[float]) -> np.ndarray:
+        """``[R0 exp(x[3:]), x[:3]]`` (4x4) on floats: this runs every servo step.
+
+        Args:
+            x: position and rotation vector, 6 floats (a list, or an array's ``tolist()``).
+        """
+        px, py, pz, rx, ry, rz = x
         (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = rodrigues_rows(rx, ry, rz)
-        rows = [
-            [
-                a0 * b00 + a1 * b10 + a2 * b20,
-                a0 * b01 + a1 * b11 + a2 * b21,
-                a0 * b02 + a1 * b12 + a2 * b22,
-                p,
-            ]
-            for (a0, a1, a2), p in zip(self._R0_rows, (px, py, pz), strict=True)
-        ]
-        rows.append([0.0, 0.0, 0.0, 1.0])
-        return np.array(rows)
+        (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = self._R0_rows
+        return np.array(
+            (
+                (a00 * b00 + a01 * b10 + a02 * b20, a00 * b01 + a01 * b11 + a02 * b21,
+                 a00 * b02 + a01 * b12 + a02 * b22, px),
+                (a10 * b00 + a11 * b10 + a12 * b20, a10 * b01 + a11 * b11 + a12 * b21,
+                 a10 * b02 + a11 * b12 + a12 * b22, py),
+                (a20 * b00 + a21 * b10 + a22 * b20, a20 * b01 + a21 * b11 + a22 * b21,
+                 a20 * b02 + a21 * b12 + a22 * b22, pz),
+                (0.0, 0.0, 0.0, 1.0),
+            )
+        )  # fmt: skip
 
     @property
     def finished(self) -> bool:
@@ -358,11 +387,11 @@ class CartesianJerkLimited:
 
     def update(self) -> np.ndarray:
         """Advance one period; the smoothed pose (4x4)."""
-        return self._pose(self._otg.update().position)
+        return self._pose(self._otg.update_position())
 
     def pose(self) -> np.ndarray:
         """The latest smoothed pose (4x4)."""
-        return self._pose(self._otg.state.position)
+        return self._pose(self._otg.state.position.tolist())
 
 
 def stack_limits(parts: Sequence[JerkLimits]) -> JerkLimits:

@@ -56,6 +56,30 @@ def test_noise_is_seeded_and_independent_of_how_often_it_is_read():
     np.testing.assert_array_equal(run(0.01), run(0.25))
 
 
+def test_noisy_frames_are_the_noise_free_frame_plus_draws_in_joint_name_order():
+    """Noise: one draw of (joints, 3) per frame, added to the joints sorted by name (the order
+    the recordings of the seeded runs were made with); confidences as the noise-free frame's."""
+    frames = [
+        keyframe(0.0),
+        keyframe(0.5, "kick", confidence=0.6),
+        keyframe(1.0, lost=True),
+        keyframe(1.2),
+    ]
+    noisy = ScriptedSkeletonSource(frames, 30.0, noise_m=0.01, seed=3)
+    clean = ScriptedSkeletonSource(frames, 30.0)
+    rng = np.random.default_rng(3)
+    got = noisy.read(2.0)
+    assert len(got) > 40
+    for frame in got:
+        ref = clean.frame_at(frame.stamp_s)
+        assert ref is not None
+        names = sorted(ref.joints_m)
+        want = np.array([ref.joints_m[n] for n in names]) + rng.normal(0.0, 0.01, (len(names), 3))
+        assert list(frame.joints_m) == names
+        assert np.array_equal(np.array([frame.joints_m[n] for n in names]), want)
+        assert frame.confidence == ref.confidence
+
+
 def test_unknown_pose_and_joint_are_named():
     with pytest.raises(DriverError, match="unknown body pose 'dab'; known poses:"):
         keyframe(0.0, "dab")

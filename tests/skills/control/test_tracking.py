@@ -117,3 +117,24 @@ def test_velocities_must_be_one_finite_3_vector_per_goal() -> None:
         sm.set_goals([_pose(1.2)], (np.zeros(3), np.zeros(3)))
     with pytest.raises(SkillError, match="3 finite values"):
         sm.set_goals([_pose(1.2)], (np.array([0.0, np.nan, 0.0]),))
+
+
+def test_braking_lead_is_numpys_formula_bit_for_bit_also_at_zero_and_the_knee() -> None:
+    """The float form gives the floats of the array form it replaced (where, sqrt, sign)."""
+
+    def on_arrays(v_m_s: np.ndarray, linear: tuple[float, float, float]) -> np.ndarray:
+        _, a, j = linear
+        v = np.abs(v_m_s)
+        d = np.where(v < a * a / j, v * np.sqrt(v / j), v * v / (2 * a) + v * a / (2 * j))
+        return np.sign(v_m_s) * d
+
+    rng = np.random.default_rng(11)
+    for linear in (LINEAR, (0.2, 0.5, 5.0), (0.5, 2.0, 40.0)):
+        knee = linear[1] ** 2 / linear[2]
+        V = rng.normal(0.0, 0.2, size=(3000, 3)) * rng.choice([1e-4, 1e-2, 1.0, 10.0], (3000, 1))
+        V[:4] = np.array([0.0, -0.0, knee, -knee])[:, None]
+        V[4:8] = np.nextafter(knee, 0.0)
+        for v in V:
+            want = on_arrays(v, linear)
+            got = braking_lead_m(v, linear)
+            assert np.array_equal(want.view(np.int64), got.view(np.int64)), v

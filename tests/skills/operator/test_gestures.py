@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from ambidex.errors import SkillError
 from drivers.operator.gesture_events import to_skeleton
 from drivers.operator.skeleton_timeline import ScriptedSkeletonSource, keyframe
-from skills.operator.gestures import GestureParams, GestureRecogniser
+from skills.operator.gestures import GestureParams, GestureRecogniser, compute_kick_geometry
 from skills.operator.skeleton import Skeleton
 
 
@@ -276,3 +276,24 @@ def test_a_recogniser_for_some_gestures_only_needs_their_joints():
     assert [d.gesture for d in fired] == ["hands_apart"]
     with pytest.raises(SkillError, match=r"unknown gesture\(s\) \['wave'\]"):
         GestureParams(enabled=("wave",))
+
+
+def test_kick_geometry_on_floats_is_the_array_arithmetic_bit_for_bit():
+    """The recogniser measures on floats; the measures are those of the numpy formulas."""
+    rng = np.random.default_rng(4)
+    names = ("left_hip", "right_hip", "left_knee", "left_ankle", "right_ankle")
+    for i in range(2000):
+        joints = {n: rng.normal(0.0, 0.5, 3) for n in names}
+        up = rng.normal(0.0, 1.0, 3)
+        up /= np.linalg.norm(up)
+        sk = Skeleton(0.0, joints, dict.fromkeys(joints, 1.0))
+        got = compute_kick_geometry(sk, up, 0.84)
+        across = joints["left_hip"] - joints["right_hip"]
+        facing = np.cross(across, up)
+        facing = facing / np.linalg.norm(facing)
+        hip, knee, ankle = joints["left_hip"], joints["left_knee"], joints["left_ankle"]
+        limb = np.linalg.norm(knee - hip) + np.linalg.norm(ankle - knee)
+        assert got is not None
+        assert got.lift == float((ankle - joints["right_ankle"]) @ up) / 0.84, i
+        assert got.reach == float((ankle - hip) @ facing) / 0.84, i
+        assert got.straightness == np.linalg.norm(ankle - hip) / limb, i

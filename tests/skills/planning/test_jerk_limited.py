@@ -87,3 +87,29 @@ def test_cartesian_smoothing_reaches_the_pose_within_its_limits() -> None:
     np.testing.assert_allclose(T[:3, 3], T1[:3, 3], atol=1e-9)
     eps, _ = orientation_error(T[:3, :3], T1[:3, :3])
     assert np.linalg.norm(eps) < 1e-9
+
+
+def test_a_position_only_update_gives_the_states_and_poses_a_full_update_gives() -> None:
+    """``update_position`` (the smoother's servo step) and ``update`` move on alike; the state
+    asked for afterwards is the same, and the Cartesian pose is the same bit for bit."""
+    T1 = np.eye(4)
+    T1[:3, 3] = [0.2, 0.1, -0.3]
+    T1[:3, :3] = matrix_from_rotation_vector(np.array([0.4, -0.2, 0.3]))
+    a = CartesianJerkLimited(np.eye(4), 0.002)
+    b = CartesianJerkLimited(np.eye(4), 0.002)
+    a.set_target(T1)
+    b.set_target(T1)
+    for k in range(2000):
+        if k == 200:  # retarget on the way
+            a.set_target(np.eye(4))
+            b.set_target(np.eye(4))
+        Ta = a.update()
+        sb = b._otg.update()
+        Tb = b.pose()
+        assert np.array_equal(Ta, Tb) and np.array_equal(Ta, a.pose())
+        sa = a._otg.state
+        for x, y in ((sa.position, sb.position), (sa.velocity, sb.velocity)):
+            assert np.array_equal(x, y)
+        assert np.array_equal(sa.acceleration, sb.acceleration)
+        assert a.finished == b.finished
+    assert a.finished
