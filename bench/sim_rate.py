@@ -31,14 +31,27 @@ last physics step of each call, averaged over the phase's calls. Measured inside
 step costs 2-3x what the same states cost stepped back to back (``mj_step`` runs with caches
 the rest of the servo loop has evicted), so this is the figure the 10x budget sees.
 
+``--timers`` (with ``--task``) adds MuJoCo's own stage timers (``mjData.timer``) to every line:
+``"stage_us_per_step": {"collision": ..., "col_broad": ..., "col_narrow": ..., "kinematics": ...,
+"inertia": ..., "make": ..., "project": ..., "velocity": ..., "actuation": ..., "constraint": ...,
+"advance": ..., "step": ...}``, mean microseconds per physics step of each stage. MuJoCo times
+its stages only through a ``mjcb_time`` callback; the bench compiles a three-line C clock
+(``CLOCK_MONOTONIC``, about 20 ns a call; needs ``cc``) so that the timers cost next to
+nothing, and falls back to ``time.perf_counter`` (a Python call, about 0.3 us each, some 30 a
+step: then read the shares, not the sums). Stage timers are wall time: on a loaded machine
+they include time the thread waited for the CPU.
+
 Usage: ``python bench/sim_rate.py [--sim-s 5] [--frames 10] [--scene NAME ...]``,
-``python bench/sim_rate.py --task C [--seed N]``
+``python bench/sim_rate.py --task C [--seed N] [--timers]``
 """
 
 from __future__ import annotations
 
 import argparse
+import ctypes
 import json
+import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -49,6 +62,10 @@ from dataclasses import dataclass
 import numpy as np
 
 import drivers.mujoco  # noqa: F401  (selects the headless renderer before mujoco loads)
+
+# isort: split
+import mujoco
+
 from drivers.mujoco.camera import MujocoCamera, intrinsics_from_fovy
 from drivers.mujoco.world import MujocoWorld
 from drivers.scenes import build_world
@@ -120,6 +137,48 @@ def measure(scene: str, sim_s: float, frames: int) -> dict[str, object]:
     return out
 
 
+STAGES = {
+    "collision": mujoco.mjtTimer.mjTIMER_POS_COLLISION,
+    "col_broad": mujoco.mjtTimer.mjTIMER_COL_BROAD,
+    "col_narrow": mujoco.mjtTimer.mjTIMER_COL_NARROW,
+    "kinematics": mujoco.mjtTimer.mjTIMER_POS_KINEMATICS,
+    "inertia": mujoco.mjtTimer.mjTIMER_POS_INERTIA,
+    "make": mujoco.mjtTimer.mjTIMER_POS_MAKE,
+    "project": mujoco.mjtTimer.mjTIMER_POS_PROJECT,
+    "velocity": mujoco.mjtTimer.mjTIMER_VELOCITY,
+    "actuation": mujoco.mjtTimer.mjTIMER_ACTUATION,
+    "constraint": mujoco.mjtTimer.mjTIMER_CONSTRAINT,
+    "advance": mujoco.mjtTimer.mjTIMER_ADVANCE,
+    "step": mujoco.mjtTimer.mjTIMER_STEP,
+}
+"""``--timers``' stages: MuJoCo's timers (``mjtTimer``) by the names the JSON lines use."""
+
+_CLOCK_C = (
+    "#include <time.h>\n"
+    "double ambidex_clock_us(void) { struct timespec t; clock_gettime(CLOCK_MONOTONIC, &t);"
+    " return t.tv_sec * 1e6 + t.tv_nsec * 1e-3; }\n"
+)
+
+
+def install_stage_clock(workdir: str) -> str:
+    """Install a clock for MuJoCo's stage timers (``mjcb_time``); return which one.
+
+    A C function compiled into ``workdir`` when a C compiler is found (microseconds, monotonic),
+    else ``time.perf_counter`` scaled to microseconds (a Python call per timer event).
+    """
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is not None:
+        src, lib = f"{workdir}/clock.c", f"{workdir}/libclock.so"
+        with open(src, "w") as f:
+            f.write(_CLOCK_C)
+        if subprocess.run([cc, "-O2", "-shared", "-fPIC", "-o", lib, src]).returncode == 0:
+            fn = ctypes.CDLL(lib).ambidex_clock_us
+            mujoco.set_mjcb_time(ctypes.cast(fn, ctypes.CFUNCTYPE(ctypes.c_double)))
+            return "c_monotonic"
+    mujoco.set_mjcb_time(lambda: time.perf_counter() * 1e6)
+    return "python_perf_counter"
+
+
 @dataclass
 class PhaseCost:
     """Physics figures summed over the servo periods of one phase of a task."""
@@ -132,6 +191,7 @@ class PhaseCost:
     nefc: int = 0
     ncon: int = 0
     awake: int = 0
+    stage_us: np.ndarray | None = None
 
 
 def _running_leaves(root: object) -> str:
@@ -146,11 +206,12 @@ def _running_leaves(root: object) -> str:
     return "+".join(names[-2:]) if names else "idle"
 
 
-def task_phases(system: str, seed: str | None) -> list[dict[str, object]]:
+def task_phases(system: str, seed: str | None, timers: bool = False) -> list[dict[str, object]]:
     """Run ``system``'s full task in this process; its physics cost per phase (module docstring).
 
     Wraps ``Runner._loop`` (to see the tree), ``MujocoWorld.advance`` (the phase of each tick)
-    and ``MujocoJointIO.simulate`` (the timed physics call) for the duration of the run.
+    and ``MujocoJointIO.simulate`` (the timed physics call) for the duration of the run; with
+    ``timers``, MuJoCo's stage timers are read after each call (outside the timed part).
     """
     from system_speed import SYSTEMS  # bench/ is the script's directory, first on sys.path
 
@@ -189,7 +250,14 @@ def task_phases(system: str, seed: str | None) -> list[dict[str, object]]:
         cost.nefc += d.nefc
         cost.ncon += d.ncon
         cost.awake += d.nbody_awake
+        if timers:
+            now_us = np.array([d.timer[t].duration for t in STAGES.values()])
+            last = last_us.get(id(d), np.zeros(len(STAGES)))
+            cost.stage_us = (0.0 if cost.stage_us is None else cost.stage_us) + now_us - last
+            last_us[id(d)] = now_us
 
+    last_us: dict[int, np.ndarray] = {}
+    clock = None
     runner.Runner._loop = seen_loop  # type: ignore[method-assign]
     MujocoWorld.advance = phased_advance  # type: ignore[method-assign]
     MujocoJointIO.simulate = timed_simulate  # type: ignore[method-assign]
@@ -199,25 +267,33 @@ def task_phases(system: str, seed: str | None) -> list[dict[str, object]]:
             tempfile.TemporaryDirectory(prefix="sim_rate_task_") as tmp,
             redirect_stdout(sys.stderr),
         ):
+            if timers:
+                clock = install_stage_clock(tmp)
             code = cli.main(["run", *argv, "--record", f"{tmp}/run", "--no-plots", "-q"])
     finally:
         runner.Runner._loop = loop  # type: ignore[method-assign]
         MujocoWorld.advance = advance  # type: ignore[method-assign]
         MujocoJointIO.simulate = simulate  # type: ignore[method-assign]
+        if timers:
+            mujoco.set_mjcb_time(None)
     rows = []
     total = PhaseCost()
     for phase in seen:
         c = costs[phase]
         for field in ("calls", "steps", "cpu_s", "sim_s", "iterations", "nefc", "ncon", "awake"):
             setattr(total, field, getattr(total, field) + getattr(c, field))
+        if c.stage_us is not None:
+            total.stage_us = (0.0 if total.stage_us is None else total.stage_us) + c.stage_us
         rows.append(_phase_line(system, phase, c))
     rows.append({**_phase_line(system, "task", total), "exit_code": code})
+    if clock is not None:
+        rows[-1]["stage_clock"] = clock
     return rows
 
 
 def _phase_line(system: str, phase: str, c: PhaseCost) -> dict[str, object]:
     """One JSON line of ``--task``: the phase's physics figures (module docstring)."""
-    return {
+    line = {
         "bench": "sim_rate",
         "figure": "task_phase",
         "system": system,
@@ -230,6 +306,11 @@ def _phase_line(system: str, phase: str, c: PhaseCost) -> dict[str, object]:
         "ncon": round(c.ncon / max(c.calls, 1), 1),
         "awake_bodies": round(c.awake / max(c.calls, 1), 1),
     }
+    if c.stage_us is not None:
+        per_step = c.stage_us / max(c.steps, 1)
+        stages = zip(STAGES, per_step, strict=True)
+        line["stage_us_per_step"] = {k: round(float(v), 2) for k, v in stages}
+    return line
 
 
 def main() -> None:
@@ -240,9 +321,12 @@ def main() -> None:
     parser.add_argument("--scene", action="append", choices=SCENES, help="scene(s) to run")
     parser.add_argument("--task", choices=("A", "B", "C"), help="per-phase physics of a task")
     parser.add_argument("--seed", help="with --task: the seed (default: the README's)")
+    parser.add_argument(
+        "--timers", action="store_true", help="with --task: MuJoCo's stage timers per phase"
+    )
     args = parser.parse_args()
     if args.task is not None:
-        for row in task_phases(args.task, args.seed):
+        for row in task_phases(args.task, args.seed, args.timers):
             print(json.dumps(row), flush=True)
         return
     for scene in args.scene or SCENES:

@@ -180,3 +180,13 @@ def test_the_deadman_period_is_a_scene_option_and_none_disables_the_watchdog() -
         assert world.manager.lifecycle.value == "held"
     with pytest.raises(ConfigError, match=r"deadman_s"):
         build_world("dual_panda", seed=0, options={"deadman_s": -1.0})
+
+
+@pytest.mark.parametrize("scene", SCENES)
+def test_the_table_is_a_static_body_and_the_world_body_holds_only_the_floor(scene: str) -> None:
+    # a world body with two geoms sends every body's pair with it through the midphase tree
+    with build_world(scene, seed=0) as world:
+        m = world.model
+        table = m.body("table")
+        assert m.body_weldid[table.id] == 0 and m.body_dofnum[table.id] == 0
+        assert [m.geom(g).name for g in range(m.ngeom) if m.geom_bodyid[g] == 0] == ["floor"]
