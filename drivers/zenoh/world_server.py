@@ -665,12 +665,15 @@ class WorldServer:
         return {"session": handle.session_id, "wire_id": wire_id, **self._statuses()}
 
     def _arm(self, name: str) -> Any:
-        arms = self.world.robot.arms
-        if name not in arms:
+        return self._named("arm", self.world.robot.arms, name)
+
+    def _named(self, what: str, items: Mapping[str, Any], name: str) -> Any:
+        """``items[name]``, or a SessionError naming the ones this world has."""
+        if name not in items:
             raise SessionError(
-                name, "", f"world {self.name} has no arm {name!r}; arms are {sorted(arms)}"
+                name, "", f"world {self.name} has no {what} {name!r}; {what}s are {sorted(items)}"
             )
-        return arms[name]
+        return items[name]
 
     def _sid(self, wire_id: str) -> str:
         sid = self._sessions.get(wire_id)
@@ -888,12 +891,7 @@ class WorldServer:
         future.add_done_callback(send)
 
     def _camera_named(self, name: str) -> Any:
-        cameras = self.world.robot.cameras
-        if name not in cameras:
-            raise SessionError(
-                name, "", f"world {self.name} has no camera {name!r}; cameras are {sorted(cameras)}"
-            )
-        return cameras[name]
+        return self._named("camera", self.world.robot.cameras, name)
 
     def _render_frame(self, snap: Any, region_px: tuple[int, int, int, int] | None) -> bytes:
         """The frame of ``snap`` (only ``region_px`` of its colour image, if given), encoded."""
