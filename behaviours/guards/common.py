@@ -15,7 +15,9 @@ Fail closed, never "clear" without evidence:
 - An ``unobservable`` trip (the sessions driving the arm do not report the signal, or its sensor
   dropped out) fails like any trip, naming what cannot be seen.
 - "clear" needs an evaluation newer than the one of the previous tick: a monitor that nothing
-  evaluates (no servo step since the last tick while the clock moved on) fails.
+  evaluates (no servo step since the last tick while the clock moved on) fails. Its first
+  evaluation is given ``FIRST_EVALUATION_WITHIN_S`` after the attach: a real-time remote world
+  reports it a servo period and a message later, which can be after the next tick.
 
 ``on_unobservable: ignore`` opts out of the last two, explicitly: the guard then stays RUNNING
 with the feedback "not observed".
@@ -30,10 +32,17 @@ from py_trees.common import Status
 from pydantic import BaseModel, ConfigDict, Field
 
 from ambidex.errors import BehaviourError, SessionError
-from ambidex.session import MonitorHandle, MonitorReport, MonitorSpec
+from ambidex.session import DEFAULT_DEADMAN_S, MonitorHandle, MonitorReport, MonitorSpec
 from behaviours.context import LeafContext
 from behaviours.control.context_leaf import ContextLeaf
 from drivers.interfaces import Arm
+
+FIRST_EVALUATION_WITHIN_S = DEFAULT_DEADMAN_S
+"""How long after the attach [s, run clock] a monitor's first evaluation may take to be seen
+before the guard is blind: the dead-man period, the time a world gives a silent executive
+before it holds the arms. In lock-step the first tick after the attach always sees it (the
+world ran the tick's servo periods); over zenoh in real time a stalled servo period (10-14 ms
+seen) and the reply's round trip can put it after the next 10 ms tick."""
 
 
 class GuardParams(BaseModel):
@@ -143,8 +152,8 @@ class GuardLeaf(ContextLeaf):
         moved = now > self._last_now_s
         kind = self._spec.kind if self._spec is not None else "guard"
         if math.isnan(report.stamp_s):
-            if not moved:
-                return None  # attached this tick: no servo step has run since
+            if not moved or now - self._attached_s <= FIRST_EVALUATION_WITHIN_S:
+                return None  # attached just now: its first evaluation may not have arrived
             return (
                 f"the {kind} monitor on arm '{self.arm.name}' was not evaluated on any servo "
                 f"step since it was attached at t={self._attached_s:.3f} s"

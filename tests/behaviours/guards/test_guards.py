@@ -13,6 +13,7 @@ from ambidex.errors import BehaviourError, DriverError
 from ambidex.session import ControllerSpec, ServoStatus
 from behaviours.control.move_to_joints import MoveToJoints, MoveToJointsParams
 from behaviours.control.squeeze_to_force import SqueezeToForce, SqueezeToForceParams
+from behaviours.guards.common import FIRST_EVALUATION_WITHIN_S
 from behaviours.guards.crush_guard import CrushGuard, CrushGuardParams
 from behaviours.guards.limit_guard import LimitGuard, LimitGuardParams
 from behaviours.guards.slip_guard import SlipGuard, SlipGuardParams
@@ -149,6 +150,30 @@ def test_a_monitor_that_no_servo_step_evaluates_is_not_clear() -> None:
         guard.tick_once()
         assert guard.status is Status.FAILURE
         assert f"not evaluated since t={evaluated:.3f} s" in guard.feedback_message
+
+
+def test_a_first_evaluation_is_waited_for_within_the_deadman_period_then_blind() -> None:
+    # a real-time remote world reports a new monitor's first evaluation a servo period and a
+    # message after the attach, which can be after the next tick: it is waited for within
+    # FIRST_EVALUATION_WITHIN_S, and a monitor still never evaluated after that fails
+    with torso_world() as world:
+        h = Harness(world)
+        guard = LimitGuard("limits", LimitGuardParams(arm="left"))
+        h.setup(guard)
+        t0 = world.now_s()
+        h.bus.deliver(t0)
+        guard.tick_once()  # attaches; no servo step runs from here on (the world is not advanced)
+        k = 1
+        while k * TICK_S <= FIRST_EVALUATION_WITHIN_S - 1e-9:
+            h.bus.deliver(t0 + k * TICK_S)
+            guard.tick_once()
+            assert guard.status is Status.RUNNING, k
+            assert guard.feedback_message == "waiting for the first servo step"
+            k += 1
+        h.bus.deliver(t0 + FIRST_EVALUATION_WITHIN_S + TICK_S)
+        guard.tick_once()
+        assert guard.status is Status.FAILURE
+        assert "was not evaluated on any servo step since it was attached" in guard.feedback_message
 
 
 def test_limit_guard_latches_on_the_servo_step_a_joint_enters_the_margin() -> None:
