@@ -217,12 +217,10 @@ class _Cache:
         """The latest status of session ``sid``, or None if no reply carried it."""
         st = self._statuses.get(sid)
         if st is None and sid in self._raw_statuses:
-            st = self._statuses[sid] = self._on_run_clock(
-                record_from_plain(self._raw_statuses[sid])
-            )
+            st = self._statuses[sid] = self.on_run_clock(record_from_plain(self._raw_statuses[sid]))
         return st
 
-    def _on_run_clock(self, record: Any) -> Any:
+    def on_run_clock(self, record: Any) -> Any:
         """A status or report with its stamps (and its trips') on the run's clock."""
         clock = self.clock
         if clock is None:
@@ -252,7 +250,7 @@ class _Cache:
         """The latest report of monitor ``mid``, or None if the latest reply did not carry it."""
         report = self._reports.get(mid)
         if report is None and mid in self._raw_reports:
-            report = self._on_run_clock(record_from_plain(self._raw_reports[mid]))
+            report = self.on_run_clock(record_from_plain(self._raw_reports[mid]))
             self._reports[mid] = report
         return report
 
@@ -398,7 +396,8 @@ class RemoteMonitorHandle:
         report = self._world.cache.report(self._id)
         if report is None:
             key = keys.monitor(self._world.name, self._arm, "report")
-            report = record_from_plain(self._world.call(key, {"monitor_id": self._id})["report"])
+            reply = self._world.call(key, {"monitor_id": self._id})
+            report = self._world.cache.on_run_clock(record_from_plain(reply["report"]))
         return report
 
     def reset(self) -> None:
