@@ -115,30 +115,14 @@ class WorldLink:
         Raises:
             SessionError: the world's liveliness token is gone (a lost world refuses at once,
                 so leaves fail into the fallback instead of waiting for a timeout).
-            DriverError: no reply within the timeout (names the key and the world).
-        """
-        return self.receive(key, self.send(key, message))
-
-    def send(self, key: str, message: Mapping[str, Any] | bytes) -> zenoh.Handler[zenoh.Reply]:
-        """Send the query ``message`` on ``key`` and return at once; ``receive`` takes the
-        reply (an overlapped ``step``).
-
-        Raises:
-            SessionError: the world's liveliness token is gone.
+            DriverError: the world answered with an error, or not within the timeout (names
+                the key and the world).
         """
         lost = self.liveness.lost_reason() if self.liveness is not None else None
         if lost is not None:
             raise SessionError("", "", f"{lost}; {key} was not sent")
         payload = message if isinstance(message, bytes) else encode_message(message)
-        return self.session.get(key, payload=payload, timeout=self.timeout_s)
-
-    def receive(self, key: str, replies: zenoh.Handler[zenoh.Reply]) -> bytes:
-        """The raw payload of the reply to the query ``send`` sent on ``key``.
-
-        Raises:
-            DriverError: the world answered with an error, or not within the timeout.
-        """
-        for reply in replies:
+        for reply in self.session.get(key, payload=payload, timeout=self.timeout_s):
             if reply.ok is not None:
                 return reply.ok.payload.to_bytes()
             raise DriverError(
