@@ -57,13 +57,24 @@ from ambidex.session import (
 )
 from drivers.interfaces import JointIO, Measurement
 from drivers.session_handles import LocalControllerHandle, LocalMonitorHandle
+from skills.control.dls import DlsBatchForm
 from skills.control.kinds import build_session
+from skills.control.kinds.dls import DlsSession
 from skills.control.kinds.dls import load_compiled as load_dls_kernel
 from skills.control.kinds.hold import HoldParams, HoldSession
 from skills.control.kinds.hybrid import load_compiled as load_hybrid_kernel
-from skills.control.monitor import ArmSensing, ArmSignals, MonitorEvaluator, build_evaluator
+from skills.control.monitor import (
+    ArmSensing,
+    ArmSignals,
+    JointLimitEvaluator,
+    MonitorEvaluator,
+    build_evaluator,
+)
 
 _DRIVING = (SessionState.OPEN, SessionState.RUNNING, SessionState.FROZEN)
+_BATCHED = (SessionState.RUNNING, SessionState.FROZEN)
+"""Session states a batch of periods leaves as they are (an open session's first step runs
+:meth:`ServoManager.step`)."""
 
 
 @dataclass(eq=False)
@@ -100,6 +111,51 @@ class _Monitor:
     owner: str | None
     keys: tuple[_SignalsKey, _SignalsKey]
     """The keys of the step's shared signals without and with session snapshots."""
+
+
+@dataclass(eq=False)
+class BatchPlan:
+    """The next servo periods as one compiled batch (``drivers.mujoco.servo_batch``): what every
+    active session and monitor does in them, from :meth:`ServoManager.batch_plan`.
+
+    Attributes:
+        dls: the one ``dls`` session stepped by the batch's DLS kernel, or None.
+        dls_form: its compiled form (set point, the kernel's arguments, squeeze sensors).
+        dls_positions: its joints' positions in the JointIO's order, int64 (empty without).
+        hold_positions: the position holds' joints (int64), every period commanded
+            ``hold_values`` [rad].
+        hold_values: the holds' positions [rad].
+        force_checks: per untripped force monitor (kind, limit [N], armed) of
+            ``skills.control.monitor.BatchCheck``, shape (m, 3), on the DLS's grip force.
+        bound_positions: the joint-limit monitors' joints (int64, repeats allowed), each
+            measured position to stay within ``bound_lo`` .. ``bound_hi`` [rad].
+        bound_lo: lower bounds [rad].
+        bound_hi: upper bounds [rad].
+        keepalive_s: the latest keep-alive [s] (0 without a watchdog).
+        deadman_s: the watchdog period [s] (inf without a watchdog or keep-alive yet).
+        periods: the most periods the batch may run (a moving smoother is stepped ahead for
+            them: no more than surely end before the watchdog could fire).
+    """
+
+    dls: _Session | None
+    dls_form: DlsBatchForm | None
+    dls_positions: np.ndarray
+    hold_positions: np.ndarray
+    hold_values: np.ndarray
+    force_checks: np.ndarray
+    bound_positions: np.ndarray
+    bound_lo: np.ndarray
+    bound_hi: np.ndarray
+    keepalive_s: float
+    deadman_s: float
+    periods: int
+
+
+def _positions_of(index: slice | np.ndarray) -> list[int]:
+    """The positions a session's or monitor's index selects."""
+    if isinstance(index, slice):
+        return list(range(index.start, index.stop))
+    return [int(i) for i in index]
 
 
 def _index(positions: Sequence[int]) -> slice | np.ndarray:
@@ -176,6 +232,11 @@ class ServoManager:
     def joint_names(self) -> tuple[str, ...]:
         """Every joint of the JointIO."""
         return self._names
+
+    @property
+    def modes(self) -> tuple[CommandMode, ...]:
+        """The command mode per joint of the next write (one tuple until a session changes)."""
+        return self._modes
 
     def sessions(self) -> tuple[ServoStatus, ...]:
         """Status of every session driving joints now, in stepping order."""
@@ -417,6 +478,125 @@ class ServoManager:
                     self._evaluate(m)
                 self.io.write(self._modes, self._values)
         self.steps += 1
+
+    def batch_plan(self, sensors: Sequence[str], periods: int) -> BatchPlan | None:
+        """What the next servo periods do, as arrays for one compiled batch of them, or None
+        where a period must run :meth:`step` (see ``drivers.mujoco.servo_batch``).
+
+        A batch needs: the manager active; every session stepped before, running or frozen,
+        and either a position hold or the one ``dls`` session whose step is its compiled DLS
+        step and its smoother's (``DlsSession.batch_form``: no plan); every untripped
+        monitor a joint-limit check of the measured joints or a slip / crush check on that
+        session's grip force (its squeeze's sensors among ``sensors``). A tripped monitor
+        only takes the stamps. The caller checks the hardware's side (``batch_ready``).
+
+        Args:
+            sensors: the F/T sensors every period's measurement carries.
+            periods: how many periods the caller would batch (fewer when the watchdog could
+                fire within them: a moving smoother is stepped ahead for the plan's periods).
+        """
+        if self._life is not Lifecycle.ACTIVE or self._measurement is None:
+            return None
+        watched = self._keepalive_s is not None and self.deadman_s is not None
+        if watched:
+            # the periods surely before the watchdog's (a margin of periods for rounding)
+            left = (self._keepalive_s + self.deadman_s - self._measurement.stamp_s) / self.dt_s  # type: ignore[operator]
+            periods = min(periods, max(0, math.floor(left) - 3))
+        if periods <= 0:
+            return None
+        dls: _Session | None = None
+        form: DlsBatchForm | None = None
+        hold_pos: list[int] = []
+        hold_val: list[np.ndarray] = []
+        for s in self._active:
+            stepped = math.isfinite(s.stamp_s) and s.runner.mode is s.mode
+            if s.state not in _BATCHED or not stepped:
+                return None
+            runner = s.runner
+            if type(runner) is HoldSession:
+                v = runner.batch_values()
+                if v is None:
+                    return None
+                hold_pos += _positions_of(s.index)
+                hold_val.append(v)
+            elif type(runner) is DlsSession and dls is None:
+                form = runner.batch_form(self.dt_s, sensors, periods)
+                if form is None:
+                    return None
+                dls = s
+            else:
+                return None
+        checks: list[tuple[float, float, float]] = []
+        bound_pos: list[int] = []
+        lo: list[np.ndarray] = []
+        hi: list[np.ndarray] = []
+        for mon in self._monitors.values():
+            ev = mon.evaluator
+            if ev.trip is not None:
+                continue
+            if isinstance(ev, JointLimitEvaluator):
+                bounds = ev.joint_bounds
+                if bounds is None:
+                    return None
+                bound_pos += _positions_of(mon.index)
+                lo.append(bounds[0])
+                hi.append(bounds[1])
+                continue
+            check = ev.batch_check()
+            if (
+                check is None
+                or dls is None
+                or form is None
+                or not form.have_wrenches
+                or mon.joints.isdisjoint(dls.joints)
+            ):
+                return None
+            checks.append((float(check.kind), check.limit, float(check.armed)))
+        return BatchPlan(
+            dls,
+            form,
+            np.array(_positions_of(dls.index) if dls is not None else [], dtype=np.int64),
+            np.array(hold_pos, dtype=np.int64),
+            np.concatenate(hold_val) if hold_val else np.zeros(0),
+            np.array(checks, dtype=float).reshape(len(checks), 3),
+            np.array(bound_pos, dtype=np.int64),
+            np.concatenate(lo) if lo else np.zeros(0),
+            np.concatenate(hi) if hi else np.zeros(0),
+            float(self._keepalive_s) if watched else 0.0,  # type: ignore[arg-type]
+            float(self.deadman_s) if watched else math.inf,  # type: ignore[arg-type]
+            periods,
+        )
+
+    def commit_batch(
+        self,
+        plan: BatchPlan,
+        periods: int,
+        m: Measurement,
+        values: np.ndarray,
+        dls_q: np.ndarray,
+        dls_poses: np.ndarray,
+        dls_status: list[float],
+    ) -> None:
+        """Take ``periods`` (>= 1) servo periods a batch ran from ``plan``: leave what as many
+        :meth:`step` calls would have left, the last period's measurement ``m`` and commands
+        ``values`` (every joint), and the DLS session's set point [rad], task frames' poses and
+        kernel status of that period."""
+        self._measurement = m
+        inputs: dict[tuple[str, ...], ServoInput] = {}
+        self._inputs = (m, inputs)
+        self._values[:] = values
+        for s in self._active:
+            inp = self._input(s, m)
+            inputs[s.joints] = inp
+            if s is plan.dls:
+                s.runner.commit_batch(dls_q, dls_poses, dls_status, inp, periods)  # type: ignore[attr-defined]
+            else:
+                s.runner.commit_batch(inp)  # type: ignore[attr-defined]
+            s.stamp_s = m.stamp_s
+            s.snap = s.monitor_snap = None
+        for mon in self._monitors.values():
+            mon.evaluator.stamp_s = m.stamp_s
+        self.steps += periods
 
     def _run(self, m: Measurement) -> None:
         values = self._values

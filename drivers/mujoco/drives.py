@@ -125,6 +125,23 @@ class PositionDrive:
         )  # fmt: skip
         gen.set_head(head)
 
+    def batch_state(self) -> tuple[tuple[object, ...], int]:
+        """``fused_period.position_drive``'s arguments after the codes and values, without the
+        head, and the head, as :meth:`apply` passes them (a batch of servo periods,
+        ``drivers.mujoco.servo_batch``, steps them in place; :meth:`set_batch_head` after)."""
+        gen = self._generator
+        if gen is None:
+            state = (self._target, self._limits, self._dt, self._no_ring)
+            return (*state, self._target, self._limits, 1.0, self._data.ctrl, self._act), 0
+        ring, head, ref, lag, alpha = gen.kernel_state()
+        state = (self._target, self._limits, self._dt, ring)
+        return (*state, ref, lag, alpha, self._data.ctrl, self._act), head
+
+    def set_batch_head(self, head: int) -> None:
+        """The delay line's head after a batch (see :meth:`batch_state`)."""
+        if self._generator is not None:
+            self._generator.set_head(head)
+
     def apply_reference(
         self, modes: np.ndarray, values: np.ndarray, q: np.ndarray, dq: np.ndarray
     ) -> None:

@@ -230,6 +230,11 @@ class FaultInjector:
         """Whether any fault switches with time (else ``update`` has nothing to do)."""
         self.update(data.time)
 
+    @property
+    def timed(self) -> bool:
+        """Whether any fault switches with time (``update`` has something to do)."""
+        return self._timed
+
     def update(self, t_s: float) -> None:
         """Switch time-dependent faults on or off for time ``t_s`` [s] (once per servo period)."""
         if not self._timed:

@@ -207,16 +207,7 @@ class MujocoJointIO:
             )
         if self._plain:  # no noise and no dropouts: the sample is the state, copied
             buf = sample_plain(*self._kernel_args)  # fresh: views of it are the sample's own
-            a, b, c = self._cuts
-            return Measurement(
-                t,
-                buf[:a],
-                buf[a:b],
-                buf[b:c],
-                self.drive.applied_torque(),
-                {name: buf[i:j] for name, i, j in self._wrench_cuts},
-                self._all_valid.copy(),
-            )
+            return self._plain_measurement(t, buf, self.drive.applied_torque())
         faults = self.faults
         noise = faults.options.noise
         wrenches = {}
@@ -241,6 +232,66 @@ class MujocoJointIO:
             wrenches=wrenches,
             valid=valid,
         )
+
+    def _plain_measurement(
+        self, t: float, buf: np.ndarray, tau_commanded: np.ndarray
+    ) -> Measurement:
+        """The record of a :func:`sample_plain` buffer taken at ``t`` [s] (views of it)."""
+        a, b, c = self._cuts
+        return Measurement(
+            t,
+            buf[:a],
+            buf[a:b],
+            buf[b:c],
+            tau_commanded,
+            {name: buf[i:j] for name, i, j in self._wrench_cuts},
+            self._all_valid.copy(),
+        )
+
+    @property
+    def kernel_args(self) -> tuple[np.ndarray, ...]:
+        """:func:`sample_plain`'s arguments (the simulation's arrays and the sensors' rows)."""
+        return self._kernel_args
+
+    @property
+    def command_codes(self) -> np.ndarray:
+        """The command mode code per joint of the latest write (``drives.MODE_CODES``)."""
+        return self._codes
+
+    @property
+    def command_values(self) -> np.ndarray:
+        """The command values of the latest write (written in place by a batch of periods)."""
+        return self._values
+
+    def batch_ready(self, modes: Sequence[CommandMode]) -> bool:
+        """Whether the next servo periods can run as one compiled batch
+        (``drivers.mujoco.servo_batch``): active and commanding (with ``modes``, the ones the
+        latest write took), no fault, noise- and dropout-free samples without latency, no
+        time-dependent faults to switch, and a compiled position drive."""
+        return (
+            self._plain
+            and self._commanded
+            and self._fault is None
+            and self._lifecycle == "active"
+            and modes is self._modes_seen
+            and self._history.maxlen == 1
+            and not self.faults.timed
+            and self.drive.compiled
+            and CommandMode.TORQUE not in self.drive.supported
+        )
+
+    def commit_batch(self, t: float, buf: np.ndarray, periods: int) -> Measurement:
+        """Take the last period of a batch of ``periods`` servo periods: its sample ``buf``
+        (a :func:`sample_plain` buffer) taken at ``t`` [s] becomes the latest measurement, as
+        :meth:`read` would have left it; returns it. The drive's torque of a position drive is
+        the actuator torque, the sample's own."""
+        _, b, c = self._cuts
+        m = self._plain_measurement(t, buf, buf[b:c].copy())
+        self._history.append(m)
+        self._latest_stamp = t
+        self._commanded = True
+        self.steps += periods
+        return m
 
     @staticmethod
     def _take(values: np.ndarray, sel: slice | np.ndarray) -> np.ndarray:

@@ -2,9 +2,11 @@
 
 ``advance(duration_s)`` runs whole servo periods; each switches the time-dependent faults, runs
 the servo manager's step (read the JointIO, every session once, write) and then the drive and the
-physics steps of that period (``drivers.mujoco.joint_io``). Everything random (object
-poses, sizes, noise) is drawn from the scene's seed, and MuJoCo is deterministic on one thread, so
-two worlds built with the same scene, seed and options pass through identical states.
+physics steps of that period (``drivers.mujoco.joint_io``). Periods that need nothing of Python
+run as compiled batches of the same steps (``drivers.mujoco.servo_batch``; bit for bit).
+Everything random (object poses, sizes, noise) is drawn from the scene's seed, and MuJoCo is
+deterministic on one thread, so two worlds built with the same scene, seed and options pass
+through identical states.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from drivers.mujoco.ft_sensor import WristFtSensor
 from drivers.mujoco.gripper import ContactMonitor, ServoHand
 from drivers.mujoco.industrial import DeadTimeLagGenerator
 from drivers.mujoco.joint_io import MujocoJointIO
+from drivers.mujoco.servo_batch import ServoBatch
 from drivers.rigid_gripper import RigidGripper
 from drivers.robot_file import RobotFile
 from drivers.servo_manager import ServoManager
@@ -40,6 +43,18 @@ _FATAL_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQPOS,
     mujoco.mjtWarning.mjWARN_BADQVEL,
 )
+_FATAL_INDEX = np.array([int(w) for w in _FATAL_WARNINGS])
+
+
+_PERIOD_HOOKS = (ServoManager.step, MujocoJointIO.actuate, MujocoJointIO.simulate)
+"""A servo period's calls as defined (a batch runs them compiled)."""
+
+
+def _unobserved(*hooks: Callable[[], None]) -> bool:
+    """Whether a period's calls are the classes' own: a test or bench that wraps one of them
+    (to probe contacts after each physics step, to time ``mj_step``) gets every period in
+    Python, where its wrapper runs."""
+    return all(getattr(h, "__func__", None) is f for h, f in zip(hooks, _PERIOD_HOOKS, strict=True))
 
 
 class MujocoWorld(NoOperatorStreams):
@@ -108,7 +123,10 @@ class MujocoWorld(NoOperatorStreams):
         self._deadman_s = deadman_s
         self._build_drivers(robot_file, limits, faults, seed)
         self._remainder_s = 0.0
-        self._warned = np.zeros(len(_FATAL_WARNINGS), dtype=int)
+        self._warned = [0] * len(_FATAL_WARNINGS)
+        self.batch: ServoBatch | None = ServoBatch(self.model, self.data, self.manager, self.io)
+        """Runs eligible servo periods as compiled batches (``drivers.mujoco.servo_batch``);
+        set it to None to run every period in Python (the reference the tests compare with)."""
 
     def _build_drivers(
         self, rf: RobotFile, limits: Mapping[str, JointLimit], faults: FaultOptions, seed: int
@@ -237,7 +255,9 @@ class MujocoWorld(NoOperatorStreams):
     def advance(self, duration_s: float) -> None:
         """Run the servo loop and physics for ``duration_s`` [s] in whole servo periods.
 
-        A remainder shorter than one period carries over to the next call.
+        A remainder shorter than one period carries over to the next call. Eligible periods
+        run as compiled batches (``world.batch``), the others and any a batch stops at one by
+        one in Python.
 
         Raises:
             DriverError: the simulation became unstable (MuJoCo reported bad accelerations).
@@ -250,18 +270,39 @@ class MujocoWorld(NoOperatorStreams):
         self._remainder_s = max(0.0, total - n * io.dt_s)
         data, update = self.data, io.faults.update
         step, actuate, simulate = self.manager.step, io.actuate, io.simulate
-        for _ in range(n):
+        batch = (
+            self.batch.run
+            if self.batch is not None and _unobserved(step, actuate, simulate)
+            else None
+        )
+        # batches that may run nothing before the rest of this call runs in Python: the first
+        # period of a session opened on this tick runs in Python, the second may batch
+        empty = 2
+        k = 0
+        while k < n:
+            if batch is not None:
+                # as many periods as one compiled batch runs; the one it stopped at in Python
+                ran = batch(n - k)
+                k += ran
+                if k == n:
+                    break
+                if ran == 0:
+                    empty -= 1
+                    if empty == 0:
+                        batch = None
             update(float(data.time))
             step()
             actuate()
             simulate()
+            k += 1
         io.faults.update(self.now_s())  # what is observed between ticks is "now"
         # sample the measurement of now here, so its noise is drawn before anything a tick
         # draws (camera noise) whoever reads it first: a served world sends it in every step
         # reply and must draw in the same order as in-process
         io.read()
-        counts = np.array([self.data.warning[w].number for w in _FATAL_WARNINGS])
-        if np.any(counts > self._warned):
+        # one indexing of the warnings' counters (a list of three struct wrappers cost 30 us)
+        counts = self.data.warning.number[_FATAL_INDEX].tolist()
+        if any(c > w for c, w in zip(counts, self._warned, strict=True)):
             self._warned = counts
             bad = [w.name for w, c in zip(_FATAL_WARNINGS, counts, strict=True) if c]
             raise DriverError(

@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -179,6 +179,27 @@ class DlsStatus:
     squeeze_offset_m: float = 0.0
     missing_sensors: tuple[str, ...] = field(default_factory=tuple)
     frame_poses: tuple[np.ndarray, ...] = ()
+
+
+class DlsBatchForm(NamedTuple):
+    """A :class:`TaskSpaceDls` step's compiled form for a batch of servo periods.
+
+    Attributes:
+        q_cmd: the set point the next period starts from [rad], shape (n,) (not written).
+        args: ``dls_kernel.dls_step``'s arguments after ``q`` (the controller's own arrays: the
+            squeeze offset and the status are stepped in place).
+        sensor_names: the squeeze's left and right F/T sensors, or None without a squeeze.
+        have_wrenches: whether both are read every period (then the batch copies their
+            wrenches into ``args``' wrench array, entry 17, before each step).
+        targets: per period the task frames' targets (periods, k, 4, 4), where a smoother
+            moves them (``args``' targets unused then); shape (0, k, 4, 4): fixed targets.
+    """
+
+    q_cmd: np.ndarray
+    args: tuple[Any, ...]
+    sensor_names: tuple[str, str] | None
+    have_wrenches: bool
+    targets: np.ndarray
 
 
 class _StepKinematics:
@@ -567,6 +588,62 @@ class TaskSpaceDls:
         self._q_cmd = np.minimum(q, self._q_max, out=q)
         return q.copy()
 
+    def batch_form(self, dt_s: float, sensors: Sequence[str]) -> DlsBatchForm | None:
+        """What a batch of servo periods needs to run :meth:`step` in another compiled call
+        (``drivers.mujoco.servo_batch``), or None where it cannot (not compiled, no targets or
+        set point yet).
+
+        Args:
+            dt_s: servo period [s].
+            sensors: the F/T sensors every period's input will carry (a batch's inputs are
+                noise- and dropout-free: the same sensors every period).
+        """
+        cs = self._compiled
+        if cs is None or self._targets is None or self._q_cmd is None:
+            return None
+        names = cs.sensor_names
+        have = names is not None and names[0] in sensors and names[1] in sensors
+        k = len(self._frames)
+        return DlsBatchForm(
+            self._q_cmd, cs.batch_args(dt_s, have), names, have, np.zeros((0, k, 4, 4))
+        )
+
+    def targets_stack(self) -> np.ndarray:
+        """The current targets (k, 4, 4) as the compiled step reads them (not to be written).
+
+        Raises:
+            SkillError: no targets set.
+        """
+        if self._targets is None:
+            raise SkillError("DLS: no targets set")
+        stack = self._targets_stack
+        if stack is not None and stack[0] is self._targets:
+            return stack[1]
+        return np.array(self._targets, dtype=float)
+
+    def object_targets(self, T_world_object: np.ndarray) -> np.ndarray:
+        """The targets (k, 4, 4) :meth:`set_object_target` would set for this object pose
+        (the same products), without setting them.
+
+        Raises:
+            SkillError: no object held.
+        """
+        if self._T_object_frames is None:
+            raise SkillError("DLS: object targets need hold_object() first")
+        return np.matmul(np.array(T_world_object, dtype=float), self._object_frames_stack)
+
+    def commit_batch(
+        self, q_cmd: np.ndarray, poses: np.ndarray, status: list[float], stamp_s: float
+    ) -> None:
+        """Take the last period of a batch (:meth:`batch_form`): the set point it integrated
+        to [rad], its task frames' poses (k, 4, 4) and status array (as floats), its stamp [s];
+        leaves what the same periods of :meth:`step` would have left."""
+        if self._compiled is None:
+            raise SkillError("DLS: a batch commit needs the compiled step")
+        self._q_cmd = q_cmd
+        self.status.stamp_s = stamp_s
+        self._compiled.finish(poses, status, self._compiled.have)
+
     def _squeeze_offsets(
         self, qf: np.ndarray, inp: ServoInput | None
     ) -> list[tuple[float, float, float]] | None:
@@ -698,9 +775,25 @@ class _CompiledStep:
     def run(self, q: np.ndarray, inp: ServoInput | None, dt_s: float) -> np.ndarray:
         """One kernel call at the group configuration ``q``: the rates (``dt_s`` 0) or the new
         set point integrated over ``dt_s`` [s]; updates the controller's status."""
+        have = self.prepare(inp, dt_s)
+        args = self._args
+        args[0] = q
+        try:
+            poses, out = self._kernel(*args)
+        except ValueError as e:  # the kernel's one raise: the squeeze line
+            raise SkillError(str(e)) from e
+        self.finish(poses, self._status.tolist(), have)
+        return out
+
+    def prepare(self, inp: ServoInput | None, dt_s: float, have: bool | None = None) -> bool:
+        """Bring the kernel's arrays up to date (new targets, gains, view targets, the squeeze's
+        inputs, the sensors' wrenches of ``inp``); returns whether both squeeze sensors are read.
+
+        ``have`` given (a batch of periods, ``batch_args``): the wrenches are not copied (the
+        batch's kernel copies each period's) and ``have`` says whether they will be there.
+        """
         dls = self._dls
         st = dls.status
-        k = self._k
         targets = dls._targets
         if targets is not self._targets_of:
             stack = dls._targets_stack
@@ -717,10 +810,11 @@ class _CompiledStep:
             xyz = view.target_xyz
             if xyz is not self._view_targets[i]:
                 self._rows[row, 3:6] = self._view_targets[i] = xyz
-        have = False
         squeeze = self._squeeze
         names = self._sensor_names
-        if squeeze is not None and names is not None:
+        if squeeze is None or names is None:
+            return False
+        if have is None:
             wrenches = {} if inp is None else inp.wrenches
             wl, wr = wrenches.get(names[0]), wrenches.get(names[1])
             have = wl is not None and wr is not None
@@ -732,22 +826,26 @@ class _CompiledStep:
                 st.missing_sensors = tuple(
                     n for n, w in zip(names, (wl, wr), strict=True) if w is None
                 )
-            sq = self._squeeze_values
-            sq[1] = have
-            sq[2] = squeeze.force_n
-            sq[8] = squeeze.frozen
-            sq[9] = squeeze.offset_m
-            sq[10] = dls._held_offset_m
-        args = self._args
-        args[0] = q
-        try:
-            poses, out = self._kernel(*args)
-        except ValueError as e:  # the kernel's one raise: the squeeze line
-            raise SkillError(str(e)) from e
-        values = self._status.tolist()
+        elif have:
+            st.missing_sensors = ()
+        sq = self._squeeze_values
+        sq[1] = have
+        sq[2] = squeeze.force_n
+        sq[8] = squeeze.frozen
+        sq[9] = squeeze.offset_m
+        sq[10] = dls._held_offset_m
+        return have
+
+    def finish(self, poses: np.ndarray, values: list[float], have: bool) -> None:
+        """Write back what a kernel call computed: the status (``values``: the kernel's status
+        array as floats), the squeeze's commit and shifts, the task frames' ``poses``."""
+        dls = self._dls
+        st = dls.status
+        k = self._k
         st.position_error_m = tuple(values[:k])
         st.orientation_error_rad = tuple(values[k : 2 * k])
-        if squeeze is not None and names is not None:
+        squeeze = self._squeeze
+        if squeeze is not None and self._sensor_names is not None:
             f, f_l, f_r, offset, ax, ay, az = values[2 * k :]
             if have:
                 squeeze.commit(f, offset)
@@ -761,4 +859,21 @@ class _CompiledStep:
             dls._last_shifts = [(s * ax, s * ay, s * az), (-s * ax, -s * ay, -s * az)]
         poses.flags.writeable = False  # fresh every step; its views go out in the status
         st.frame_poses = dls._kin.poses = tuple(poses)
-        return out
+
+    @property
+    def have(self) -> bool:
+        """Whether the latest kernel inputs had both squeeze sensors' wrenches."""
+        return self._squeeze is not None and bool(self._squeeze_values[1])
+
+    @property
+    def sensor_names(self) -> tuple[str, str] | None:
+        """The squeeze's left and right F/T sensors (keys of ``ServoInput.wrenches``), or None
+        without a squeeze."""
+        return self._sensor_names if self._squeeze is not None else None
+
+    def batch_args(self, dt_s: float, have: bool) -> tuple[Any, ...]:
+        """The kernel's arguments after ``q`` for a batch of periods (``prepare`` run first):
+        the same array objects every call (the batch's kernel steps them in place)."""
+        self.prepare(None, dt_s, have)
+        args = self._args
+        return (*args[1:11], int(args[11]), *args[12:])

@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -91,6 +92,27 @@ class ArmSignals:
     measured_forces_n: Mapping[str, float | None] = field(default_factory=dict)
 
 
+BATCH_SLIP, BATCH_CRUSH = 0, 1
+"""Kinds of a :class:`BatchCheck` on the one grip force of a batch's periods."""
+
+
+class BatchCheck(NamedTuple):
+    """A monitor's check in a batch of servo periods (``drivers.mujoco.servo_batch``): the
+    condition under which a period's evaluation changes nothing but the stamp, so the batch
+    runs on; the first period that fails it runs the Python evaluation instead.
+
+    Attributes:
+        kind: :data:`BATCH_SLIP` (the grip force stays on the side of ``limit`` that keeps
+            ``armed`` as it is) or :data:`BATCH_CRUSH` (the grip force stays <= ``limit``).
+        limit: the threshold [N].
+        armed: the slip monitor's arming (False for crush).
+    """
+
+    kind: int
+    limit: float
+    armed: bool
+
+
 def _sessions(statuses: tuple[ServoStatus, ...]) -> str:
     if not statuses:
         return "no session drives its joints"
@@ -133,6 +155,11 @@ class MonitorEvaluator:
     def _check(self, signals: ArmSignals) -> None:
         raise NotImplementedError
 
+    def batch_check(self) -> BatchCheck | None:
+        """This monitor's check on a batch's grip force where its signal is exactly one
+        session's grip force (``ServoStatus.squeeze_force_n``; the caller knows), or None."""
+        return None
+
     def blind(self, stamp_s: float, why: str) -> None:
         """Trip ``unobservable`` now because nothing can be seen at all (hardware fault, estop),
         unless the spec ignores unobservable signals or a trip is latched already."""
@@ -174,6 +201,10 @@ class SlipEvaluator(MonitorEvaluator):
         super().reset()
         self.armed = False
 
+    def batch_check(self) -> BatchCheck:
+        """Runs on while the force keeps the arming as it is (module docstring)."""
+        return BatchCheck(BATCH_SLIP, self.spec.min_force_n, self.armed)
+
     def _check(self, signals: ArmSignals) -> None:
         limit = self.spec.min_force_n
         forces = [s.squeeze_force_n for s in signals.statuses if s.squeeze_force_n is not None]
@@ -199,6 +230,10 @@ class CrushEvaluator(MonitorEvaluator):
     """Crush: a grip or contact force exceeds ``max_force_n`` (module docstring)."""
 
     spec: CrushMonitor
+
+    def batch_check(self) -> BatchCheck:
+        """Runs on while the grip force stays at or below the threshold."""
+        return BatchCheck(BATCH_CRUSH, self.spec.max_force_n, False)
 
     def _check(self, signals: ArmSignals) -> None:
         limit = self.spec.max_force_n
@@ -291,6 +326,12 @@ class JointLimitEvaluator(MonitorEvaluator):
         # per joint (lower, upper) as floats: at servo rate, a loop over a few floats costs
         # less than the four numpy calls of a vector comparison
         self._bounds = tuple(zip(self._lo.tolist(), self._hi.tolist(), strict=True))
+
+    @property
+    def joint_bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(lower, upper) [rad] a measured joint must stay within (margins applied), where the
+        check reads the measured joints only (no workspace box), else None."""
+        return None if self._ws is not None else (self._lo, self._hi)
 
     def _check(self, signals: ArmSignals) -> None:
         inp = signals.inp

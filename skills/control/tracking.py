@@ -16,7 +16,9 @@ parameter model (the leaves and the controller kinds nest it).
 
 from __future__ import annotations
 
+import itertools
 import math
+from collections import deque
 from collections.abc import Callable, Sequence
 from typing import Protocol
 
@@ -150,11 +152,26 @@ class SmoothedTargets(_TargetFeed):
         self._poses: list[np.ndarray] = []
         self._settled: list[bool] = []
         """Per smoother: whether it was stepped at rest on its goal (its pose is then final)."""
+        self._ahead: deque[list[np.ndarray] | None] = deque()
+        """The smoothers' part of the next steps, done ahead (:meth:`step_ahead`)."""
 
     @property
     def finished(self) -> bool:
         """Whether every smoothed target has reached its goal."""
         return self._smoothers is not None and all(s.finished for s in self._smoothers)
+
+    @property
+    def idle(self) -> bool:
+        """Whether a step only steps the inner controller: every smoother rests on its goal and
+        was stepped there once (its pose is final; the targets are set already)."""
+        smoothers = self._smoothers
+        return (
+            smoothers is not None
+            and not self._ahead
+            and all(
+                settled and s.finished for settled, s in zip(self._settled, smoothers, strict=True)
+            )
+        )
 
     def set_goals(
         self, goals: Sequence[np.ndarray], velocities_m_s: Sequence[np.ndarray] | None = None
@@ -172,6 +189,11 @@ class SmoothedTargets(_TargetFeed):
         """
         if len(goals) != len(self._goals):
             raise SkillError(f"smoothed targets: need {len(self._goals)} goals, got {len(goals)}")
+        if self._ahead:  # a batch's steps are consumed within the world's advance
+            raise SkillError(
+                f"smoothed targets: {len(self._ahead)} steps done ahead are not consumed yet; "
+                "retarget between servo batches (a driver bug)"
+            )
         if velocities_m_s is not None and len(velocities_m_s) != len(goals):
             raise SkillError(
                 f"smoothed targets: need {len(goals)} velocities, got {len(velocities_m_s)}"
@@ -195,10 +217,17 @@ class SmoothedTargets(_TargetFeed):
                     s.set_target(G)
 
     def step(self, inp: ServoInput) -> np.ndarray:
+        poses = self._ahead.popleft() if self._ahead else self._advance(inp.dt_s)
+        if poses is not None:  # None: every pose final and already set
+            self._setter(poses)
+        return self.inner.step(inp)
+
+    def _advance(self, dt_s: float) -> list[np.ndarray] | None:
+        """The smoothers' part of a step: the poses to set, or None when none moved."""
         smoothers = self._smoothers
         if smoothers is None:
             smoothers = self._smoothers = [
-                CartesianJerkLimited(T, inp.dt_s, self._linear, self._angular) for T in self._start
+                CartesianJerkLimited(T, dt_s, self._linear, self._angular) for T in self._start
             ]
             self._poses = [s.pose() for s in smoothers]
             self._settled = [False] * len(smoothers)
@@ -215,9 +244,47 @@ class SmoothedTargets(_TargetFeed):
             moved = True
             # stepped once more at rest after arriving: from then on the pose is final
             self._settled[i] = was_finished and s.finished
-        if moved:  # every pose final and already set: the inner targets are these poses
-            self._setter(self._poses)
-        return self.inner.step(inp)
+        return self._poses if moved else None
+
+    @property
+    def started(self) -> bool:
+        """Whether the first step created the smoothers (steps can be done ahead from then)."""
+        return self._smoothers is not None
+
+    @property
+    def stepped_ahead(self) -> int:
+        """Steps whose smoother part :meth:`step_ahead` did already (not yet consumed)."""
+        return len(self._ahead)
+
+    def step_ahead(self, steps: int) -> list[list[np.ndarray] | None]:
+        """The smoothers' part of the next ``steps`` steps, done now (a batch of servo periods
+        runs the inner steps compiled, ``drivers.mujoco.servo_batch``): per step the poses it
+        sets (None: unchanged). Those stepped ahead before come first; each later
+        :meth:`step` consumes one, in order, and :meth:`consume` takes a batch's.
+
+        The smoothers do not depend on the inner controller's input, so the steps are the same
+        whenever they are done; ``finished`` and ``idle`` tell the smoothers' state after the
+        steps done ahead until they are consumed.
+
+        Raises:
+            SkillError: before the first step (the smoothers start there).
+        """
+        if self._smoothers is None:
+            raise SkillError("smoothed targets: step ahead needs a first step")
+        while len(self._ahead) < steps:
+            poses = self._advance(0.0)
+            self._ahead.append(None if poses is None else list(poses))
+        return list(itertools.islice(self._ahead, steps))
+
+    def consume(self, steps: int) -> None:
+        """Take ``steps`` steps done ahead as run by a batch: the targets are the latest poses
+        among them (setting each in turn leaves the same)."""
+        latest = None
+        for _ in range(steps):
+            poses = self._ahead.popleft()
+            latest = poses if poses is not None else latest
+        if latest is not None:
+            self._setter(latest)
 
 
 class PlannedTargets(_TargetFeed):

@@ -63,7 +63,7 @@ from ambidex.session import (
     SetTargets,
     SetViewTarget,
 )
-from skills.control.dls import DlsParams, SqueezeSetup, TaskSpaceDls
+from skills.control.dls import DlsBatchForm, DlsParams, SqueezeSetup, TaskSpaceDls
 from skills.control.kinds.registry import register_kind
 from skills.control.potentials import (
     KeepInView,
@@ -198,6 +198,52 @@ class DlsSession:
         if self._feed is not None:
             return self._feed.step(inp)
         return self._dls.step(inp)
+
+    def batch_form(self, dt_s: float, sensors: Sequence[str], periods: int) -> DlsBatchForm | None:
+        """The compiled form of the next ``periods`` servo periods' steps
+        (``drivers.mujoco.servo_batch``; ``TaskSpaceDls.batch_form``), or None while a step
+        does more than the DLS step and a smoother's: a plan sets the targets each period.
+
+        A moving smoother is stepped ahead for the periods (``SmoothedTargets.step_ahead``):
+        the form carries each period's targets, and the steps the batch does not run are
+        consumed by the next Python steps, in order.
+        """
+        feed = self._feed
+        if feed is None or (isinstance(feed, SmoothedTargets) and feed.idle):
+            return self._dls.batch_form(dt_s, sensors)
+        if not isinstance(feed, SmoothedTargets) or not feed.started:
+            return None
+        form = self._dls.batch_form(dt_s, sensors)
+        if form is None:
+            return None
+        dls = self._dls
+        targets = np.empty((periods, *form.targets.shape[1:]))
+        current = dls.targets_stack()
+        for p, poses in enumerate(feed.step_ahead(periods)):
+            if poses is not None:
+                current = (
+                    dls.object_targets(poses[0])
+                    if self._feed_holds_object
+                    else np.array(poses, dtype=float)
+                )
+            targets[p] = current
+        return form._replace(targets=targets)
+
+    def commit_batch(
+        self,
+        q_cmd: np.ndarray,
+        poses: np.ndarray,
+        status: list[float],
+        inp: ServoInput,
+        periods: int,
+    ) -> None:
+        """Take the last period of ``periods`` a batch ran: its set point [rad], task frames'
+        poses, kernel status (``TaskSpaceDls.commit_batch``) and the input it stepped on."""
+        feed = self._feed
+        if isinstance(feed, SmoothedTargets) and feed.stepped_ahead:
+            feed.consume(periods)
+        self._wrenches = inp.wrenches
+        self._dls.commit_batch(q_cmd, poses, status, inp.stamp_s)
 
     def apply(self, command: SessionCommand) -> None:
         """Take one command (see the module docstring).

@@ -129,6 +129,18 @@ class HoldSession:
             return p.velocity_gain_per_s * e
         return p.stiffness_nm_per_rad * e - p.damping_nms_per_rad * inp.dq
 
+    def batch_values(self) -> np.ndarray | None:
+        """The command of every next servo period, where a step only returns it (a position
+        hold after its first step; a batch of periods writes it, ``drivers.mujoco.servo_batch``),
+        else None (the velocity and torque holds' commands depend on the measurement)."""
+        return self._q if self.mode is CommandMode.POSITION else None
+
+    def commit_batch(self, inp: ServoInput) -> None:
+        """Take the last period of a batch: what :meth:`step` on ``inp`` leaves."""
+        self._stamp_s = inp.stamp_s
+        e = self._q - inp.q
+        self._error_rad = float(np.max(np.abs(e))) if e.size else 0.0
+
     def apply(self, command: SessionCommand) -> None:
         """Take ``Freeze`` or ``Resume`` (both leave the hold as it is).
 
