@@ -57,9 +57,8 @@ from ambidex.session import (
 )
 from drivers.interfaces import JointIO, Measurement
 from drivers.session_handles import LocalControllerHandle, LocalMonitorHandle
-from skills.control.dls import DlsBatchForm
 from skills.control.kinds import build_session
-from skills.control.kinds.dls import DlsSession
+from skills.control.kinds.dls import DlsBatchForm, DlsSession
 from skills.control.kinds.dls import load_compiled as load_dls_kernel
 from skills.control.kinds.hold import HoldParams, HoldSession
 from skills.control.kinds.hybrid import load_compiled as load_hybrid_kernel

@@ -46,14 +46,16 @@ import mujoco
 import numpy as np
 from numba import njit, types
 
-import skills.control.dls_kernel as dls_kernel
 from drivers.mujoco import fused_period
 from drivers.mujoco.drives import PositionDrive
 from drivers.mujoco.fused_period import position_drive, sample_plain
 from drivers.mujoco.joint_io import MujocoJointIO
 from drivers.servo_manager import ServoManager
-from skills.control.dls_kernel import dls_step
+from skills.control.kinds.dls import kernel_module
 from skills.control.monitor import BATCH_CRUSH, BATCH_SLIP
+
+dls_kernel = kernel_module()
+dls_step = dls_kernel.dls_step
 
 DONE, WATCHDOG, NOT_FINITE_STATE, NOT_FINITE_COMMAND, MONITOR = 0, 1, 2, 3, 4
 """Why :func:`run_periods` stopped (``DONE``: it ran every period asked for)."""

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
+from types import ModuleType
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -448,6 +449,15 @@ def load_compiled() -> None:
     pay it.
     """
     import skills.control.dls_kernel  # noqa: F401
+
+
+def kernel_module() -> ModuleType:
+    """The DLS step's compiled kernel module (``skills.control.dls_kernel``: ``dls_step``, its
+    argument layouts), for a driver that calls ``dls_step`` from its own compiled code (a batch
+    of servo periods, ``drivers.mujoco.servo_batch``)."""
+    import skills.control.dls_kernel as kernel
+
+    return kernel
 
 
 @register_kind(KIND, DlsSessionParams)
