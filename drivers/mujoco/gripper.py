@@ -32,19 +32,24 @@ class ContactMonitor:
         self._data = data
         self._bodies = {model.body(b).id for b in bodies}
         self._robot = set(robot_bodies)
+        self._geom_body = [int(b) for b in model.geom_bodyid]  # geom id -> body id
         self._f = np.zeros(6)
 
     def normal_force_n(self) -> float:
-        """Total normal force on the gripper's bodies from non-robot geoms [N]."""
+        """Total normal force on the gripper's bodies from non-robot geoms [N].
+
+        The contacts' geom pairs are read as one array (``contact.geom``) instead of one
+        contact struct per contact (2 us each: a served world reads both palms every step),
+        and the forces summed in contact order."""
+        data = self._data
+        if data.ncon == 0:
+            return 0.0
         total = 0.0
-        body = self._model.geom_bodyid
-        for i in range(self._data.ncon):
-            c = self._data.contact[i]
-            b1, b2 = int(body[c.geom1]), int(body[c.geom2])
-            if (b1 in self._bodies and b2 not in self._robot) or (
-                b2 in self._bodies and b1 not in self._robot
-            ):
-                mujoco.mj_contactForce(self._model, self._data, i, self._f)
+        body, mine, robot = self._geom_body, self._bodies, self._robot
+        for i, (g1, g2) in enumerate(data.contact.geom.tolist()):
+            b1, b2 = body[g1], body[g2]
+            if (b1 in mine and b2 not in robot) or (b2 in mine and b1 not in robot):
+                mujoco.mj_contactForce(self._model, data, i, self._f)
                 total += float(self._f[0])
         return total
 

@@ -73,6 +73,7 @@ from drivers.zenoh.sequencing import STREAMED_COMMANDS, AckChannel
 from drivers.zenoh.wire import (
     decode_frame,
     decode_message,
+    encode_command,
     encode_message,
     encode_plain_message,
     plain,
@@ -89,6 +90,8 @@ DEFAULT_TIMEOUT_S = 10.0
 
 _DRIVING = (SessionState.OPEN, SessionState.RUNNING, SessionState.FROZEN)
 _STREAMED = frozenset(STREAMED_COMMANDS)
+_LIFECYCLES = {m.value: m for m in Lifecycle}
+"""Lifecycle members by value (a dict lookup; ``Lifecycle(value)`` is three times dearer)."""
 
 
 class WorldLink:
@@ -184,7 +187,9 @@ class _Cache:
         self._objects: dict[str, np.ndarray] = {}
 
     def update(self, reply: Mapping[str, Any]) -> None:
-        self.lifecycle = Lifecycle(reply["lifecycle"])
+        """Take a reply's lifecycle, statuses (decoded when read), reports, time and state."""
+        lifecycle = reply["lifecycle"]
+        self.lifecycle = _LIFECYCLES.get(lifecycle) or Lifecycle(lifecycle)
         for sid, st in reply["statuses"].items():  # decoded when read (most are not)
             self._raw_statuses[sid] = st
             self._statuses.pop(sid, None)
@@ -325,11 +330,12 @@ class RemoteControllerHandle:
         """
         self._seq += 1
         t = type(command)
-        message = {"seq": self._seq, "op": "send", "command": plain_record(command)}
         if t in _STREAMED and t in self._acknowledged and self._driving():
+            message = {"seq": self._seq, "op": "send", "command": plain_record(command)}
             self._world.put_setpoint(self._setpoint_key, self._wire_id, self._seq, message)
             return
-        self._world.acknowledged(self._key, self._wire_id, self._seq, message)
+        payload = encode_command(self._seq, command)  # written once, no dict walked twice
+        self._world.acknowledged(self._key, self._wire_id, self._seq, payload)
         self._acknowledged.add(t)
 
     def _driving(self) -> bool:
@@ -765,9 +771,10 @@ class RemoteWorld(NoOperatorStreams):
         return self.liveness.lost_reason()
 
     def acknowledged(
-        self, key: str, wire_id: str, seq: int, message: Mapping[str, Any]
+        self, key: str, wire_id: str, seq: int, message: Mapping[str, Any] | bytes
     ) -> dict[str, Any]:
-        """Put a command on ``key`` and wait for the world's acknowledgement of ``seq``.
+        """Put a command (a message, or one encoded already: ``wire.encode_command``) on
+        ``key`` and wait for the world's acknowledgement of ``seq``.
 
         Raises:
             SessionError: the world's refusal, or the world is lost.
@@ -777,7 +784,8 @@ class RemoteWorld(NoOperatorStreams):
         if lost is not None:
             raise SessionError("", "", f"{lost}; {key} was not sent")
         self._flush_setpoints()
-        self._publisher(key).put(encode_plain_message(message))
+        payload = message if isinstance(message, bytes) else encode_plain_message(message)
+        self._publisher(key).put(payload)
         reply = check_reply(self.acks.wait(wire_id, seq, self.link.timeout_s, self._lost, key))
         if "lifecycle" in reply:
             self.cache.update(reply)
@@ -805,6 +813,8 @@ class RemoteWorld(NoOperatorStreams):
         names their ``seq`` and waits for them). A pending step is finished first: the request
         that follows reaches the world after it, as in-process."""
         self.finish_advance()
+        if not self._carried:  # the usual case: nothing to put
+            return
         carried, self._carried = self._carried, []
         for key, wire_id, seq, message in carried:
             self._publisher(key).put(encode_plain_message(message))

@@ -169,6 +169,91 @@ def _json_writer() -> Callable[[Any], str]:
 
 
 _to_json = _json_writer()
+_json_str = json.encoder.encode_basestring_ascii
+
+
+def _non_finite(value: float) -> str:
+    return "NaN" if value != value else ("Infinity" if value > 0 else "-Infinity")
+
+
+def _value_json(value: Any) -> str:
+    """The JSON text of one field value, as ``_to_json(plain_record(value))`` writes it (the
+    scalars here, anything else by that walk)."""
+    t = type(value)
+    if t is float:
+        return repr(value) if value - value == 0.0 else _non_finite(value)
+    if t is str:
+        return _json_str(value)
+    if value is None:
+        return "null"
+    if t is bool:
+        return "true" if value else "false"
+    if t is int:
+        return repr(value)
+    if isinstance(value, StrEnum):
+        return _json_str(value.value)
+    # containers and binary arrays written here too (a DLS status: six 4x4 poses, error pairs,
+    # force and detail dicts; 45 -> ~25 us, P2), the rest by the walk
+    if t is tuple or t is list:
+        return "[" + ",".join([_value_json(v) for v in value]) + "]"
+    if t is dict:
+        items = [_json_str(str(k)) + ":" + _value_json(v) for k, v in value.items()]
+        return "{" + ",".join(items) + "}"
+    if t is np.ndarray and value.dtype.kind == "f" and value.size >= RECORD_BINARY_MIN_VALUES:
+        raw = base64.b64encode(np.ascontiguousarray(value, dtype="<f8").tobytes()).decode("ascii")
+        return '{"$f64":"' + raw + '","shape":[' + ",".join(map(str, value.shape)) + "]}"
+    return _to_json(plain_record(value))
+
+
+_WRITERS: dict[type, tuple[str, tuple[tuple[str, str, bool, bool], ...]]] = {}
+
+
+def record_json(record: Any) -> str:
+    """A record (a dataclass instance: a status, a report) as the JSON text of
+    ``_to_json(plain_record(record))``, the same characters, written field by field.
+
+    The walk builds a dict that the C encoder then walks again; writing the text from the
+    record's fields costs half as much: a ``hold`` session's status 16 instead of 34 us of CPU
+    after a thread wake (5.6 instead of 9.2 us hot), most of a command acknowledgement's cost.
+    """
+    cls = type(record)
+    layout = _WRITERS.get(cls)
+    if layout is None:
+        head = '{"type":' + _json_str(cls.__name__)
+        fields = tuple(
+            ("," + _json_str(name) + ":", name, none_default, empty_default)
+            for name, none_default, empty_default in _fields_of(cls)
+        )
+        layout = _WRITERS[cls] = (head, fields)
+    head, fields = layout
+    parts = [head]
+    for key, name, none_default, empty_default in fields:
+        v = getattr(record, name)
+        if v is None:
+            if none_default:
+                continue
+        elif empty_default and not v and type(v) in _EMPTY:
+            continue
+        parts.append(key + _value_json(v))
+    parts.append("}")
+    return "".join(parts)
+
+
+def encode_command(seq: int, command: Any) -> bytes:
+    """An acknowledged command's message ``{"v", "seq", "op": "send", "command"}``, the bytes
+    ``encode_plain_message`` writes for it, with the command written once (:func:`record_json`)."""
+    text = record_json(command)
+    return f'{{"v":{WIRE_VERSION},"seq":{int(seq)},"op":"send","command":{text}}}'.encode()
+
+
+def encode_acknowledgement(seq: int, lifecycle: str, session: str, status_json: str) -> bytes:
+    """A command's acknowledgement, ``{"v", "ok": true, lifecycle, "statuses": {session:
+    status}, "ack": seq}`` (what ``encode_plain_message`` writes for that dict), from the
+    status's JSON text (:func:`record_json`)."""
+    return (
+        f'{{"v":{WIRE_VERSION},"ok":true,"lifecycle":{_json_str(lifecycle)},'
+        f'"statuses":{{{_json_str(session)}:{status_json}}},"ack":{int(seq)}}}'
+    ).encode()
 
 
 def encode_message(message: Mapping[str, Any]) -> bytes:
@@ -183,6 +268,13 @@ def encode_plain_message(message: Mapping[str, Any]) -> bytes:
     return _to_json({"v": WIRE_VERSION, **message}).encode()
 
 
+_Scanner = Callable[[str, int], tuple[Any, int]]
+_scan: _Scanner = json.JSONDecoder().scan_once  # type: ignore[attr-defined]
+"""The JSON scanner ``json.loads`` ends in (the C one where the accelerator is built): called on
+the decoded text directly it skips ``loads``' encoding detection and Python layers, 5 of 13 us
+of CPU for a command's acknowledgement after a thread wake (8 us hot: 3.6 instead of 5.6)."""
+
+
 def decode_message(payload: bytes | None, what: str) -> dict[str, Any]:
     """The dict of a versioned JSON session message.
 
@@ -192,7 +284,13 @@ def decode_message(payload: bytes | None, what: str) -> dict[str, Any]:
     if not payload:
         raise WireError(f"{what}: empty payload; expected a JSON session message")
     try:
-        data = json.loads(payload)
+        text = payload.decode()
+        try:  # the C scanner on the whole text: what ``json.loads`` runs, without its layers
+            data, end = _scan(text, 0)
+        except StopIteration:  # not a JSON value at 0 (or leading space): ``loads`` says why
+            end = -1
+        if end != len(text):  # trailing data, or no value: the full parser's error
+            data = json.loads(text)
     except (UnicodeDecodeError, json.JSONDecodeError) as e:
         raise WireError(f"{what}: payload is not JSON: {e}") from e
     if not isinstance(data, dict):
@@ -238,6 +336,13 @@ def _builder(cls: type) -> _Convert:
     and ``"v"`` when a whole message is read as a record)."""
     hints = get_type_hints(cls)
     converters = {f.name: _converter(hints[f.name]) for f in dataclasses.fields(cls)}
+    if not converters and cls.__dataclass_params__.frozen:  # type: ignore[attr-defined]
+        instance = cls()  # a record without fields (``Freeze``, ``Resume``): one will do
+
+        def bare(data: Mapping[str, Any]) -> Any:
+            return instance
+
+        return bare
 
     def build(data: Mapping[str, Any]) -> Any:
         return cls(**{n: converters[n](v) for n, v in data.items() if n in converters})
@@ -339,6 +444,75 @@ class StateBlock(NamedTuple):
     objects: dict[str, np.ndarray]
 
 
+class _StateLayout(NamedTuple):
+    """A state block's layout, shared by every block of that shape (``_layout``).
+
+    Attributes:
+        size: the block's length (float64 values).
+        header: the layout's JSON fields (``joints``, ``q_model``, ``wrenches``, ``grippers``,
+            ``objects``), never modified.
+        grippers: (name, finger count, offset of its stamp) per gripper.
+        objects: (name, offset of its pose) per object.
+        wrenches: (sensor, offset) per wrench.
+        q_model: offset of ``q_model``.
+    """
+
+    size: int
+    header: dict[str, Any]
+    grippers: tuple[tuple[str, int, int], ...]
+    objects: tuple[tuple[str, int], ...]
+    wrenches: tuple[tuple[str, int], ...]
+    q_model: int
+
+
+_LAYOUTS: dict[tuple[Any, ...], _StateLayout] = {}
+"""Layouts seen so far by (joints, model joints, wrench names, (gripper, fingers), objects): a
+world has one or a few (a sensor that drops out changes the wrenches)."""
+_LAYOUTS_MAX = 64
+
+
+def _layout(
+    n: int,
+    nq: int,
+    wrenches: Sequence[str],
+    grippers: Sequence[tuple[str, int]],
+    objects: Sequence[str],
+) -> _StateLayout:
+    """The layout of a block of ``n`` joints, ``nq`` model joints, ``wrenches``, ``grippers``
+    ([name, finger count]) and ``objects`` (built once per shape)."""
+    key = (n, nq, tuple(wrenches), tuple(grippers), tuple(objects))
+    layout = _LAYOUTS.get(key)
+    if layout is not None:
+        return layout
+    k = 1 + 3 * n
+    wrench_at = []
+    for w in wrenches:
+        wrench_at.append((w, k))
+        k += 6
+    q_at = k
+    k += nq
+    gripper_at = []
+    for name, fingers in grippers:
+        gripper_at.append((name, fingers, k))
+        k += 3 + fingers
+    object_at = []
+    for o in objects:
+        object_at.append((o, k))
+        k += 16
+    header = {
+        "joints": n,
+        "q_model": nq,
+        "wrenches": list(wrenches),
+        "grippers": [[name, fingers] for name, fingers in grippers],
+        "objects": list(objects),
+    }
+    layout = _StateLayout(k, header, tuple(gripper_at), tuple(object_at), tuple(wrench_at), q_at)
+    if len(_LAYOUTS) >= _LAYOUTS_MAX:  # a layout that changes every block: do not grow
+        _LAYOUTS.clear()
+    _LAYOUTS[key] = layout
+    return layout
+
+
 def state_block(
     stamp_s: float,
     q: np.ndarray,
@@ -357,37 +531,32 @@ def state_block(
     stamp, in_contact (1 or 0), contact force and finger positions; per object of
     ``"objects"`` its 4x4 pose, row-major. One array instead of ten ``$f64`` objects: on
     system A's step 0.03 ms fewer to write and 0.04 ms fewer to read (CPU, loaded machine).
+    The layout (offsets and the JSON fields) is built once per shape (``_layout``).
     """
-    n, nq = np.size(q), np.size(q_model)
-    fingers = [np.size(g.q) for g in grippers.values()]
-    block = np.empty(
-        1 + 3 * n + 6 * len(wrenches) + nq + 3 * len(fingers) + sum(fingers) + 16 * len(objects),
-        dtype="<f8",
-    )
+    n = np.size(q)
+    layout = _layout(
+        n, np.size(q_model), list(wrenches),
+        [(name, np.size(g.q)) for name, g in grippers.items()], list(objects),
+    )  # fmt: skip
+    block = np.empty(layout.size, dtype="<f8")
     block[0] = stamp_s
     block[1 : 1 + n] = q
     block[1 + n : 1 + 2 * n] = dq
-    k = 1 + 3 * n
-    block[1 + 2 * n : k] = tau
-    for w in wrenches.values():
+    block[1 + 2 * n : 1 + 3 * n] = tau
+    for (_, k), w in zip(layout.wrenches, wrenches.values(), strict=True):
         block[k : k + 6] = w
-        k += 6
-    block[k : k + nq] = q_model
-    k += nq
-    for g, m in zip(grippers.values(), fingers, strict=True):
+    k = layout.q_model
+    block[k : k + len(q_model)] = q_model
+    for (_, m, k), g in zip(layout.grippers, grippers.values(), strict=True):
         block[k : k + 3] = (g.stamp_s, 1.0 if g.in_contact else 0.0, g.contact_force_n)
-        block[k + 3 : k + 3 + m] = g.q
-        k += 3 + m
-    for T in objects.values():
+        if m:
+            block[k + 3 : k + 3 + m] = g.q
+    for (_, k), T in zip(layout.objects, objects.values(), strict=True):
         block[k : k + 16] = np.ravel(T)
-        k += 16
     return {
-        **f64(block),
-        "joints": int(n),
-        "q_model": int(nq),
-        "wrenches": list(wrenches),
-        "grippers": [[name, int(m)] for name, m in zip(grippers, fingers, strict=True)],
-        "objects": list(objects),
+        "$f64": base64.b64encode(block.tobytes()).decode("ascii"),
+        "shape": [layout.size],
+        **layout.header,
     }
 
 
@@ -399,36 +568,68 @@ def read_state_block(data: Mapping[str, Any]) -> StateBlock:
     """
     block = array_from_wire(data)
     try:
-        n, nq = int(data["joints"]), int(data["q_model"])
-        wrenches = [str(w) for w in data["wrenches"]]
-        grippers = [(str(g), int(k)) for g, k in data["grippers"]]
-        objects = [str(o) for o in data["objects"]]
+        layout = _layout(
+            int(data["joints"]), int(data["q_model"]), [str(w) for w in data["wrenches"]],
+            [(str(g), int(k)) for g, k in data["grippers"]], [str(o) for o in data["objects"]],
+        )  # fmt: skip
     except (KeyError, TypeError, ValueError) as e:
         raise WireError(f"state block without a valid layout: {e}") from e
-    size = 1 + 3 * n + 6 * len(wrenches) + nq + sum(3 + k for _, k in grippers) + 16 * len(objects)
-    if block.ndim != 1 or block.size != size:
+    if block.ndim != 1 or block.size != layout.size:
+        h = layout.header
         raise WireError(
-            f"state block of {block.size} values; its layout ({n} joints, {len(wrenches)} "
-            f"wrenches, {nq} model joints, grippers {grippers}, objects {objects}) needs {size}"
+            f"state block of {block.size} values; its layout ({h['joints']} joints, "
+            f"{len(h['wrenches'])} wrenches, {h['q_model']} model joints, grippers "
+            f"{h['grippers']}, objects {h['objects']}) needs {layout.size}"
         )
-    k = 1 + 3 * n
+    n = layout.header["joints"]
     measurement: dict[str, Any] = {
         "stamp_s": float(block[0]),
         "q": block[1 : 1 + n],
         "dq": block[1 + n : 1 + 2 * n],
-        "tau": block[1 + 2 * n : k],
+        "tau": block[1 + 2 * n : 1 + 3 * n],
+        "wrenches": {w: block[k : k + 6] for w, k in layout.wrenches},
     }
-    measurement["wrenches"] = {w: block[k + 6 * i : k + 6 * i + 6] for i, w in enumerate(wrenches)}
-    k += 6 * len(wrenches)
-    q_model = block[k : k + nq]
-    k += nq
+    k = layout.q_model
+    q_model = block[k : k + layout.header["q_model"]]
     states = {}
-    for name, fingers in grippers:
+    for name, fingers, k in layout.grippers:
         stamp, contact, force = block[k : k + 3].tolist()
         states[name] = GripperState(stamp, block[k + 3 : k + 3 + fingers], contact != 0.0, force)
-        k += 3 + fingers
-    poses = {o: block[k + 16 * i : k + 16 * i + 16].reshape(4, 4) for i, o in enumerate(objects)}
+    poses = {o: block[k : k + 16].reshape(4, 4) for o, k in layout.objects}
     return StateBlock(measurement, q_model, states, poses)
+
+
+def encode_step_reply(
+    seq: int,
+    lifecycle: str,
+    statuses: Mapping[str, str],
+    reports: Mapping[str, str],
+    now_s: float,
+    state: Mapping[str, Any],
+) -> bytes:
+    """A lock-step ``step``'s reply, ``{"v", "ok": true, "lifecycle", "statuses": {session:
+    status}, "monitors": {monitor: report}, "now_s", "state", "ack": seq}`` (what
+    ``encode_plain_message`` writes for that dict, the same characters), from the statuses' and
+    reports' JSON texts (:func:`record_json`) and the state (:func:`state_block`): no record is
+    walked into a dict and then walked again by the JSON writer.
+
+    Args:
+        seq: the step's ``seq`` (the reply's ``ack``).
+        lifecycle: the servo manager's lifecycle value.
+        statuses: JSON text of each reported session's status, by session id.
+        reports: JSON text of each monitor's report, by monitor id.
+        now_s: the world's time after the step [s].
+        state: the state block (JSON-ready).
+    """
+    return "".join(
+        (
+            f'{{"v":{WIRE_VERSION},"ok":true,"lifecycle":{_json_str(lifecycle)},"statuses":{{',
+            ",".join(f"{_json_str(sid)}:{text}" for sid, text in statuses.items()),
+            '},"monitors":{',
+            ",".join(f"{_json_str(mid)}:{text}" for mid, text in reports.items()),
+            f'}},"now_s":{_to_json(float(now_s))},"state":{_to_json(state)},"ack":{int(seq)}}}',
+        )
+    ).encode()
 
 
 def spec_to_plain(spec: ControllerSpec) -> dict[str, Any]:

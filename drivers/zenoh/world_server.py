@@ -70,12 +70,15 @@ from drivers.zenoh.servo_watch import ServoWatch
 from drivers.zenoh.truth_link import truth_message
 from drivers.zenoh.wire import (
     decode_message,
+    encode_acknowledgement,
     encode_frame,
     encode_message,
     encode_plain_message,
     encode_state,
+    encode_step_reply,
     plain_record,
     record_from_plain,
+    record_json,
     spec_from_plain,
     state_block,
 )
@@ -321,12 +324,16 @@ class WorldServer:
         realtime = self.realtime
 
         def serve(message: Any) -> None:
-            with self._count:
-                inline = self._pending == 0
-                if inline:
-                    self._waiting += 1  # the real-time loop lets it in between two steps
-                    inline = self._lock.acquire(timeout=INLINE_WAIT_S)
-                    self._waiting -= 1
+            if not realtime:  # no servo loop to let it in: no waiting to count
+                with self._count:
+                    inline = self._pending == 0 and self._lock.acquire(timeout=INLINE_WAIT_S)
+            else:
+                with self._count:
+                    inline = self._pending == 0
+                    if inline:
+                        self._waiting += 1  # the real-time loop lets it in between two steps
+                        inline = self._lock.acquire(timeout=INLINE_WAIT_S)
+                        self._waiting -= 1
             if not inline:
                 queued(message)
                 return
@@ -549,14 +556,15 @@ class WorldServer:
         """Step and put the reply on ``pub`` (under the lock; a failure, an unstable
         simulation, is the reply), then do what the reply need not wait for, still before any
         later message: the executive's next tick runs meanwhile."""
+        seq = int(req["seq"])
         try:
-            reply = self._do_step(req)
+            payload = self._do_step(req, seq)
         except Exception as e:  # the executive still gets an answer (a bug: logged too)
             if not isinstance(e, AmbidexError):
                 log.exception("step %s failed", req.get("seq"))
-            reply = self._refuse(keys.world_step(self.name), e)
-        reply["ack"] = int(req["seq"])
-        pub.put(encode_plain_message(reply))  # plain data already: no second walk
+            refusal = self._refuse(keys.world_step(self.name), e)
+            payload = encode_plain_message({**refusal, "ack": seq})
+        pub.put(payload)
         self._publish_step(req)
 
     def _may_step(self, req: Mapping[str, Any], deadline: float) -> bool:
@@ -587,14 +595,29 @@ class WorldServer:
             else:
                 self._held_steps.append((req, deadline, pub))
 
-    def _do_step(self, req: Mapping[str, Any]) -> dict[str, Any]:
-        """Keep-alive, advance (lock-step); the reply, JSON-ready (statuses, time, state)."""
+    def _do_step(self, req: Mapping[str, Any], seq: int) -> bytes:
+        """Keep-alive, advance (lock-step); the reply of step ``seq``, encoded: what
+        ``_statuses`` reports (every watched session's status, a session that stopped driving
+        once more and then no longer; every monitor's report), the time and the state, each
+        status and report written as JSON text once (``wire.record_json``, no dict walked
+        twice; ``wire.encode_step_reply``)."""
+        world = self.world
         if req.get("keepalive"):
-            self.world.keepalive()
+            world.keepalive()
         duration = req.get("duration_s")
         if duration is not None and not self.realtime:
-            self.world.advance(float(duration))
-        return {**self._statuses(), "now_s": self.world.now_s(), "state": self._state()}
+            world.advance(float(duration))
+        manager = world.manager
+        statuses = {}
+        for sid in list(self._watched):
+            st = manager.status(sid)
+            statuses[sid] = record_json(st)
+            if st.state not in _DRIVING:
+                del self._watched[sid]
+        reports = {mid: record_json(h.report()) for mid, h in self._monitors.items()}
+        return encode_step_reply(
+            seq, manager.lifecycle.value, statuses, reports, world.now_s(), self._state()
+        )
 
     def _publish_step(self, req: Mapping[str, Any]) -> None:
         """After a step's reply: the decimated arm states and the truth, each only while
@@ -760,7 +783,8 @@ class WorldServer:
         ones look both up by the command's key (``_ack_routes``)."""
         key = str(sample.key_expr)
         route = self._ack_routes.get(key)
-        reply: dict[str, Any]
+        reply: dict[str, Any] = {}
+        payload = b""  # the acknowledgement written directly (a send to a reported session)
         seq = 0
         self.requests += 1
         try:
@@ -769,7 +793,11 @@ class WorldServer:
             req = decode_message(sample.payload.to_bytes(), key)
             seq = int(req["seq"])
             self._setpoints.received(wire_id, seq)
-            reply = self._apply(sid, req)
+            if req.get("op") == "send" and sid in self._watched:  # the usual command
+                self.world.manager.send(sid, record_from_plain(req["command"]))
+                payload = self._acknowledgement(sid, seq)
+            else:
+                reply = self._apply(sid, req)
         except (AmbidexError, KeyError, TypeError, ValueError) as e:
             reply = self._refuse(key, e)
         except Exception as e:  # a bug on this side: the executive still gets an answer
@@ -782,8 +810,21 @@ class WorldServer:
         if route is None:
             status_key = key.rpartition("/")[0] + "/status"
             route = self._ack_routes[key] = (wire_id, self._ack_publisher(status_key))
-        reply["ack"] = seq
-        return route[1], encode_plain_message(reply)  # statuses, refusals: plain data already
+        if not payload:  # other operations, refusals: plain data already
+            reply["ack"] = seq
+            payload = encode_plain_message(reply)
+        return route[1], payload
+
+    def _acknowledgement(self, sid: str, seq: int) -> bytes:
+        """The acknowledgement of command ``seq`` to reported session ``sid`` once applied:
+        what ``_apply``'s reply with ``"ack"`` encodes to, its status written once as JSON
+        text (``wire.record_json``: no dict walked twice) and no longer reported once it
+        stopped driving (as ``_statuses``)."""
+        manager = self.world.manager
+        st = manager.status(sid)
+        if st.state not in _DRIVING:
+            del self._watched[sid]
+        return encode_acknowledgement(seq, manager.lifecycle.value, sid, record_json(st))
 
     def _ack_publisher(self, status_key: str) -> Any:
         """The publisher of a session's acknowledgements (declared on its first one)."""

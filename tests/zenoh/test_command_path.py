@@ -10,20 +10,35 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Iterator
+from typing import Any
 
+import numpy as np
 import pytest
 
 from ambidex.errors import SessionError
-from ambidex.session import Freeze, Resume, ServoStatus, SessionState
+from ambidex.session import (
+    Freeze,
+    Lifecycle,
+    MonitorReport,
+    Resume,
+    ServoStatus,
+    SessionState,
+    SetTargets,
+    Trip,
+)
 from drivers.scenes import build_world
 from drivers.zenoh.link import open_link
 from drivers.zenoh.remote_world import RemoteWorld
 from drivers.zenoh.wire import (
     WIRE_VERSION,
     WireError,
+    decode_message,
+    encode_acknowledgement,
+    encode_command,
     encode_plain_message,
     plain_record,
     record_from_plain,
+    record_json,
 )
 from drivers.zenoh.world_server import WorldServer
 
@@ -101,3 +116,78 @@ def test_messages_are_written_as_the_standard_compact_json_encoder_writes_them()
     assert encode_plain_message(message) == standard.encode()
     with pytest.raises(TypeError, match="not JSON serializable"):
         encode_plain_message({"x": object()})
+
+
+def _statuses_of_every_shape() -> list[Any]:
+    """Records whose fields take every kind of value the wire writes: NaN and infinities,
+    -0.0, numpy scalars, poses (``$f64``), short arrays (lists), None where the default is
+    not None, mappings with None, trips, enums, strings that need escaping."""
+    pose = np.arange(16.0).reshape(4, 4)
+    trip = Trip("slip", 0.25, math.nan, 2.0, 'slip "left" r\u00e9sum\u00e9')
+    # fmt: off
+    return [
+        ServoStatus("left/hold#1", "hold", "left"),  # NaN stamp, defaults
+        ServoStatus(
+            "left/dls#3", "dls", "left", stamp_s=1.5, state=SessionState.FAILED,
+            lifecycle=Lifecycle.HELD, position_error_m=(0.001, -0.0),
+            orientation_error_rad=(math.inf,), joint_error_rad=-math.inf,
+            forces_n={"ft_left": 3.5, "gone": None}, squeeze_force_n=np.float64(4.25),
+            squeeze_offset_m=0, frame_poses=(pose, pose), setpoints=(pose,),
+            held_object_pose=pose, object_target=np.eye(4)[:2, :3], finished=True,
+            missing_sensors=("ft_right",), detail={"rho_imp": 0.5},
+            error="controller kind 'dls' raised\nValueError", trips=(trip,),
+        ),
+        MonitorReport("m1", 0.5, trip),
+        MonitorReport("m2", math.nan, None),
+        Freeze(),
+        SetTargets((pose, pose), velocities_m_s=(np.zeros(3), np.ones(3))),
+    ]
+    # fmt: on
+
+
+def test_records_are_written_as_the_walk_and_the_standard_encoder_write_them() -> None:
+    for record in _statuses_of_every_shape():
+        walked = encode_plain_message({"r": plain_record(record)})
+        text = record_json(record)
+        assert f'{{"v":{WIRE_VERSION},"r":{text}}}'.encode() == walked, type(record).__name__
+        back = record_from_plain(decode_message(walked, "test")["r"])  # read-only arrays
+        assert f'{{"v":{WIRE_VERSION},"r":{record_json(back)}}}'.encode() == (
+            encode_plain_message({"r": plain_record(back)})
+        )
+
+
+def test_acknowledgements_and_commands_are_the_bytes_of_their_messages() -> None:
+    status = _statuses_of_every_shape()[1]
+    reply = {"ok": True, "lifecycle": "held", "statuses": {"left/dls#3": plain_record(status)}}
+    assert encode_acknowledgement(7, "held", "left/dls#3", record_json(status)) == (
+        encode_plain_message({**reply, "ack": 7})
+    )
+    targets = _statuses_of_every_shape()[-1]
+    message = {"seq": 12, "op": "send", "command": plain_record(targets)}
+    assert encode_command(12, targets) == encode_plain_message(message)
+
+
+def test_a_message_is_decoded_as_json_loads_reads_it_and_bad_ones_are_refused() -> None:
+    text = f'{{"v":{WIRE_VERSION},"x":[NaN,Infinity,-0.0,1e-300],"s":"r\\u00e9"}}'
+    data = decode_message(text.encode(), "k")
+    assert data["s"] == "r\u00e9" and math.isnan(data["x"][0]) and data["x"][1] == math.inf
+    assert decode_message(f' {{"v":{WIRE_VERSION}}} '.encode(), "k") == {"v": WIRE_VERSION}
+    for bad, why in [
+        (b'{"v":5} {"v":5}', "Extra data"),
+        (b"nope", "Expecting value"),
+        (b'{"v":5', "Expecting"),
+        (b"\xff\xfe", "not JSON"),
+    ]:
+        with pytest.raises(WireError, match=why):
+            decode_message(bad, "k")
+    with pytest.raises(WireError, match="k: wire version 4; this ambidex speaks version"):
+        decode_message(b'{"v":4}', "k")
+
+
+def test_a_record_without_fields_is_one_instance_and_others_are_fresh() -> None:
+    assert record_from_plain({"type": "Freeze"}) is record_from_plain({"type": "Freeze"})
+    assert record_from_plain({"type": "Resume", "v": 5}) == Resume()
+    a, b = (record_from_plain({"type": "MonitorReport", "monitor_id": "m", "stamp_s": 1.0,
+                                 "trip": None})
+            for _ in range(2))  # fmt: skip
+    assert a == b and a is not b

@@ -12,9 +12,8 @@ import json
 import socket
 import threading
 import time
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
@@ -177,13 +176,13 @@ def test_a_command_is_served_on_zenoh_s_thread_and_acknowledged_with_its_session
     world.keepalive()
     world.advance(0.01)
     served_on: list[str] = []
-    apply = server._apply
+    acknowledgement = server._acknowledgement
 
-    def spy(sid: str, req: Mapping[str, Any]) -> dict[str, Any]:
+    def spy(sid: str, seq: int) -> bytes:
         served_on.append(threading.current_thread().name)
-        return apply(sid, req)
+        return acknowledgement(sid, seq)
 
-    server._apply = spy  # type: ignore[method-assign]
+    server._acknowledgement = spy  # type: ignore[method-assign]
     reply = world.acknowledged(
         left._key, left._wire_id, left._seq + 1, {"seq": left._seq + 1, "op": "send",
                                                     "command": {"type": "Freeze"}}
