@@ -7,7 +7,9 @@ the class's ``tick`` and ``stop`` by copies of py_trees' own (``Behaviour.tick``
 sit inside one ``try``. It replaces rather than wraps, so a tick runs the same number of Python
 frames as py_trees' and a ``try`` that does not raise costs nothing (Python 3.11 zero-cost
 exceptions): ``bench/tick_overhead.py`` measures the ratio against plain py_trees. The node
-path is built only when something raised. See docs/architecture.md, "Failure policy".
+path is built only when something raised. The debug lines py_trees logs are built only when its
+logging level is DEBUG (an f-string per tick and leaf otherwise: 0.7 us each). See
+docs/architecture.md, "Failure policy".
 """
 
 from __future__ import annotations
@@ -15,11 +17,13 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 import py_trees
+import py_trees.logging as py_trees_logging
 from py_trees.common import Status
 
 from ambidex.errors import ConfigError, NodeExecutionError
 
-_STATUSES = frozenset(Status)
+_INFO = py_trees_logging.Level.INFO
+"""py_trees' ``Logger.debug`` prints when ``py_trees.logging.level < INFO``."""
 _GUARDED = "_ambidex_guarded_type"
 """Class attribute holding the registered type name of a guarded leaf class."""
 
@@ -44,12 +48,13 @@ def node_execution_error(
 
 def _guarded_tick(self: py_trees.behaviour.Behaviour) -> Iterator[py_trees.behaviour.Behaviour]:
     """py_trees' ``Behaviour.tick`` with the leaf's own calls inside one ``try``."""
-    self.logger.debug(f"{self.__class__.__name__}.tick()")
+    if py_trees_logging.level < _INFO:
+        self.logger.debug(f"{self.__class__.__name__}.tick()")
     try:
         if self.status != Status.RUNNING:
             self.initialise()
         new_status = self.update()
-        if new_status not in _STATUSES:
+        if type(new_status) is not Status:  # the members are its only instances (no hash)
             self.logger.error(
                 f"A behaviour returned an invalid status, setting to INVALID "
                 f"[{new_status}][{self.name}]"
@@ -67,7 +72,8 @@ def _guarded_tick(self: py_trees.behaviour.Behaviour) -> Iterator[py_trees.behav
 
 def _guarded_stop(self: py_trees.behaviour.Behaviour, new_status: Status) -> None:
     """py_trees' ``Behaviour.stop`` with ``terminate`` inside a ``try`` (halts from parents)."""
-    self.logger.debug(f"{self.__class__.__name__}.stop({self.status}->{new_status})")
+    if py_trees_logging.level < _INFO:
+        self.logger.debug(f"{self.__class__.__name__}.stop({self.status}->{new_status})")
     try:
         self.terminate(new_status)
     except NodeExecutionError:

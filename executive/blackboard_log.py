@@ -174,9 +174,12 @@ def summarise(value: Any) -> Any:
     if isinstance(value, np.generic):
         return summarise(value.item())
     if isinstance(value, np.ndarray):
-        if value.dtype.kind in "biuf" and value.size > MAX_NUMBERS:
+        kind = value.dtype.kind
+        if kind in "biuf" and value.size > MAX_NUMBERS:
             head = value.ravel()[:HEAD_NUMBERS]
             return {"shape": list(value.shape), "head": [summarise(x) for x in head.tolist()]}
+        if kind in "biu" or (kind == "f" and bool(np.isfinite(value).all())):
+            return value.tolist()  # plain numbers already: what the walk below returns
         return summarise(value.tolist())
     if isinstance(value, list | tuple):
         if len(value) > MAX_NUMBERS and all(isinstance(x, int | float) for x in value):

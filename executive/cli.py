@@ -286,6 +286,10 @@ def _run(args: argparse.Namespace) -> int:
         # bit-identical images, and a sweep already runs one trial per core. Read when the
         # first GL context is made (the first capture); a user's value wins.
         os.environ.setdefault("LP_NUM_THREADS", "0")
+        # likewise OpenCV's worker thread: aruco's marker search split over two threads cost
+        # system A 0.1-0.46 CPU-s on the second thread for at most 0.2 saved on the first (the
+        # same detections). Read when cv2 is imported, which nothing does before this line.
+        os.environ.setdefault("OPENCV_FOR_THREADS_NUM", "1")
     sources = _timeline_sources(args, tree)
     if args.summary_json is not None:
         _check_writable(args.summary_json, "--summary-json")

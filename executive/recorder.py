@@ -25,8 +25,11 @@ Layout of a run directory::
                     "lateness_ms": [...]} per TIMING_CHUNK ticks (and the rest at the end)
     summary.json    outcome, sim and wall time, tick statistics, metrics (written at the end)
 
-Every line is flushed when written, so a crash or Ctrl-C loses at most the tick in progress.
-All JSON is strict: a NaN or infinite number is written as null and its place is listed under
+Lines are buffered: the runner flushes them at the end of a tick at least every
+``FLUSH_PERIOD_S`` of wall time (every tick while a viewer or hook watches the run), and every
+way out of a run (its end, Ctrl-C, a leaf's exception) closes the files, so such a recording is
+complete; a process killed outright loses at most the last ``FLUSH_PERIOD_S``. All JSON is
+strict: a NaN or infinite number is written as null and its place is listed under
 ``"nonfinite"`` in the same record.
 """
 
@@ -38,6 +41,7 @@ import enum
 import json
 import math
 import shutil
+import time
 from collections.abc import Sequence
 from contextlib import ExitStack
 from pathlib import Path
@@ -115,6 +119,54 @@ def _nulled(value: Any, place: str, places: list[str]) -> Any:
 _COMPACT = json.JSONEncoder(default=to_json, separators=(",", ":"), allow_nan=False)
 """The encoder of every compact line (what ``json.dumps`` with these options builds per call)."""
 
+_ascii_string = json.encoder.encode_basestring_ascii  # what _COMPACT writes a str with
+_float_repr = float.__repr__  # ... a float with (the C encoder calls float.__repr__)
+_int_repr = int.__repr__
+
+
+def _plain_number(value: Any) -> str | None:
+    """The JSON text ``_COMPACT`` writes for a finite float or an int (not a bool), else None."""
+    kind = type(value)
+    if kind is float:
+        return _float_repr(value) if math.isfinite(value) else None
+    if kind is int:
+        return _int_repr(value)
+    return None
+
+
+def _plain_value(value: Any) -> str | None:
+    """The JSON text ``_COMPACT`` writes for a signal's usual values: a finite number, a str,
+    None, a bool or a list of finite numbers; None for anything else (the caller encodes it)."""
+    text = _plain_number(value)
+    if text is not None:
+        return text
+    kind = type(value)
+    if kind is str:
+        return _ascii_string(value)
+    if value is None:
+        return "null"
+    if kind is bool:
+        return "true" if value else "false"
+    if kind is list:
+        parts = []
+        for x in value:
+            part = _plain_number(x)
+            if part is None:
+                return None
+            parts.append(part)
+        return "[" + ",".join(parts) + "]"
+    return None
+
+
+def signal_line(stamp_s: float, name: str, value: Any) -> str:
+    """The signals.jsonl line of one sample (no newline): ``dumps({"t", "name", "value"})``,
+    written directly for plain stamps, names and values (the same text, in half the time)."""
+    t = _plain_number(stamp_s)
+    v = _plain_value(value)
+    if t is None or v is None or type(name) is not str:
+        return dumps({"t": stamp_s, "name": name, "value": value})
+    return '{"t":' + t + ',"name":' + _ascii_string(name) + ',"value":' + v + "}"
+
 
 def dumps(value: Any, indent: int | None = None) -> str:
     """JSON text (one compact line unless ``indent``), strict: no NaN or infinity (see strict)."""
@@ -165,6 +217,13 @@ TIMING_VERSION = 1
 TIMING_CHUNK = 100
 """Ticks per timing.jsonl line."""
 
+FLUSH_PERIOD_S = 0.25
+"""Longest wall time between two flushes of the line files while a run ticks [s]
+(``Recorder.end_tick``); what a killed process can lose."""
+
+LINE_BUFFER_BYTES = 1 << 16
+"""Write buffer of each line file [bytes] (a write call when it fills, else at a flush)."""
+
 
 class _Streams:
     """The line streams of a recording, open for writing."""
@@ -178,6 +237,10 @@ class _Streams:
             self.timing: IO[str] = opened.enter_context(_open(run_dir / "timing.jsonl"))
             opened.pop_all()
 
+    def flush(self) -> None:
+        for stream in (self.ticks, self.events, self.signals, self.blackboard, self.timing):
+            stream.flush()
+
     def close(self) -> None:
         for stream in (self.ticks, self.events, self.signals, self.blackboard, self.timing):
             stream.close()
@@ -185,7 +248,7 @@ class _Streams:
 
 def _open(path: Path) -> IO[str]:
     try:
-        return open(path, "w", encoding="utf-8")
+        return open(path, "w", encoding="utf-8", buffering=LINE_BUFFER_BYTES)
     except OSError as e:
         raise ExecutiveError(f"cannot write '{path}': {e.strerror}") from e
 
@@ -231,6 +294,7 @@ class Recorder:
                 "a recording)"
             )
         self._streams: _Streams | None = None
+        self._flushed_s = 0.0  # wall clock of the latest flush (time.monotonic) [s]
         self._timed = 0
         self._created: list[Path] = []
         self._written: list[str] = []
@@ -371,6 +435,7 @@ class Recorder:
         )
         self._streams.timing.write("\n")
         self._streams.timing.flush()
+        self._flushed_s = time.monotonic()
         self._timed = 0
         for mirror in self.mirrors:
             mirror.start(tree, rows, run_info)
@@ -397,12 +462,10 @@ class Recorder:
         if delivery:
             for item in delivery:
                 streams.events.write(dumps(delivered_record(tick, t_s, item)) + "\n")
-            streams.events.flush()
         if samples:
-            for s in samples:
-                streams.signals.write(dumps({"t": s.stamp_s, "name": s.name, "value": s.value}))
-                streams.signals.write("\n")
-            streams.signals.flush()
+            streams.signals.write(
+                "".join([signal_line(s.stamp_s, s.name, s.value) + "\n" for s in samples])
+            )
         if blackboard:
             for w in blackboard:
                 record: dict[str, Any] = {
@@ -411,15 +474,32 @@ class Recorder:
                 if w.unset:
                     record["unset"] = True
                 streams.blackboard.write(dumps(record) + "\n")
-            streams.blackboard.flush()
         if changes:
             line: dict[str, Any] = {"tick": tick, "t": t_s, "s": changes}
             if halt:
                 line["halt"] = True
             streams.ticks.write(dumps(line) + "\n")
-            streams.ticks.flush()
         for mirror in self.mirrors:
             mirror.tick(tick, t_s, changes, delivery, samples, halt=halt, blackboard=blackboard)
+
+    def end_tick(self, every_tick: bool = False) -> bool:
+        """The runner's tick is recorded: flush the line files when ``FLUSH_PERIOD_S`` of wall
+        time passed since the last flush, or always with ``every_tick`` (a viewer reads them
+        while the run goes on). Returns whether it flushed (the caller flushes its other
+        writers with it: the robot recording)."""
+        if self._streams is None:
+            return False
+        now = time.monotonic()
+        if not every_tick and now - self._flushed_s < FLUSH_PERIOD_S:
+            return False
+        self._streams.flush()
+        self._flushed_s = now
+        return True
+
+    def flush(self) -> None:
+        """Write every buffered line to the files now (idempotent; nothing when closed)."""
+        if self._streams is not None:
+            self._streams.flush()
 
     def timing(self, durations_s: Sequence[float], lateness_s: Sequence[float]) -> None:
         """Write the tick durations not written yet, in whole chunks (``final``: all of them).
@@ -436,7 +516,6 @@ class Recorder:
         streams = self._streams
         if streams is None:
             return
-        written = False
         while len(durations_s) - self._timed >= (1 if final else TIMING_CHUNK):
             first = self._timed
             end = min(first + TIMING_CHUNK, len(durations_s))
@@ -447,9 +526,6 @@ class Recorder:
             }
             streams.timing.write(dumps(line) + "\n")
             self._timed = end
-            written = True
-        if written:
-            streams.timing.flush()
 
     def finish_timing(self, durations_s: Sequence[float], lateness_s: Sequence[float]) -> None:
         """Write every tick duration not written yet (at the end of the run)."""

@@ -14,7 +14,8 @@ samples. Files::
                  "objects": {name: pose}, "qpos": [...] (MuJoCo worlds only)}
 
 Poses are ``[x, y, z, qw, qx, qy, qz]`` in the world frame [m], rounded to 1e-5 (10 um, 1e-5
-of a unit quaternion). Every line is flushed when written (a crash loses at most one sample).
+of a unit quaternion). Lines are buffered and flushed with the run's other line files
+(``Recorder.end_tick``: at least every ``FLUSH_PERIOD_S`` of wall time) and when it closes.
 
 The true object poses are also signals ``truth/<object>/x|y|z`` [m] (world frame) in
 signals.jsonl, for metrics and plots (issue 13): sampled with the robot, written when the object
@@ -39,7 +40,7 @@ import numpy as np
 from ambidex.errors import ExecutiveError
 from drivers.interfaces import World
 from executive.metrics import RunMetrics
-from executive.recorder import dumps
+from executive.recorder import LINE_BUFFER_BYTES, dumps
 
 if TYPE_CHECKING:  # robot_state imports pinocchio: only a run with a world needs it
     from executive.robot_state import RobotSample
@@ -164,7 +165,9 @@ class RobotRecording:
                 dumps(self.header, indent=1) + "\n", encoding="utf-8"
             )
             # kept open for the whole run, closed by close()
-            self._stream = open(self.run_dir / "robot.jsonl", "w", encoding="utf-8")  # noqa: SIM115
+            self._stream = open(  # noqa: SIM115
+                self.run_dir / "robot.jsonl", "w", encoding="utf-8", buffering=LINE_BUFFER_BYTES
+            )
         except OSError as e:
             raise ExecutiveError(
                 f"cannot write the robot recording in '{self.run_dir}': {e}"
@@ -185,9 +188,7 @@ class RobotRecording:
         if stream is None:
             raise ExecutiveError(f"robot recording of '{self.run_dir}' is not started (or closed)")
         sample = self.sampler.sample(t_s)
-        stream.write(self._text(sample))
-        stream.write("\n")
-        stream.flush()
+        stream.write(self._text(sample) + "\n")
         self.samples += 1
         if self.metrics is not None and len(sample.objects):
             self._truth_signals(self.metrics, sample)
@@ -286,6 +287,11 @@ class RobotRecording:
             metrics.signal(names[2], z)
             last[i] = (x, y, z)
             stamps[i] = t
+
+    def flush(self) -> None:
+        """Write the buffered robot.jsonl lines to the file now (nothing when closed)."""
+        if self._stream is not None:
+            self._stream.flush()
 
     def close(self) -> None:
         """Close robot.jsonl and every listener (idempotent); before the world closes."""

@@ -447,6 +447,11 @@ class Runner:
                 written = self.last_blackboard = bb_drain(delivery)
                 if changes or delivery or samples or written:
                     recorder.tick(k, t, changes, delivery, samples, blackboard=written)
+                # buffered lines reach the files every FLUSH_PERIOD_S, or every tick while
+                # something watches the run as it goes (a viewer reads the files)
+                watched = self.gate is not None or self.on_tick is not None or self.tick_hooks
+                if recorder.end_tick(every_tick=bool(watched)) and robot is not None:
+                    robot.flush()
             stats.add(now() - t0, lateness)
             if recorder is not None and k % TIMING_CHUNK == TIMING_CHUNK - 1:
                 recorder.timing(stats.durations_s, stats.lateness_s)
@@ -639,16 +644,21 @@ class Runner:
             )
 
     def _changes(self) -> list[StatusChange] | None:
-        """Nodes whose status changed since the last call (None when none did)."""
-        changes: list[StatusChange] | None = None
+        """Nodes whose status changed since the last call (None when none did).
+
+        Most ticks change nothing: the statuses are compared as one list (identity first, in
+        C), and walked node by node only when they differ."""
+        statuses = [node.status for node in self.nodes]
         last = self._last
-        for i, node in enumerate(self.nodes):
-            status = node.status
-            if status is not last[i]:
-                last[i] = status
-                if changes is None:
-                    changes = []
-                changes.append((i, status.name, node.feedback_message))
+        if statuses == last:
+            return None
+        nodes = self.nodes
+        changes = [
+            (i, status.name, nodes[i].feedback_message)
+            for i, (status, before) in enumerate(zip(statuses, last, strict=True))
+            if status is not before
+        ]
+        self._last = statuses
         return changes
 
     def _sample_keys(self) -> None:

@@ -25,6 +25,19 @@ FACE_NORMALS: dict[str, np.ndarray] = {
 }
 
 
+def _face_centre(
+    T_world_box: np.ndarray, extents_m: np.ndarray, face: str, standoff_m: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """``face_target``'s origin (3,) [m] and the face's outward world normal (3,)."""
+    if face not in FACE_NORMALS:
+        raise SkillError(f"unknown face {face!r}; faces are {sorted(FACE_NORMALS)}")
+    n_box = FACE_NORMALS[face]
+    R_wb = np.asarray(T_world_box)[:3, :3]
+    n = R_wb @ n_box
+    half = 0.5 * float(np.abs(n_box) @ np.asarray(extents_m, dtype=float))
+    return np.asarray(T_world_box)[:3, 3] + (half + standoff_m) * n, n
+
+
 def face_target(
     T_world_box: np.ndarray,
     extents_m: np.ndarray,
@@ -33,13 +46,7 @@ def face_target(
     standoff_m: float,
 ) -> np.ndarray:
     """Target pose (4x4) of a gripper at ``standoff_m`` outside ``face`` of the box."""
-    if face not in FACE_NORMALS:
-        raise SkillError(f"unknown face {face!r}; faces are {sorted(FACE_NORMALS)}")
-    n_box = FACE_NORMALS[face]
-    R_wb = np.asarray(T_world_box)[:3, :3]
-    n = R_wb @ n_box
-    half = 0.5 * float(np.abs(n_box) @ np.asarray(extents_m, dtype=float))
-    centre = np.asarray(T_world_box)[:3, 3] + (half + standoff_m) * n
+    centre, n = _face_centre(T_world_box, extents_m, face, standoff_m)
     z = -n
     x = np.asarray(T_world_gripper)[:3, 0]
     x = x - (x @ z) * z
@@ -70,10 +77,9 @@ def nearest_face_targets(
     remaining = list(faces)
     out = []
     for T_g in T_world_grippers:
+        # the distance to a face's target origin (the target's orientation is not needed)
         dists = [
-            np.linalg.norm(
-                face_target(T_world_box, extents_m, f, T_g, standoff_m)[:3, 3] - T_g[:3, 3]
-            )
+            np.linalg.norm(_face_centre(T_world_box, extents_m, f, standoff_m)[0] - T_g[:3, 3])
             for f in remaining
         ]
         face = remaining.pop(int(np.argmin(dists)))

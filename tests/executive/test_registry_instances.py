@@ -105,3 +105,32 @@ def test_an_exception_in_terminate_during_a_halt_names_the_node() -> None:
     assert str(caught.value) == (
         "node '/root/arm_stop' (bad_halt) raised RuntimeError: brake did not engage"
     )
+
+
+def test_a_guarded_leaf_logs_py_trees_debug_lines_only_at_the_debug_level(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    class Quiet(py_trees.behaviour.Behaviour):
+        def update(self) -> Status:
+            return Status.SUCCESS
+
+    guard_leaf_class(Quiet, "quiet")
+    leaf = Quiet("q")
+    logged: list[str] = []
+    monkeypatch.setattr(leaf.logger, "debug", logged.append)
+    leaf.tick_once()
+    assert logged == []  # the default level (INFO) builds no debug line
+    monkeypatch.setattr(py_trees.logging, "level", py_trees.logging.Level.DEBUG)
+    leaf.tick_once()
+    assert logged == ["Quiet.tick()", "Quiet.stop(Status.SUCCESS->Status.SUCCESS)"]
+
+
+def test_a_guarded_leaf_returning_no_status_ends_invalid() -> None:
+    class NoStatus(py_trees.behaviour.Behaviour):
+        def update(self) -> Status:
+            return "SUCCESS"  # type: ignore[return-value]
+
+    guard_leaf_class(NoStatus, "no_status")
+    leaf = NoStatus("n")
+    leaf.tick_once()
+    assert leaf.status is Status.INVALID
