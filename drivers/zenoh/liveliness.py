@@ -193,9 +193,9 @@ class LivelinessWatcher(_Declared):
 
     def lost_since(self) -> float | None:
         """``time.monotonic()`` [s] at which the token, once seen, was withdrawn; None if alive
-        or never seen."""
-        with self._cond:
-            return self._lost_wall_s
+        or never seen. One attribute read, atomic under the GIL: no lock (this is read on
+        every command, step and setpoint; the condition's lock cost ~6 us after a thread wake)."""
+        return self._lost_wall_s
 
     def lost_reason(self) -> str | None:
         """Why the peer counts as lost (for a FAILURE's feedback), or None while it is not."""
