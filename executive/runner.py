@@ -644,21 +644,16 @@ class Runner:
             )
 
     def _changes(self) -> list[StatusChange] | None:
-        """Nodes whose status changed since the last call (None when none did).
-
-        Most ticks change nothing: the statuses are compared as one list (identity first, in
-        C), and walked node by node only when they differ."""
-        statuses = [node.status for node in self.nodes]
+        """Nodes whose status changed since the last call (None when none did)."""
+        changes: list[StatusChange] | None = None
         last = self._last
-        if statuses == last:
-            return None
-        nodes = self.nodes
-        changes = [
-            (i, status.name, nodes[i].feedback_message)
-            for i, (status, before) in enumerate(zip(statuses, last, strict=True))
-            if status is not before
-        ]
-        self._last = statuses
+        for i, node in enumerate(self.nodes):
+            status = node.status
+            if status is not last[i]:
+                last[i] = status
+                if changes is None:
+                    changes = []
+                changes.append((i, status.name, node.feedback_message))
         return changes
 
     def _sample_keys(self) -> None:
