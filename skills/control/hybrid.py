@@ -34,7 +34,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple, Protocol
+from typing import TYPE_CHECKING, NamedTuple, Protocol
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -43,6 +43,9 @@ from ambidex.errors import SkillError
 from ambidex.servo import CommandMode, ServoInput
 from skills.control.observer import MomentumObserver, ObserverParams
 from skills.control.orientation import skew
+
+if TYPE_CHECKING:
+    from skills.control.dynamics_kernel import PackedDynamics
 
 
 class DynamicsModel(Protocol):
@@ -325,6 +328,26 @@ class HybridForceImpedance:
         self._status_values = np.zeros(len(hybrid_kernel.STATUS_FIELDS))
         self.observer = MomentumObserver(n, p.observer)
         self.status = HybridStatus()
+        self._dynamics = self._packed_dynamics()
+        self.compiled_dynamics = self._dynamics is not None
+        """Whether :meth:`step` takes M, C, the point's pose and J_cr (and g) from the compiled
+        dynamics (``skills.control.dynamics_kernel``, one call per step) instead of pinocchio
+        (four calls). True when the model is a chain of 1-DoF joints; False (settable, e.g. to
+        compare) takes pinocchio, the reference. The two agree to rounding (~1e-15)."""
+
+    def _packed_dynamics(self) -> PackedDynamics | None:
+        """The model's chain, bodies and point of interest for the compiled dynamics, or None
+        when the model cannot give them (not a chain of 1-DoF joints, or not a RobotModel)."""
+        from skills.control import dynamics_kernel
+
+        tree_of = getattr(self._model, "kinematic_tree", None)
+        inertias_of = getattr(self._model, "body_inertias", None)
+        if tree_of is None or inertias_of is None:
+            return None
+        tree = tree_of([self._tip])
+        if tree is None:
+            return None
+        return dynamics_kernel.pack(tree, inertias_of())
 
     def set_target(self, T_world_point: np.ndarray, velocity_m_s: np.ndarray | None = None) -> None:
         """Retarget the point of interest's pose (4x4, copied; z into the object).
@@ -388,8 +411,10 @@ class HybridForceImpedance:
     def step(self, inp: ServoInput) -> np.ndarray:
         """One servo period: joint torques [N m] in ``inp.joint_names`` order.
 
-        Pinocchio gives M, C, the point's pose and ``J_cr`` (eq. 1); the compiled
-        :func:`skills.control.hybrid_kernel.hybrid_step` does the rest of the step.
+        With :attr:`compiled_dynamics`, one compiled call
+        (:func:`skills.control.hybrid_kernel.hybrid_period`) computes M, C, the point's pose
+        and ``J_cr`` (eq. 1) and does the rest of the step; else pinocchio gives the terms
+        (four calls) and :func:`skills.control.hybrid_kernel.hybrid_step` does the rest.
         """
         n = self._n
         if self._in_order:
@@ -404,10 +429,14 @@ class HybridForceImpedance:
                 f"hybrid: q, dq and tau_commanded must have shape ({n},), got "
                 f"{q.shape}, {dq.shape}, {tau_prev.shape}"
             )
-        U, C, T, J = self._model.servo_terms(q, dq, self._fid)
-        # the drive adds g itself (gravity_compensation False): neither the command nor the
-        # observer needs g (the observer's tau - g is then the commanded torque)
-        g = self._model.gravity(q) if self._gravity else self._no_gravity
+        dynamics = self._dynamics if self.compiled_dynamics else None
+        if dynamics is None:
+            U, C, T, J = self._model.servo_terms(q, dq, self._fid)
+            # the drive adds g itself (gravity_compensation False): neither the command nor the
+            # observer needs g (the observer's tau - g is then the commanded torque)
+            g = self._model.gravity(q) if self._gravity else self._no_gravity
+        elif self._target is None:  # the first step: the target is where the point is
+            T = self._model.frame_pose(q, self._tip)
         if self._target is None:
             self._target = np.eye(4)
             self._target[:3] = T[:3]
@@ -417,30 +446,53 @@ class HybridForceImpedance:
         self._steps += 1
         status = self._status_values
         try:
-            tau, wrench = self._kernel.hybrid_step(
-                U,
-                C,
-                T,
-                J,
-                q,
-                dq,
-                tau_prev,
-                g,
-                inp.dt_s,
-                self.observer.params.gain_per_s,
-                self.observer.state,
-                self._target,
-                self._target_velocity,
-                self._contact,
-                self._q_null,
-                self._gains,
-                self._force_n,
-                self._force_enabled,
-                refresh,
-                *self._inertia,
-                self._force_state,
-                status,
-            )
+            if dynamics is not None:
+                tau, wrench, T = self._kernel.hybrid_period(
+                    *dynamics,
+                    self._gravity,
+                    q,
+                    dq,
+                    tau_prev,
+                    inp.dt_s,
+                    self.observer.params.gain_per_s,
+                    self.observer.state,
+                    self._target,
+                    self._target_velocity,
+                    self._contact,
+                    self._q_null,
+                    self._gains,
+                    self._force_n,
+                    self._force_enabled,
+                    refresh,
+                    *self._inertia,
+                    self._force_state,
+                    status,
+                )
+            else:
+                tau, wrench = self._kernel.hybrid_step(
+                    U,
+                    C,
+                    T,
+                    J,
+                    q,
+                    dq,
+                    tau_prev,
+                    g,
+                    inp.dt_s,
+                    self.observer.params.gain_per_s,
+                    self.observer.state,
+                    self._target,
+                    self._target_velocity,
+                    self._contact,
+                    self._q_null,
+                    self._gains,
+                    self._force_n,
+                    self._force_enabled,
+                    refresh,
+                    *self._inertia,
+                    self._force_state,
+                    status,
+                )
         except ValueError as e:
             raise SkillError(str(e)) from e
         st = self.status

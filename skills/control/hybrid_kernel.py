@@ -1,11 +1,14 @@
 """The hybrid force/impedance law's arithmetic of one servo step, compiled (numba).
 
 :class:`skills.control.hybrid.HybridForceImpedance` gets the rigid-body terms from pinocchio
-(four calls per servo step) and hands them to :func:`hybrid_step`, which does everything else
-of the step in one compiled call: the momentum observer (``skills.control.observer``, eq. 10),
-the errors and the two fades, the task inertia when it is due, the impedance wrench (eq. 2-6),
-the force PID (eq. 7-9) and the joint torques. In Python the same arithmetic took about 25
-numpy calls and 200 float operations per step, 5-10x the cost of the pinocchio calls.
+(four calls per servo step) and hands them to :func:`hybrid_step`, or, on a chain of 1-DoF
+joints, calls :func:`hybrid_period`, which computes them compiled
+(``skills.control.dynamics_kernel``, equal to pinocchio's to rounding) and then runs
+:func:`hybrid_step`. :func:`hybrid_step` does everything else of the step in one compiled
+call: the momentum observer (``skills.control.observer``, eq. 10), the errors and the two
+fades, the task inertia when it is due, the impedance wrench (eq. 2-6), the force PID
+(eq. 7-9) and the joint torques. In Python the same arithmetic took about 25 numpy calls and
+200 float operations per step, 5-10x the cost of the pinocchio calls.
 
 The functions take ``M`` as pinocchio's ``crba`` leaves it: only its upper triangle is read
 (``M[i, j]`` for ``j >= i``). Loops run in index order without ``fastmath``, so results are
@@ -17,10 +20,15 @@ tens of milliseconds).
 
 from __future__ import annotations
 
+import hashlib
 import math
+from pathlib import Path
 
 import numpy as np
 from numba import njit
+
+from skills.control import dls_kernel, dynamics_kernel
+from skills.control.dynamics_kernel import chain_for_warm_up, servo_terms_packed
 
 STATUS_FIELDS = (
     "rho_imp",
@@ -395,6 +403,78 @@ def hybrid_step(
     return tau, wrench
 
 
+_DEPENDS = hashlib.sha256(
+    b"".join(Path(m.__file__).read_bytes() for m in (dynamics_kernel, dls_kernel))  # type: ignore[arg-type]
+).hexdigest()
+"""The sources :func:`hybrid_period` calls into: numba's cache keys a function on its own file
+only, so their hash enters it as a closure constant (part of the cache key): a changed callee
+recompiles instead of loading stale machine code."""
+
+
+def _build_hybrid_period():  # type: ignore[no-untyped-def]
+    depends = _DEPENDS  # the closure's only cell: callees are globals (a pickled dispatcher
+    # in the closure would change the cache key every process)
+
+    @njit(cache=True)
+    def hybrid_period(  # type: ignore[no-untyped-def]
+        dyn_floats: np.ndarray,
+        dyn_ints: np.ndarray,
+        dyn_work: np.ndarray,
+        with_gravity: bool,
+        q: np.ndarray,
+        dq: np.ndarray,
+        tau_prev: np.ndarray,
+        dt_s: float,
+        observer_gain_per_s: float,
+        observer_state: np.ndarray,
+        target: np.ndarray,
+        target_velocity: np.ndarray,
+        contact: np.ndarray,
+        q_null: np.ndarray,
+        gains: np.ndarray,
+        force_n: float,
+        force_enabled: bool,
+        refresh_inertia: bool,
+        inertia: np.ndarray,
+        inertia_sqrt: np.ndarray,
+        nullspace: np.ndarray,
+        jacobian_pinv_t: np.ndarray,
+        force_state: np.ndarray,
+        status: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:func:`hybrid_step` with the rigid-body terms from the compiled dynamics
+        (``skills.control.dynamics_kernel``, a ``PackedDynamics`` as ``dyn_*``) instead of
+        pinocchio: one call per servo step.
+
+        ``with_gravity``: compute g(q) and add it (``gravity_compensation``); else g = 0. The other
+        arguments are :func:`hybrid_step`'s.
+
+        Returns:
+            ``(tau, wrench, T_point)``: :func:`hybrid_step`'s two and the point's pose (4, 4), a
+            fresh array.
+        """
+        if len(depends) == 0:  # never: keeps the callees' hash in the cache key
+            dt_s = 0.0
+        n = q.shape[0]
+        M = np.empty((n, n))
+        C = np.empty((n, n))
+        T = np.empty((4, 4))
+        J = np.empty((6, n))
+        g = np.zeros(n)
+        servo_terms_packed(q, dq, dyn_floats, dyn_ints, dyn_work, M, C, T, J, g, with_gravity)
+        tau, wrench = hybrid_step(
+            M, C, T, J, q, dq, tau_prev, g, dt_s, observer_gain_per_s, observer_state, target,
+            target_velocity, contact, q_null, gains, force_n, force_enabled, refresh_inertia,
+            inertia, inertia_sqrt, nullspace, jacobian_pinv_t, force_state, status,
+        )  # fmt: skip
+        return tau, wrench, T
+
+    return hybrid_period
+
+
+hybrid_period = _build_hybrid_period()
+
+
 def warm_up(n: int = 7) -> None:
     """Load (or compile, the first time on a machine) every function above for the argument
     types the servo step passes: C-ordered float64 arrays, floats and bools.
@@ -412,6 +492,13 @@ def warm_up(n: int = 7) -> None:
     for _ in range(2):  # the observer's first step and a later one
         hybrid_step(
             M, C, T, J, zn, zn, zn, zn, 1e-3, 100.0, observer_state, T, z6,
+            np.full(3, np.nan), zn, np.ones(len(GAINS)), 10.0, True, True, *inertia,
+            np.zeros(len(FORCE_STATE)), np.zeros(len(STATUS_FIELDS)),
+        )  # fmt: skip
+    chain = chain_for_warm_up(n)
+    for with_gravity in (False, True):
+        hybrid_period(
+            *chain, with_gravity, zn, zn, zn, 1e-3, 100.0, observer_state, T, z6,
             np.full(3, np.nan), zn, np.ones(len(GAINS)), 10.0, True, True, *inertia,
             np.zeros(len(FORCE_STATE)), np.zeros(len(STATUS_FIELDS)),
         )  # fmt: skip

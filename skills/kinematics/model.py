@@ -118,6 +118,26 @@ class KinematicTree(NamedTuple):
     moves: np.ndarray
 
 
+class BodyInertias(NamedTuple):
+    """The bodies' inertia parameters of a :class:`KinematicTree`, for compiled dynamics.
+
+    Attributes:
+        masses: (nj,) each joint's body mass [kg] (pinocchio's ``model.inertias``; a body
+            locked to its parent by ``reduced`` is merged into the parent's).
+        coms: (nj, 3) the body's centre of mass in the joint frame [m].
+        rot_inertias: (nj, 3, 3) the body's rotational inertia about its centre of mass, joint
+            frame axes [kg m^2].
+        armature: (nv,) the rotor inertia on M's diagonal [kg m^2 | kg].
+        gravity: (3,) the gravity acceleration, world axes [m/s^2].
+    """
+
+    masses: np.ndarray
+    coms: np.ndarray
+    rot_inertias: np.ndarray
+    armature: np.ndarray
+    gravity: np.ndarray
+
+
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
 
@@ -441,6 +461,18 @@ class RobotModel:
             parents, placements, axes, prismatic, q_index, frame_joints,
             frame_placements.reshape(len(fids), 3, 4), moves,
         )  # fmt: skip
+
+    def body_inertias(self) -> BodyInertias:
+        """The inertia parameters of the joints of :meth:`kinematic_tree` (same order)."""
+        model = self._model
+        inertias = [model.inertias[j] for j in range(1, model.njoints)]
+        return BodyInertias(
+            np.array([i.mass for i in inertias], dtype=float),
+            np.array([np.asarray(i.lever, dtype=float) for i in inertias]).reshape(-1, 3),
+            np.array([np.asarray(i.inertia, dtype=float) for i in inertias]).reshape(-1, 3, 3),
+            np.array(model.armature, dtype=float),
+            np.array(model.gravity.linear, dtype=float),
+        )
 
     def dynamics_terms(
         self, q: np.ndarray, dq: np.ndarray, frames: Sequence[str] = (), gravity: bool = True
