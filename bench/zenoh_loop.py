@@ -41,7 +41,11 @@ executive. Prints one JSON line per figure:
 The kill figures of the issue (SIGKILL / SIGSTOP detection) are measured by the liveliness
 tests (``tests/zenoh/test_liveliness.py``).
 
-Usage: ``python bench/zenoh_loop.py [--rtt-samples N] [--max-time S] [--seed N] [--only rtt|rtf]``
+``--serve-render thread|process`` (default: ``ambidex serve``'s, the thread in lock-step) sets
+where the served world of ``lockstep_rtf`` draws its cameras, to A/B the two.
+
+Usage: ``python bench/zenoh_loop.py [--rtt-samples N] [--max-time S] [--seed N] [--only rtt|rtf]
+[--serve-render thread|process]``
 """
 
 from __future__ import annotations
@@ -448,6 +452,11 @@ def main() -> None:
         "--serve-option", action="append", default=[], metavar="KEY=VALUE",
         help="lockstep_rtf: a scene option of the served world (e.g. render=process)",
     )  # fmt: skip
+    parser.add_argument(
+        "--serve-render", choices=("thread", "process"),
+        help="lockstep_rtf: where the served world draws its cameras (default: ambidex serve's "
+        "default, its render thread in lock-step)",
+    )  # fmt: skip
     parser.add_argument("--echo", metavar="ENDPOINT", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.echo:
@@ -459,6 +468,8 @@ def main() -> None:
         for line in command_status_rtt(args.rtt_samples, args.seed):
             print(json.dumps(line), flush=True)
     if args.only != "rtt":
+        if args.serve_render is not None:
+            args.serve_option.append(f"render={args.serve_render}")
         for _ in range(args.rtf_runs):
             line = lockstep_rtf(args.seed, args.max_time, args.serve_option)
             print(json.dumps({**line, "serve_options": args.serve_option}), flush=True)
