@@ -100,8 +100,8 @@ class MujocoWorld(NoOperatorStreams):
         self.description = description
         self.robot_file = robot_file
         self._objects = tuple(objects)
-        for obj in self._objects:
-            self._body(obj)
+        self._object_ids = {obj: self._body(obj) for obj in self._objects}
+        """Body id per object (checked here; ``object_pose`` looks ids up, not names)."""
         home = dict(description.q_home) | dict(robot_file.home)
         for joint, q in home.items():
             jid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, joint)
@@ -328,11 +328,11 @@ class MujocoWorld(NoOperatorStreams):
 
     def object_pose(self, name: str) -> np.ndarray:
         """Ground-truth ``T_world_object`` [m]; for metrics and tests, never for control."""
-        if name not in self._objects:
+        bid = self._object_ids.get(name)
+        if bid is None:
             raise DriverError(
                 f"scene {self._name}: no object {name!r}; objects are {list(self._objects)}"
             )
-        bid = self._body(name)
         T = np.eye(4)
         T[:3, :3] = self.data.xmat[bid].reshape(3, 3)
         T[:3, 3] = self.data.xpos[bid]
