@@ -16,10 +16,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ambidex.errors import SkillError
-from skills.control.orientation import matrix_from_rotation_vector, rotation_vector
-from skills.operator.vec3 import cross3, dot3, norm, norm3, scaled3, sub3
+from skills.control.orientation import quaternion_wxyz, rodrigues_rows
+from skills.operator.vec3 import Vec3, cross3, dot3, norm, norm3, scaled3, sub3
 
-_X, _Y = np.eye(3)[0], np.eye(3)[1]
+_X_F, _Y_F = (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)
 """The operator frame's x and y axes: the roll references after up and the last z."""
 
 
@@ -104,27 +104,41 @@ def compute_box_pose_operator(
     # on floats (``skills.operator.vec3``): the operations numpy did on the 3-vectors, per frame
     left = np.asarray(left_hand_m, float).tolist()
     right = np.asarray(right_hand_m, float).tolist()
-    zr = np.asarray(z_reference, float).tolist()
     ray = sub3(left, right)
     n = norm3(ray)
     if n < 1e-9:
         raise SkillError("hands coincide: the hand-to-hand ray is undefined")
-    y = scaled3(ray, n)
+    x, y, z, mid = _box_axes(left, right, scaled3(ray, n), np.asarray(z_reference, float).tolist())
+    return np.array(
+        (
+            (x[0], y[0], z[0], mid[0]),
+            (x[1], y[1], z[1], mid[1]),
+            (x[2], y[2], z[2], mid[2]),
+            (0.0, 0.0, 0.0, 1.0),
+        )
+    )
+
+
+def _box_axes(left: Vec3, right: Vec3, y: Vec3, zr: Vec3) -> tuple[Vec3, Vec3, Vec3, Vec3]:
+    """Axes x, y, z and the origin of the box in the operator frame [m], on floats.
+
+    Args:
+        left: left hand position [m].
+        right: right hand position [m].
+        y: the unit hand-to-hand ray (right to left).
+        zr: the roll reference.
+
+    Raises:
+        SkillError: a reference parallel to the ray.
+    """
     s = dot3(zr, y)
     z = (zr[0] - s * y[0], zr[1] - s * y[1], zr[2] - s * y[2])
     nz = norm3(z)
     if nz < 1e-9:
         raise SkillError("the roll reference is parallel to the hand-to-hand ray")
     z = scaled3(z, nz)
-    x = cross3(y, z)
-    return np.array(
-        (
-            (x[0], y[0], z[0], 0.5 * (left[0] + right[0])),
-            (x[1], y[1], z[1], 0.5 * (left[1] + right[1])),
-            (x[2], y[2], z[2], 0.5 * (left[2] + right[2])),
-            (0.0, 0.0, 0.0, 1.0),
-        )
-    )
+    mid = (0.5 * (left[0] + right[0]), 0.5 * (left[1] + right[1]), 0.5 * (left[2] + right[2]))
+    return cross3(y, z), y, z, mid
 
 
 @dataclass(frozen=True)
@@ -152,9 +166,16 @@ class BoxPoseCommander:
     def __init__(self, params: BoxPoseParams | None = None) -> None:
         self.params = params or BoxPoseParams()
         self._last: BoxPoseCommand | None = None
-        self._z_operator = self.params.up_operator / np.linalg.norm(self.params.up_operator)
-        self._up = self.params.up_operator / norm(self.params.up_operator)
+        up = self.params.up_operator
+        self._z_operator: Vec3 = (up / np.linalg.norm(up)).tolist()
+        """The last box z axis in the operator frame (the up reference before a first frame)."""
+        self._up_f: Vec3 = (up / norm(up)).tolist()
         """The unit up reference (the params are frozen: computed once, not per frame)."""
+        self._workspace = (
+            self.params.workspace_min_m.tolist(),
+            self.params.workspace_max_m.tolist(),
+        )
+        """The workspace's lower and upper corners as floats [m]."""
 
     @property
     def last(self) -> BoxPoseCommand | None:
@@ -205,27 +226,50 @@ class BoxPoseCommander:
             The new command, the held one (``fresh`` False), or None before any fresh frame.
         """
         p = self.params
+        if left_hand_m is None or right_hand_m is None:
+            return self._hold()
+        # on floats (``skills.operator.vec3``), the same operations numpy did on the 3-vectors;
+        # the 3x3 products stay numpy's: its matmul calls OpenBLAS, whose kernels fuse
+        # multiply-adds (a float loop differs in most products' last bits)
+        left = np.asarray(left_hand_m, float).tolist()
+        right = np.asarray(right_hand_m, float).tolist()
+        isfinite = math.isfinite
         if (
-            left_hand_m is None
-            or right_hand_m is None
-            or not (np.isfinite(left_hand_m).all() and np.isfinite(right_hand_m).all())
-            or not math.isfinite(stamp_s)
+            not all(isfinite(v) for v in (*left, *right))
+            or not isfinite(stamp_s)
             or not confidence >= p.min_hand_confidence
         ):
             return self._hold()
-        ray = np.subtract(left_hand_m, right_hand_m)
-        distance = norm(ray)
+        ray = sub3(left, right)
+        distance = norm3(ray)
         if distance < p.min_hand_distance_m:
             return self._hold()
-        ray = ray / distance
-        candidates = (self._up, self._z_operator, _X, _Y)
-        z_ref = next(c for c in candidates if abs(float(ray @ c)) <= p.max_ray_up_cos)
-        T_op = compute_box_pose_operator(left_hand_m, right_hand_m, z_ref)
-        self._z_operator = T_op[:3, 2].copy()
-        target = self.map_to_world(T_op)
-        clipped = np.clip(target[:3, 3], p.workspace_min_m, p.workspace_max_m)
-        clamped = bool((clipped != target[:3, 3]).any())
-        target[:3, 3] = clipped
+        unit_ray = scaled3(ray, distance)
+        candidates = (self._up_f, self._z_operator, _X_F, _Y_F)
+        z_ref = next(c for c in candidates if abs(dot3(unit_ray, c)) <= p.max_ray_up_cos)
+        x, y, z, mid = _box_axes(left, right, unit_ray, z_ref)
+        self._z_operator = z
+        R = p.R_world_operator
+        rotation = R @ np.array(((x[0], y[0], z[0]), (x[1], y[1], z[1]), (x[2], y[2], z[2])))
+        at = (R @ np.array(mid)).tolist()
+        o, k = self.params.offset_m.tolist(), p.scale
+        lo, hi = self._workspace
+        clamped = False
+        position = []
+        for i in range(3):
+            v = o[i] + k * at[i]
+            c = _clip(v, lo[i], hi[i])
+            clamped = clamped or c != v
+            position.append(c)
+        r = rotation.tolist()
+        target = np.array(
+            (
+                (*r[0], position[0]),
+                (*r[1], position[1]),
+                (*r[2], position[2]),
+                (0.0, 0.0, 0.0, 1.0),
+            )
+        )
         limited = False
         if self._last is not None:
             dt = min(max(stamp_s - self._last.stamp_s, 0.0), p.max_step_dt_s)
@@ -237,22 +281,45 @@ class BoxPoseCommander:
         return self._last
 
 
+def _clip(v: float, lo: float, hi: float) -> float:
+    """``np.clip`` of one float: ``min(max(v, lo), hi)`` with numpy's picks between equal
+    values (``max(0.0, -0.0)`` is ``-0.0``) and a NaN kept."""
+    if v != v:
+        return v
+    v = v if v > lo else lo
+    return v if v < hi else hi
+
+
 def _rate_limit(
     T_from: np.ndarray, T_to: np.ndarray, max_step_m: float, max_step_rad: float
 ) -> tuple[np.ndarray, bool]:
     """Move from ``T_from`` toward ``T_to`` by at most the given translation and rotation."""
     T = np.array(T_to, dtype=float)
     limited = False
-    dp = T_to[:3, 3] - T_from[:3, 3]
-    dist = norm(dp)
+    p_from, p_to = T_from[:3, 3].tolist(), T_to[:3, 3].tolist()
+    dp = sub3(p_to, p_from)
+    dist = norm3(dp)
     if dist > max_step_m:
-        T[:3, 3] = T_from[:3, 3] + dp * (max_step_m / dist)
+        k = max_step_m / dist
+        T[:3, 3] = (p_from[0] + dp[0] * k, p_from[1] + dp[1] * k, p_from[2] + dp[2] * k)
         limited = True
-    # skills.control.orientation, not scipy's Rotation: 50x cheaper per 30 Hz frame
-    rotvec = rotation_vector(T_from[:3, :3].T @ T_to[:3, :3])
-    angle = norm(rotvec)
+    rx, ry, rz = _rotation_vector((T_from[:3, :3].T @ T_to[:3, :3]).tolist())
+    angle = norm3((rx, ry, rz))
     if angle > max_step_rad:
-        step = matrix_from_rotation_vector(rotvec * (max_step_rad / angle))
+        k = max_step_rad / angle
+        step = np.array(rodrigues_rows(rx * k, ry * k, rz * k))
         T[:3, :3] = T_from[:3, :3] @ step
         limited = True
     return T, limited
+
+
+def _rotation_vector(R: list[list[float]]) -> Vec3:
+    """``skills.control.orientation.rotation_vector`` of a rotation's rows, on floats: the same
+    operations (``math.atan2`` is the C library's ``atan2``, as numpy's ``arctan2`` here), at a
+    fraction of the cost per 30 Hz frame."""
+    w, x, y, z = quaternion_wxyz(R)
+    s = norm3((x, y, z))
+    if s < 1e-12:
+        return (2.0 * x, 2.0 * y, 2.0 * z)
+    a = 2.0 * math.atan2(s, w)
+    return (a * x / s, a * y / s, a * z / s)

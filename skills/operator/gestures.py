@@ -383,9 +383,11 @@ class _Floor:
         return self._samples[0][1]
 
 
-def _float_joints(sk: Skeleton) -> tuple[dict[str, list[float]], set[str]]:
-    """Every joint of a frame as 3 floats, and the names of those that are finite."""
-    joints = {name: v.tolist() for name, v in sk.joints_m.items()}
+def _float_joints(sk: Skeleton, names: tuple[str, ...]) -> tuple[dict[str, list[float]], set[str]]:
+    """The frame's joints among ``names`` as 3 floats, and the names of those that are
+    finite."""
+    joints_m = sk.joints_m
+    joints = {name: joints_m[name].tolist() for name in names if name in joints_m}
     isfinite = math.isfinite
     finite = {
         name for name, (x, y, z) in joints.items() if isfinite(x) and isfinite(y) and isfinite(z)
@@ -410,6 +412,8 @@ class GestureRecogniser:
         self._kicking_ankle, self._support_ankle = f"{p.kick_side}_ankle", f"{other}_ankle"
         self._triggers = {g: HysteresisTrigger(p.trigger(g)) for g in p.enabled}
         self._joints = {g: gesture_joints(g, p.kick_side) for g in p.enabled}
+        self._used = tuple(dict.fromkeys(j for joints in self._joints.values() for j in joints))
+        """Every joint an enabled gesture reads (the only ones a frame converts to floats)."""
         self._fixed_body = (
             BodySize.from_shoulder_width(p.shoulder_width_m)
             if p.shoulder_width_m is not None
@@ -519,7 +523,7 @@ class GestureRecogniser:
         fired: list[GestureDetection] = []
         features: dict[str, float | None] = {}
         confidence: dict[str, float] = {}
-        joints, finite = _float_joints(sk)
+        joints, finite = _float_joints(sk, self._used)
         for gesture in self._triggers:
             conf = self._observed(sk, gesture, finite)
             if conf is None:

@@ -11,6 +11,12 @@ The ``*3`` functions do the same on 3 floats (a tuple or a list, e.g. an array's
 for code that does a dozen operations per frame: ``dot3`` sums left to right as numpy's dot of
 two 3-vectors does (no fused multiply-add; ``tests/skills/operator/test_vec3.py`` checks it on
 random vectors), so a decoder on floats computes the floats it computed on arrays.
+
+Products of 3x3 matrices (and a 3x3 matrix times a vector) are not written on floats: numpy's
+matmul calls OpenBLAS, whose kernels fuse multiply-adds (a 3x3 product's entry is
+``fma(a2, b2, fma(a1, b1, a0 * b0))`` here, the matrix-vector kernel sums in yet another way),
+and Python 3.11 has no ``fma``; a plain loop differs from numpy in the last bits of most
+products, so decoders keep those products in numpy.
 """
 
 from __future__ import annotations
