@@ -59,7 +59,7 @@ class _Chain:
 
     rate_hz: float
     channels: tuple[str, ...]
-    columns: list[int]
+    columns: list[int]  # the stream's columns of (flexor, extensor)
     envelope: EmgEnvelope
     detector: ContractionDetector
     next_stamp_s: float
@@ -135,7 +135,8 @@ class EmgEventSource:
             raise DriverError(
                 f"EMG chunk of shape {x.shape} for {len(chain.channels)} channels {chain.channels}"
             )
-        x = x[:, chain.columns]
+        if chain.columns != [0, 1] or x.shape[1] != 2:  # no copy when already in order
+            x = x[:, chain.columns]
         late_by = round((chunk.stamp_s - chain.next_stamp_s) * chain.rate_hz)
         if late_by > 0:
             self.gaps += 1
@@ -191,7 +192,7 @@ class EmgEventSource:
                 x, stamp_s = x[cut:], stamp_s + cut / chain.rate_hz
                 if x.shape[0] == 0:
                     continue
-            for command in chain.detector.update(chain.envelope.process(x), stamp_s):
+            for command in chain.detector.update_raw(chain.envelope, x, stamp_s):
                 self._publish(command, sink)
 
     def _publish(self, command: ContractionCommand, sink: EventSink) -> None:

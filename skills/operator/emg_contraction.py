@@ -28,12 +28,16 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from enum import StrEnum
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ambidex.errors import SkillError
 from skills.operator.emg_calibration import EmgThresholds
 from skills.operator.emg_classes import EmgClass
+
+if TYPE_CHECKING:
+    from skills.operator.emg_envelope import EmgEnvelope
 
 DECISION_PERIOD_S = 0.004
 """How often the detector decides [s]; the smoothed envelope is examined at this period."""
@@ -185,6 +189,37 @@ class ContractionDetector:
         picked = np.arange(first, env.shape[0], self._stride)
         levels = self._smoothed_at(env, picked)
         activity = (levels - self._rest) / self._span
+        return self._decide(stamp_s, picked, levels, activity)
+
+    def update_raw(
+        self, envelope: EmgEnvelope, samples: np.ndarray, stamp_s: float
+    ) -> list[ContractionCommand]:
+        """``update(envelope.process(samples), stamp_s)`` with the envelope, this detector's
+        smoothing and the normalisation in one compiled call
+        (``EmgEnvelope.process_smoothed``): the same floats, the same commands.
+
+        Args:
+            envelope: the two-channel envelope chain in front of this detector (its state moves
+                on as by ``process``).
+            samples: raw EMG (n, 2) starting at ``stamp_s`` [s].
+        """
+        n = np.shape(samples)[0] if np.ndim(samples) else 0
+        if n == 0:
+            return []
+        first = (-self._index) % self._stride
+        picked, levels, activity, history, finite = envelope.process_smoothed(
+            samples, self._history, first, self._stride, self._smooth_n, self._rest, self._span
+        )
+        if not finite:
+            raise SkillError("envelope holds non-finite values; reset the detector after a gap")
+        self._history = history
+        self._index += n
+        return self._decide(stamp_s, picked, levels, activity)
+
+    def _decide(
+        self, stamp_s: float, picked: np.ndarray, levels: np.ndarray, activity: np.ndarray
+    ) -> list[ContractionCommand]:
+        """Step through the examined samples ``picked`` of a chunk starting at ``stamp_s``."""
         stamps = stamp_s + picked / self.params.rate_hz
         commands: list[ContractionCommand] = []
         for t, lv, a in zip(stamps.tolist(), levels.tolist(), activity.tolist(), strict=True):

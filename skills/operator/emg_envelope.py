@@ -64,6 +64,7 @@ class EmgEnvelope:
 
         self.params = p = params or EmgEnvelopeParams()
         self.n_channels = n_channels
+        self._window = p.window_samples  # moving-mean length [samples], read every chunk
         sos = signal.butter(
             p.filter_order, p.lowpass_hz, btype="lowpass", fs=p.rate_hz, output="sos"
         )
@@ -75,24 +76,25 @@ class EmgEnvelope:
         self._sos = sos
         self._filter = SosStream(sos, n_channels)
         # here, as scipy: numba's import is start-up that systems without EMG skip; the compiled
-        # moving mean is loaded now rather than in the first tick
-        from skills.operator.emg_smoothing import rectified_means, warm_up
+        # chain is loaded now rather than in the first tick
+        from skills.operator.emg_envelope_kernel import (
+            envelope_chunk,
+            envelope_levels_chunk,
+            warm_up,
+        )
 
         warm_up()
-        self._means = rectified_means
+        self._chunk = envelope_chunk
+        self._levels_chunk = envelope_levels_chunk
         self.reset()
 
     def reset(self) -> None:
         """Zero the filter state (the envelope starts from silence)."""
         self._filter.reset()
-        self._history = np.zeros((self.n_channels, self.params.window_samples - 1))
+        self._history = np.zeros((self.n_channels, self._window - 1))
 
-    def process(self, samples: np.ndarray) -> np.ndarray:
-        """Envelope of the next samples, shape (n, n_channels), same unit as the input.
-
-        Args:
-            samples: raw EMG, shape (n, n_channels) (or (n,) for one channel).
-        """
+    def _checked(self, samples: np.ndarray) -> np.ndarray:
+        """``samples`` as a C-ordered float array of shape (n, n_channels)."""
         x = np.asarray(samples, dtype=float)
         if x.ndim == 1:
             x = x[:, None]
@@ -100,12 +102,73 @@ class EmgEnvelope:
             raise SkillError(
                 f"expected EMG of shape (n, {self.n_channels}), got {np.shape(samples)}"
             )
+        return np.ascontiguousarray(x)
+
+    def process_smoothed(
+        self,
+        samples: np.ndarray,
+        smooth_history: np.ndarray,
+        first: int,
+        stride: int,
+        smooth_n: int,
+        rest: np.ndarray,
+        span: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+        """:meth:`process` and a consumer's smoothing of its output, in one compiled call.
+
+        For ``skills.operator.emg_contraction.ContractionDetector.update_raw`` (two channels):
+        the envelope of ``samples`` is averaged over ``smooth_n`` samples at every ``stride``-th
+        sample from index ``first`` on, and normalised, ``(level - rest) / span``; the floats
+        are those of :meth:`process` followed by the detector's own smoothing, bit for bit
+        (``skills.operator.emg_envelope_kernel.envelope_levels_chunk``).
+
+        Args:
+            samples: raw EMG, shape (n, 2), n >= 1.
+            smooth_history: the consumer's kept envelope samples, shape (h, 2), h < smooth_n.
+            first, stride, smooth_n: the examined samples and the smoothing length [samples].
+            rest, span: per channel, shape (2,), in the envelope's unit.
+
+        Returns:
+            The picked indices (p,), the smoothed levels (p, 2), the activities (p, 2), the
+            consumer's next history and whether the whole envelope was finite.
+        """
+        if self.n_channels != 2:
+            raise SkillError(
+                f"process_smoothed needs a two-channel envelope, not {self.n_channels}"
+            )
+        x = self._checked(samples)
+        picked, levels, activity, self._history, smooth_history, finite = self._levels_chunk(
+            self._filter.sos,
+            self._filter.state,
+            self._history,
+            x,
+            self._window,
+            smooth_history,
+            first,
+            stride,
+            smooth_n,
+            rest,
+            span,
+        )
+        return picked, levels, activity, smooth_history, finite
+
+    def process(self, samples: np.ndarray) -> np.ndarray:
+        """Envelope of the next samples, shape (n, n_channels), same unit as the input.
+
+        Args:
+            samples: raw EMG, shape (n, n_channels) (or (n,) for one channel).
+        """
+        x = self._checked(samples)
         if x.shape[0] == 0:
             return np.zeros((0, self.n_channels))
-        # channel-major so the filters run along the last (contiguous) axis
-        y = self._filter.process(x.T)
-        # rectify and average in one compiled call: each output sums the same window of samples
-        # in the same order whatever the chunking (numpy's pairwise order, as ``sum`` of the
-        # windows' strided view did; ``skills.operator.emg_smoothing``)
-        out, self._history = self._means(self._history, y, self.params.window_samples)
+        # filter, rectify and average in one compiled call, the arithmetic of ``SosStream`` and
+        # ``emg_smoothing.rectified_means`` in their order (``emg_envelope_kernel``): each output
+        # sums the same window of samples in the same order whatever the chunking
+        out, self._history = self._chunk(
+            self._filter.sos,
+            self._filter.state,
+            self._history,
+            x,
+            self._window,
+        )
         return out

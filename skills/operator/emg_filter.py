@@ -58,6 +58,15 @@ class SosStream:
         """Zero the state (the filter starts from silence)."""
         self._zi = np.zeros((self.n_channels, self.sos.shape[0], 2))
 
+    @property
+    def state(self) -> np.ndarray:
+        """The filter state, shape (n_channels, n_sections, 2): SciPy's ``zi`` per channel.
+
+        The live array, for a compiled chain that filters in place
+        (``skills.operator.emg_envelope_kernel``); :meth:`reset` replaces it.
+        """
+        return self._zi
+
     def process(self, x: np.ndarray) -> np.ndarray:
         """Filter the next block, channel-major: ``x`` shape (n_channels, n) -> same shape.
 

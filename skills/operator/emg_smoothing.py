@@ -5,7 +5,9 @@ microseconds in dispatch on a few hundred values. Each function here is the nump
 replaced, operation for operation, so its floats are numpy's bit for bit
 (``tests/skills/operator/test_emg_smoothing.py`` compares them over streams in uneven chunks):
 
-- :func:`rectified_means` (``skills.operator.emg_envelope``): full-wave rectification and the
+- :func:`rectified_means` (what ``skills.operator.emg_envelope`` called after the filter; now
+  the reference of ``skills.operator.emg_envelope_kernel``, which runs filter and means in one
+  call and sums with :func:`_pairwise_sum`): full-wave rectification and the
   moving mean over ``w`` samples (50 ms). Each window is summed as ``ndarray.sum`` sums a
   contiguous run (numpy's pairwise summation: eight interleaved partial sums in blocks of 128,
   halves beyond), then divided by ``w``.
