@@ -61,6 +61,7 @@ from skills.control.kinds import build_session
 from skills.control.kinds.dls import DlsBatchForm, DlsSession
 from skills.control.kinds.dls import load_compiled as load_dls_kernel
 from skills.control.kinds.hold import HoldParams, HoldSession
+from skills.control.kinds.hybrid import HybridSession
 from skills.control.kinds.hybrid import load_compiled as load_hybrid_kernel
 from skills.control.monitor import (
     ArmSensing,
@@ -134,6 +135,11 @@ class BatchPlan:
         deadman_s: the watchdog period [s] (inf without a watchdog or keep-alive yet).
         periods: the most periods the batch may run (a moving smoother is stepped ahead for
             them: no more than surely end before the watchdog could fire).
+        hybrids: the ``hybrid`` sessions (at most two, each on its fixed target) stepped by
+            the batch's torque kernel; with them, ``force_checks`` rows have two more columns:
+            whether the check reads the first / second session's grip force (1.0 or 0.0).
+        hybrid_args: their ``HybridSession.batch_args``.
+        hybrid_positions: their joints' positions in the JointIO's order, int64.
     """
 
     dls: _Session | None
@@ -148,6 +154,9 @@ class BatchPlan:
     keepalive_s: float
     deadman_s: float
     periods: int
+    hybrids: tuple[_Session, ...] = ()
+    hybrid_args: tuple[tuple[object, ...], ...] = ()
+    hybrid_positions: tuple[np.ndarray, ...] = ()
 
 
 def _positions_of(index: slice | np.ndarray) -> list[int]:
@@ -507,6 +516,8 @@ class ServoManager:
         form: DlsBatchForm | None = None
         hold_pos: list[int] = []
         hold_val: list[np.ndarray] = []
+        hybrids: list[_Session] = []
+        hybrid_args: list[tuple[object, ...]] = []
         for s in self._active:
             stepped = math.isfinite(s.stamp_s) and s.runner.mode is s.mode
             if s.state not in _BATCHED or not stepped:
@@ -523,9 +534,17 @@ class ServoManager:
                 if form is None:
                     return None
                 dls = s
+            elif type(runner) is HybridSession and len(hybrids) < 2:
+                args = runner.batch_args()
+                if args is None:
+                    return None
+                hybrids.append(s)
+                hybrid_args.append(args)
             else:
                 return None
-        checks: list[tuple[float, float, float]] = []
+        if hybrids and dls is not None:
+            return None
+        checks: list[tuple[float, ...]] = []
         bound_pos: list[int] = []
         lo: list[np.ndarray] = []
         hi: list[np.ndarray] = []
@@ -542,6 +561,13 @@ class ServoManager:
                 hi.append(bounds[1])
                 continue
             check = ev.batch_check()
+            if hybrids:
+                reads = [float(not mon.joints.isdisjoint(h.joints)) for h in hybrids]
+                if check is None or not any(reads):
+                    return None
+                reads += [0.0] * (2 - len(reads))
+                checks.append((float(check.kind), check.limit, float(check.armed), *reads))
+                continue
             if (
                 check is None
                 or dls is None
@@ -557,13 +583,16 @@ class ServoManager:
             np.array(_positions_of(dls.index) if dls is not None else [], dtype=np.int64),
             np.array(hold_pos, dtype=np.int64),
             np.concatenate(hold_val) if hold_val else np.zeros(0),
-            np.array(checks, dtype=float).reshape(len(checks), 3),
+            np.array(checks, dtype=float).reshape(len(checks), 5 if hybrids else 3),
             np.array(bound_pos, dtype=np.int64),
             np.concatenate(lo) if lo else np.zeros(0),
             np.concatenate(hi) if hi else np.zeros(0),
             float(self._keepalive_s) if watched else 0.0,  # type: ignore[arg-type]
             float(self.deadman_s) if watched else math.inf,  # type: ignore[arg-type]
             periods,
+            tuple(hybrids),
+            tuple(hybrid_args),
+            tuple(np.array(_positions_of(h.index), dtype=np.int64) for h in hybrids),
         )
 
     def commit_batch(
@@ -575,11 +604,14 @@ class ServoManager:
         dls_q: np.ndarray,
         dls_poses: np.ndarray,
         dls_status: list[float],
+        hybrid_steps: Sequence[tuple[np.ndarray, np.ndarray]] = (),
     ) -> None:
         """Take ``periods`` (>= 1) servo periods a batch ran from ``plan``: leave what as many
         :meth:`step` calls would have left, the last period's measurement ``m`` and commands
         ``values`` (every joint), and the DLS session's set point [rad], task frames' poses and
-        kernel status of that period."""
+        kernel status of that period; ``hybrid_steps``: per session of ``plan.hybrids`` the
+        last step's external wrench and point pose."""
+        hybrid = dict(zip([id(h) for h in plan.hybrids], hybrid_steps, strict=True))
         self._measurement = m
         inputs: dict[tuple[str, ...], ServoInput] = {}
         self._inputs = (m, inputs)
@@ -589,6 +621,9 @@ class ServoManager:
             inputs[s.joints] = inp
             if s is plan.dls:
                 s.runner.commit_batch(dls_q, dls_poses, dls_status, inp, periods)  # type: ignore[attr-defined]
+            elif id(s) in hybrid:
+                wrench, T = hybrid[id(s)]
+                s.runner.commit_batch(periods, m.stamp_s, wrench, T)  # type: ignore[attr-defined]
             else:
                 s.runner.commit_batch(inp)  # type: ignore[attr-defined]
             s.stamp_s = m.stamp_s

@@ -242,6 +242,27 @@ class ImpedanceDrive:
         )  # fmt: skip
         self._last_modes = self._modes_now
 
+    def batch_state(self, modes: np.ndarray) -> tuple[np.ndarray, ...] | None:
+        """``fused_period.impedance_drive``'s arrays for a batch of servo periods commanded
+        ``modes`` (``drivers.mujoco.servo_batch``, which steps them in place and calls
+        :meth:`commit_batch` after): (codes, the previous period's codes, target, gains, tau,
+        ctrl, actuators); None unless the latest :meth:`apply` took these ``modes``."""
+        if modes is not self._modes or not self.compiled:
+            return None
+        return (
+            self._modes_now, self._last_modes, self._target, self._gains, self._tau,
+            self._data.ctrl, self._act,
+        )  # fmt: skip
+
+    def commit_batch(self) -> None:
+        """After a batch of at least one period: every joint had its mode a period already."""
+        self._last_modes = self._modes_now
+
+    @property
+    def dt_s(self) -> float:
+        """The servo period [s]."""
+        return self._dt
+
     def apply_reference(
         self, modes: np.ndarray, values: np.ndarray, q: np.ndarray, dq: np.ndarray
     ) -> None:

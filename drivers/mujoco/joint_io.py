@@ -267,7 +267,7 @@ class MujocoJointIO:
         """Whether the next servo periods can run as one compiled batch
         (``drivers.mujoco.servo_batch``): active and commanding (with ``modes``, the ones the
         latest write took), no fault, noise- and dropout-free samples without latency, no
-        time-dependent faults to switch, and a compiled position drive."""
+        time-dependent faults to switch, and a compiled drive (the batch checks its type)."""
         return (
             self._plain
             and self._commanded
@@ -277,16 +277,20 @@ class MujocoJointIO:
             and self._history.maxlen == 1
             and not self.faults.timed
             and self.drive.compiled
-            and CommandMode.TORQUE not in self.drive.supported
         )
 
-    def commit_batch(self, t: float, buf: np.ndarray, periods: int) -> Measurement:
+    def commit_batch(
+        self, t: float, buf: np.ndarray, periods: int, tau_commanded: np.ndarray | None = None
+    ) -> Measurement:
         """Take the last period of a batch of ``periods`` servo periods: its sample ``buf``
         (a :func:`sample_plain` buffer) taken at ``t`` [s] becomes the latest measurement, as
-        :meth:`read` would have left it; returns it. The drive's torque of a position drive is
-        the actuator torque, the sample's own."""
+        :meth:`read` would have left it; returns it. ``tau_commanded`` [N m]: the drive's
+        torque at the sample (a torque drive's command before that period); None: the
+        actuator torque, the sample's own (a position drive)."""
         _, b, c = self._cuts
-        m = self._plain_measurement(t, buf, buf[b:c].copy())
+        if tau_commanded is None:
+            tau_commanded = buf[b:c].copy()
+        m = self._plain_measurement(t, buf, tau_commanded)
         self._history.append(m)
         self._latest_stamp = t
         self._commanded = True

@@ -20,6 +20,13 @@ the kernels' scratch the Python step rewrites); the batch commits the periods it
 (``ServoManager.commit_batch``, ``MujocoJointIO.commit_batch``), so the state afterwards is what
 as many Python periods would have left, bit for bit (the tests compare whole runs).
 
+A torque arm (an ``ImpedanceDrive``, system B) runs :func:`run_torque_periods` instead: per
+period the sample, each ``hybrid`` session's step (``hybrid_kernel.hybrid_period``, at most
+two sessions, each on its fixed target or a started plan whose targets are sampled ahead for
+the periods' times, ``HybridSession.batch_targets``), the monitors on the sessions' grip
+forces, the holds, ``impedance_drive`` and ``mj_step``; a stop restores the stopping period's
+session state (observer, task inertia, force PID, status, target), so Python redoes it.
+
 What decides a batch (``ServoManager.batch_plan``, ``MujocoJointIO.batch_ready``): every
 session a position hold or the one ``dls`` session with a fixed target, every monitor a
 compiled check or tripped already, the manager active, no fault, noise, dropout, latency or
@@ -32,7 +39,9 @@ mjData*)``, ``void mj_getState(const mjModel*, const mjData*, mjtNum*, int)``, m
 the model and data passed as their addresses (``MjModel._address``); the bindings' arrays
 (``data.qpos``, ``ctrl``, ``sensordata``...) are views of that mjData, so the kernels read and
 write the same memory. What a batch does not do: a MuJoCo *error* (``mju_error``, e.g. an arena
-overflow) inside a batch has no Python frame to raise into; the Python path raises it.
+overflow) inside a batch has no Python frame to raise into; the Python path raises it. Nor
+does a batch fail a session whose kernel raises (``dls_step``'s coinciding squeeze sensors,
+``hybrid_step``'s mass matrix not positive definite): the error leaves ``advance``.
 """
 
 from __future__ import annotations
@@ -40,6 +49,7 @@ from __future__ import annotations
 import hashlib
 import math
 from pathlib import Path
+from typing import Any
 
 import llvmlite.binding as llvm
 import mujoco
@@ -47,18 +57,24 @@ import numpy as np
 from numba import njit, types
 
 from drivers.mujoco import fused_period
-from drivers.mujoco.drives import PositionDrive
-from drivers.mujoco.fused_period import position_drive, sample_plain
+from drivers.mujoco.drives import ImpedanceDrive, PositionDrive
+from drivers.mujoco.fused_period import impedance_drive, position_drive, sample_plain
 from drivers.mujoco.joint_io import MujocoJointIO
 from drivers.servo_manager import ServoManager
 from skills.control.kinds.dls import kernel_module
+from skills.control.kinds.hybrid import kernel_modules
 from skills.control.monitor import BATCH_CRUSH, BATCH_SLIP
 
 dls_kernel = kernel_module()
 dls_step = dls_kernel.dls_step
+_step_session: Any = None
+hybrid_period: Any = None
+"""``skills.control.hybrid_kernel.hybrid_period``, imported with the torque kernel's build
+(:func:`torque_kernel`): worlds without torque arms do not load it."""
 
-DONE, WATCHDOG, NOT_FINITE_STATE, NOT_FINITE_COMMAND, MONITOR = 0, 1, 2, 3, 4
-"""Why :func:`run_periods` stopped (``DONE``: it ran every period asked for)."""
+DONE, WATCHDOG, NOT_FINITE_STATE, NOT_FINITE_COMMAND, MONITOR, STAMP = 0, 1, 2, 3, 4, 5
+"""Why :func:`run_periods` / :func:`run_torque_periods` stopped (``DONE``: it ran every period
+asked for; ``STAMP``: a period's time was not the one its plan's targets were sampled for)."""
 
 _STATE_TIME = int(mujoco.mjtState.mjSTATE_TIME)
 
@@ -186,6 +202,200 @@ def _build_kernel():  # type: ignore[no-untyped-def]
 run_periods = _build_kernel()
 
 
+@njit(cache=True, nogil=True)
+def _save(h, backup):  # type: ignore[no-untyped-def]
+    """Copy a hybrid session's state arrays (``HybridForceImpedance.batch_args``: observer,
+    task inertia, force state, status, target, target velocity) to ``backup``."""
+    backup[0][:] = h[5]
+    backup[1][:] = h[13]
+    backup[2][:] = h[14]
+    backup[3][:] = h[15]
+    backup[4][:] = h[16]
+    backup[5][:] = h[17]
+    backup[6][:] = h[18]
+    backup[7][:] = h[6]
+    backup[8][:] = h[7]
+
+
+@njit(cache=True, nogil=True)
+def _restore(h, backup):  # type: ignore[no-untyped-def]
+    """Copy :func:`_save`'s ``backup`` back into the session's state arrays."""
+    h[5][:] = backup[0]
+    h[13][:] = backup[1]
+    h[14][:] = backup[2]
+    h[15][:] = backup[3]
+    h[16][:] = backup[4]
+    h[17][:] = backup[5]
+    h[18][:] = backup[6]
+    h[6][:] = backup[7]
+    h[7][:] = backup[8]
+
+
+def _build_torque_kernel(depends: str, force_at: int):  # type: ignore[no-untyped-def]
+    global _step_session
+
+    @njit(cache=True, nogil=True)
+    def step_session(h, pos, buf, nj, tau_before, values, steps, dt_s):  # type: ignore[no-untyped-def]
+        """One ``hybrid`` session's step in a batch: its joints' q, dq (of the sample ``buf``)
+        and previous torque, :func:`hybrid_period`, its torques into ``values``. Returns
+        (whether the torques are not finite, the wrench, the point's pose)."""
+        if len(depends) == 0:  # never: keeps the callees' hash in the cache key
+            dt_s = 0.0
+        m = pos.shape[0]
+        q = np.empty(m)
+        dq = np.empty(m)
+        tp = np.empty(m)
+        for j in range(m):
+            q[j] = buf[pos[j]]
+            dq[j] = buf[nj + pos[j]]
+            tp[j] = tau_before[pos[j]]
+        u, w, T = hybrid_period(
+            h[0], h[1], h[2], h[3], q, dq, tp, dt_s, h[4], h[5], h[6], h[7], h[8], h[9], h[10],
+            h[11], h[12], steps % h[20] == 0, h[13], h[14], h[15], h[16], h[17], h[18],
+        )  # fmt: skip
+        uu = 0.0
+        for j in range(m):
+            uu += u[j] * u[j]
+        if not uu < math.inf:
+            return True, w, T
+        for j in range(m):
+            values[pos[j]] = u[j]
+        return False, w, T
+
+    _step_session = step_session  # a global of the kernel below (a closure would key its cache)
+
+    @njit(cache=True, nogil=True)
+    def run_torque_periods(  # type: ignore[no-untyped-def]
+        n, substeps, model, data, keepalive_s, deadman_s, sample, dt_s, stamps, n_hybrid, h0,
+        pos0, plan0, vel0, h1, pos1, plan1, vel1, hold_pos, hold_val, force_checks, bound_pos,
+        bound_lo, bound_hi, values, codes, last, target, gains, tau, ctrl, act,
+    ):  # fmt: skip
+        """Up to ``n`` servo periods of a torque (impedance) drive with ``n_hybrid`` (1 or 2)
+        ``hybrid`` sessions (``h0`` / ``h1``: ``HybridForceImpedance.batch_args``, on the
+        JointIO positions ``pos0`` / ``pos1``; ``plan0`` / ``vel0``: each period's target pose
+        and velocity, 0 rows: the target stays) and position holds, the periods at ``stamps``
+        [s] (0 rows: any; a period at another time stops the batch), as :func:`run_periods`
+        does for a position drive. ``force_checks`` rows: (kind, limit, armed, reads h0,
+        reads h1). A stop restores the stopping period's session state. Returns (periods
+        run, why it stopped, the last period's stamp [s], its sample buffer, its commanded
+        torque before the period (the sample's ``tau_commanded``), and per session the
+        last step's wrench and point pose)."""
+        if len(depends) == 0:  # never: keeps the callees' hash in the cache key
+            n = 0
+        qpos, qadr = sample[0], sample[3]
+        nj = qadr.shape[0]
+        clock = np.empty(1)
+        ran, why = 0, DONE
+        t_last = math.nan
+        buf_last = np.empty(0)
+        tau_cmd_last = tau.copy()
+        w0, T0, w1, T1 = np.zeros(6), np.eye(4), np.zeros(6), np.eye(4)
+        b0 = (h0[5].copy(), h0[13].copy(), h0[14].copy(), h0[15].copy(), h0[16].copy(),
+              h0[17].copy(), h0[18].copy(), h0[6].copy(), h0[7].copy())  # fmt: skip
+        b1 = (h1[5].copy(), h1[13].copy(), h1[14].copy(), h1[15].copy(), h1[16].copy(),
+              h1[17].copy(), h1[18].copy(), h1[6].copy(), h1[7].copy())  # fmt: skip
+        steps0, steps1 = h0[19], h1[19]
+        prev = last
+        while ran < n:
+            _mj_get_state(model, data, clock.ctypes.data, _STATE_TIME)  # type: ignore[call-overload]
+            t = clock[0]
+            if t - keepalive_s > deadman_s:
+                why = WATCHDOG
+                break
+            if stamps.shape[0] > 0 and t != stamps[ran]:
+                why = STAMP
+                break
+            ss = 0.0
+            for j in range(nj):
+                x = qpos[qadr[j]]
+                ss += x * x
+            if not ss < math.inf:
+                why = NOT_FINITE_STATE
+                break
+            buf = sample_plain(*sample)
+            tau_before = tau.copy()
+            _save(h0, b0)
+            if n_hybrid > 1:
+                _save(h1, b1)
+            if plan0.shape[0] > 0:
+                h0[6][:, :] = plan0[ran]
+                h0[7][:3] = vel0[ran]
+            bad, w0n, T0n = _step_session(h0, pos0, buf, nj, tau_before, values, steps0 + ran, dt_s)
+            w1n, T1n = w1, T1
+            if n_hybrid > 1 and not bad:
+                if plan1.shape[0] > 0:
+                    h1[6][:, :] = plan1[ran]
+                    h1[7][:3] = vel1[ran]
+                bad, w1n, T1n = _step_session(
+                    h1, pos1, buf, nj, tau_before, values, steps1 + ran, dt_s
+                )
+            tripped = False
+            if not bad:
+                f0 = h0[18][force_at]
+                f1 = h1[18][force_at] if n_hybrid > 1 else math.nan
+                for r in range(force_checks.shape[0]):
+                    kind, limit, armed = force_checks[r, 0], force_checks[r, 1], force_checks[r, 2]
+                    use0, use1 = force_checks[r, 3] != 0.0, force_checks[r, 4] != 0.0
+                    if (use0 and f0 != f0) or (use1 and f1 != f1):
+                        tripped = True
+                        break
+                    if kind == BATCH_SLIP:
+                        f = min(f0, f1) if use0 and use1 else (f0 if use0 else f1)
+                        tripped = (f >= limit) if armed == 0.0 else (f < limit)
+                    elif kind == BATCH_CRUSH:
+                        f = max(f0, f1) if use0 and use1 else (f0 if use0 else f1)
+                        tripped = f > limit
+                    if tripped:
+                        break
+                for r in range(bound_pos.shape[0]):
+                    x = buf[bound_pos[r]]
+                    if x < bound_lo[r] or x > bound_hi[r]:
+                        tripped = True
+            if bad or tripped:
+                _restore(h0, b0)
+                if n_hybrid > 1:
+                    _restore(h1, b1)
+                why = NOT_FINITE_COMMAND if bad else MONITOR
+                break
+            for j in range(hold_pos.shape[0]):
+                values[hold_pos[j]] = hold_val[j]
+            impedance_drive(
+                codes, prev, values, buf[:nj], buf[nj : 2 * nj], target, gains, dt_s, tau,
+                ctrl, act,
+            )  # fmt: skip
+            prev = codes
+            for _ in range(substeps):
+                _mj_step(model, data)
+            ran += 1
+            t_last, buf_last, tau_cmd_last = t, buf, tau_before
+            w0, T0 = w0n, T0n
+            if n_hybrid > 1:
+                w1, T1 = w1n, T1n
+        return ran, why, t_last, buf_last, tau_cmd_last, w0, T0, w1, T1
+
+    return run_torque_periods
+
+
+_torque: list[object] = []
+
+
+def torque_kernel():  # type: ignore[no-untyped-def]
+    """:func:`run_torque_periods`, built (and loaded from numba's cache) on the first call."""
+    if not _torque:
+        global hybrid_period
+        hybrid_kernel, _ = kernel_modules()
+        hybrid_period = hybrid_kernel.hybrid_period
+        depends = hashlib.sha256(
+            b"".join(
+                Path(m.__file__).read_bytes()  # type: ignore[arg-type]
+                for m in (fused_period, dls_kernel, hybrid_kernel)
+            )
+        ).hexdigest()
+        force_at = hybrid_kernel.STATUS_FIELDS.index("contact_force_n")
+        _torque.append(_build_torque_kernel(depends, force_at))
+    return _torque[0]
+
+
 class ServoBatch:
     """Batches of servo periods of one world (see the module docstring).
 
@@ -212,6 +422,7 @@ class ServoBatch:
         self._no_dls = _idle_dls_args()
         self._no_wrenches = np.zeros(0, dtype=np.int64)
         self._no_targets = np.zeros((0, 1, 4, 4))
+        self._no_stamps = np.zeros(0)
         self.periods = 0
         """Servo periods run in batches so far (for tests and benches)."""
         self._warm_up()
@@ -221,6 +432,9 @@ class ServoBatch:
         the argument types of every later call: not in the first batch inside a task (50 ms)."""
         io = self._io
         drive = io.drive
+        if type(drive) is ImpedanceDrive:
+            self._warm_up_torque(drive)
+            return
         if type(drive) is not PositionDrive:
             return
         state, head = drive.batch_state()
@@ -233,15 +447,45 @@ class ServoBatch:
             (io.command_codes, *state), head,
         )  # fmt: skip
 
+    def _warm_up_torque(self, drive: ImpedanceDrive) -> None:
+        """:meth:`_warm_up` of :func:`run_torque_periods` (0 periods, a synthetic 7-joint
+        chain for the sessions' arguments, of the types ``HybridForceImpedance.batch_args``
+        gives)."""
+        hybrid_kernel, dynamics_kernel = kernel_modules()
+        io, n = self._io, 7
+        kernel = torque_kernel()
+        inertia = (np.eye(6), np.eye(6), np.eye(n), np.zeros((6, n)))
+        h = (
+            *dynamics_kernel.chain_for_warm_up(n), False, 100.0, np.zeros(2 * n + 1), np.eye(4),
+            np.zeros(6), np.full(3, np.nan), np.zeros(n), np.ones(len(hybrid_kernel.GAINS)),
+            10.0, True, *inertia, np.zeros(len(hybrid_kernel.FORCE_STATE)),
+            np.zeros(len(hybrid_kernel.STATUS_FIELDS)), 0, 1,
+        )  # fmt: skip
+        codes = np.zeros(len(io.joint_names), dtype=int)
+        pos = np.zeros(0, dtype=np.int64)
+        none_f = np.zeros(0)
+        plan, vel = np.zeros((0, 4, 4)), np.zeros((0, 3))
+        kernel(
+            0, io.substeps, self._model._address, self._data._address, 0.0, math.inf,
+            io.kernel_args, drive.dt_s, none_f, 1, h, pos, plan, vel, h, pos, plan, vel, pos,
+            none_f, np.zeros((0, 5)), pos, none_f, none_f, io.command_values, codes, codes,
+            np.zeros(len(codes)), np.zeros((4, len(codes))), np.zeros(len(codes)),
+            self._data.ctrl, codes,
+        )  # fmt: skip
+
     def run(self, periods: int) -> int:
         """Run up to ``periods`` servo periods as one batch; returns how many ran (0: the next
         period must run in Python, because it is not eligible or it stopped the batch)."""
         io, manager = self._io, self._manager
         drive = io.drive
-        if periods <= 0 or type(drive) is not PositionDrive or not io.batch_ready(manager.modes):
+        if periods <= 0 or not io.batch_ready(manager.modes):
+            return 0
+        if type(drive) is ImpedanceDrive:
+            return self._run_torque(drive, periods)
+        if type(drive) is not PositionDrive:
             return 0
         plan = manager.batch_plan(self._sensors, periods)
-        if plan is None:
+        if plan is None or plan.hybrids:
             return 0
         state, head = drive.batch_state()
         kernel_drive = (io.command_codes, *state)
@@ -269,6 +513,66 @@ class ServoBatch:
             return 0
         m = io.commit_batch(t, buf, ran)
         manager.commit_batch(plan, ran, m, io.command_values, q, poses, status.tolist())
+        self.periods += ran
+        return int(ran)
+
+    def _stamps(self, n: int) -> list[float]:
+        """The times [s] of the next ``n`` servo periods: ``d->time`` as ``mj_step`` adds the
+        timestep once per substep (the kernel checks each; a mismatch stops the batch)."""
+        t = float(self._data.time)
+        h = float(self._model.opt.timestep)
+        substeps = self._io.substeps
+        out = []
+        for _ in range(n):
+            out.append(t)
+            for _ in range(substeps):
+                t += h
+        return out
+
+    def _run_torque(self, drive: ImpedanceDrive, periods: int) -> int:
+        """:meth:`run` on a torque (impedance) drive: ``hybrid`` sessions and holds."""
+        io, manager = self._io, self._manager
+        state = drive.batch_state(io.command_codes)
+        if state is None:
+            return 0
+        plan = manager.batch_plan(self._sensors, periods)
+        if plan is None or not plan.hybrids:
+            return 0
+        codes, last, target, gains, tau, ctrl, act = state
+        n = plan.periods
+        stamps = self._stamps(n)
+        targets = []
+        for s in plan.hybrids:
+            got = s.runner.batch_targets(stamps)  # type: ignore[attr-defined]
+            if got is None:
+                return 0
+            if got[0].shape[0]:
+                n = min(n, got[0].shape[0])
+            targets.append(got)
+        moving = any(poses.shape[0] for poses, _ in targets)
+        stamps_arr = np.array(stamps[:n]) if moving else self._no_stamps
+        h0, pos0 = plan.hybrid_args[0], plan.hybrid_positions[0]
+        two = len(plan.hybrids) > 1
+        h1 = plan.hybrid_args[1] if two else h0
+        pos1 = plan.hybrid_positions[1] if two else pos0
+        plan0, vel0 = targets[0]
+        plan1, vel1 = targets[1] if two else targets[0]
+        ran, _, t, buf, tau_cmd, w0, T0, w1, T1 = torque_kernel()(
+            n, io.substeps, self._model._address, self._data._address,
+            plan.keepalive_s, plan.deadman_s, io.kernel_args, drive.dt_s, stamps_arr,
+            len(plan.hybrids), h0, pos0, plan0, vel0, h1, pos1, plan1, vel1,
+            plan.hold_positions, plan.hold_values, plan.force_checks, plan.bound_positions,
+            plan.bound_lo, plan.bound_hi, io.command_values, codes, last, target, gains, tau,
+            ctrl, act,
+        )  # fmt: skip
+        if ran == 0:
+            return 0
+        drive.commit_batch()
+        m = io.commit_batch(t, buf, ran, tau_cmd)
+        steps = ((w0, T0), (w1, T1))[: len(plan.hybrids)]
+        manager.commit_batch(
+            plan, ran, m, io.command_values, self._no_dls[0], self._no_targets[:, 0], [], steps
+        )
         self.periods += ran
         return int(ran)
 

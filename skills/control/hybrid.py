@@ -408,6 +408,59 @@ class HybridForceImpedance:
         qf[self._idx] = q
         return qf
 
+    def batch_args(self) -> tuple[object, ...] | None:
+        """The arguments of :func:`skills.control.hybrid_kernel.hybrid_period` for the next
+        steps of a compiled batch (``drivers.mujoco.servo_batch``), but for q, dq, tau_prev,
+        dt and ``refresh_inertia`` (the kernel passes those per period); the state arrays are
+        this controller's own (the batch advances them in place). None where a step must run
+        :meth:`step`: pinocchio's terms, before the first step, or joints out of order.
+
+        Returns:
+            (dyn_floats, dyn_ints, dyn_work, with_gravity, observer gain [1/s], observer state,
+            target (4, 4), target velocity (6,), contact (3,), q_null, gains, f_d [N], force
+            loop on, inertia, inertia_sqrt, nullspace, jacobian_pinv_t, force state, status,
+            steps so far, inertia_update_steps).
+        """
+        dynamics = self._dynamics
+        if (
+            dynamics is None
+            or not self.compiled_dynamics
+            or self._target is None
+            or self._q_null is None
+            or not self._in_order
+        ):
+            return None
+        return (
+            *dynamics, self._gravity, self.observer.params.gain_per_s, self.observer.state,
+            self._target, self._target_velocity, self._contact, self._q_null, self._gains,
+            self._force_n, self._force_enabled, *self._inertia, self._force_state,
+            self._status_values, self._steps, self.params.inertia_update_steps,
+        )  # fmt: skip
+
+    def commit_batch(
+        self, steps: int, stamp_s: float, wrench: np.ndarray, T_point: np.ndarray
+    ) -> None:
+        """Take ``steps`` steps a compiled batch ran from :meth:`batch_args` (its state
+        arrays advanced in place): the step count, and the status of the last step at
+        ``stamp_s`` [s] with its external wrench and the point's pose (fresh arrays)."""
+        self._steps += steps
+        st = self.status
+        (
+            st.rho_imp,
+            st.rho_frc,
+            st.contact_force_n,
+            st.position_error_m,
+            st.contact_distance_m,
+            st.force_command_n,
+            st.orientation_error_rad,
+        ) = self._status_values.tolist()
+        st.stamp_s = stamp_s
+        st.wrench_ext = wrench
+        T_point.flags.writeable = False
+        st.point_pose = T_point
+        st.frame_positions_m = (T_point[:3, 3],)
+        st.tip_rotation = T_point[:3, :3]
+
     def step(self, inp: ServoInput) -> np.ndarray:
         """One servo period: joint torques [N m] in ``inp.joint_names`` order.
 

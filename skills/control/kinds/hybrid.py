@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 import weakref
 from collections.abc import Sequence
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -202,6 +203,45 @@ class HybridSession:
             if self._smoother.finished:
                 self._finished = True
         return self._ctl.step(inp)
+
+    def batch_args(self) -> tuple[object, ...] | None:
+        """The controller's compiled-batch arguments (``HybridForceImpedance.batch_args``)
+        while the target stays as it is or follows a started plan (:meth:`batch_targets`),
+        else None (a smoother, or a plan's first step: Python steps them)."""
+        if self._goal is not None or (self._plan is not None and self._plan_t0_s is None):
+            return None
+        return self._ctl.batch_args()
+
+    def batch_targets(self, stamps_s: Sequence[float]) -> tuple[np.ndarray, np.ndarray] | None:
+        """The targets :meth:`step` would set in periods at ``stamps_s`` [s]: poses (n, 4, 4)
+        and linear velocities (n, 3) [m/s] of the plan's samples, for as many leading periods
+        as end before the plan does (its last period runs in Python, which ends the plan);
+        0 rows without a plan (the target stays); None where none of them can batch."""
+        plan, t0 = self._plan, self._plan_t0_s
+        if plan is None:
+            return np.zeros((0, 4, 4)), np.zeros((0, 3))
+        if t0 is None:
+            return None
+        poses: list[np.ndarray] = []
+        velocities: list[np.ndarray] = []
+        for t in stamps_s:
+            elapsed = t - t0
+            if plan.finished(elapsed):
+                break
+            T, v = plan.at(elapsed)
+            if not all(map(math.isfinite, v[0].tolist())):
+                break  # set_target refuses it: the session fails in Python
+            poses.append(T[0])
+            velocities.append(v[0])
+        if not poses:
+            return None
+        return np.array(poses, dtype=float), np.array(velocities, dtype=float)
+
+    def commit_batch(
+        self, steps: int, stamp_s: float, wrench: np.ndarray, T_point: np.ndarray
+    ) -> None:
+        """Take ``steps`` steps a compiled batch ran (``HybridForceImpedance.commit_batch``)."""
+        self._ctl.commit_batch(steps, stamp_s, wrench, T_point)
 
     def _stop_motion(self) -> None:
         self._plan = None
@@ -376,6 +416,17 @@ def load_compiled() -> None:
     calls this at its start-up so that the first session opened inside a task does not pay it.
     """
     import skills.control.hybrid_kernel  # noqa: F401
+
+
+def kernel_modules() -> tuple[ModuleType, ModuleType]:
+    """The hybrid law's compiled modules (``skills.control.hybrid_kernel``: ``hybrid_period``,
+    its argument layouts; ``skills.control.dynamics_kernel``: ``chain_for_warm_up``), for a
+    driver that calls ``hybrid_period`` from its own compiled code (a batch of servo periods,
+    ``drivers.mujoco.servo_batch``)."""
+    import skills.control.dynamics_kernel as dynamics
+    import skills.control.hybrid_kernel as kernel
+
+    return kernel, dynamics
 
 
 @register_kind(KIND, HybridSessionParams)
