@@ -591,7 +591,8 @@ class TaskSpaceDls:
     def batch_form(self, dt_s: float, sensors: Sequence[str]) -> DlsBatchForm | None:
         """What a batch of servo periods needs to run :meth:`step` in another compiled call
         (``drivers.mujoco.servo_batch``), or None where it cannot (not compiled, no targets or
-        set point yet).
+        set point yet, targets that are not finite: the kernel's linear algebra raises on them,
+        which inside a batch would leave the world's advance instead of failing the session).
 
         Args:
             dt_s: servo period [s].
@@ -601,6 +602,8 @@ class TaskSpaceDls:
         cs = self._compiled
         if cs is None or self._targets is None or self._q_cmd is None:
             return None
+        if not np.isfinite(self.targets_stack()).all():
+            return None  # the kernel raises on them: the Python step fails the session
         names = cs.sensor_names
         have = names is not None and names[0] in sensors and names[1] in sensors
         k = len(self._frames)

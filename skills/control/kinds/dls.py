@@ -228,6 +228,8 @@ class DlsSession:
                     else np.array(poses, dtype=float)
                 )
             targets[p] = current
+        if not np.isfinite(targets).all():
+            return None  # the kernel raises on them: the Python steps (queued ones first) fail it
         return form._replace(targets=targets)
 
     def commit_batch(
