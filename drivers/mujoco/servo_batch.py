@@ -46,7 +46,6 @@ does a batch fail a session whose kernel raises (``dls_step``'s coinciding squee
 
 from __future__ import annotations
 
-import hashlib
 import math
 from pathlib import Path
 from typing import Any
@@ -56,6 +55,7 @@ import mujoco
 import numpy as np
 from numba import njit, types
 
+from ambidex.kernel_sources import sources_hash
 from drivers.mujoco import fused_period
 from drivers.mujoco.drives import ImpedanceDrive, PositionDrive
 from drivers.mujoco.fused_period import impedance_drive, position_drive, sample_plain
@@ -93,11 +93,9 @@ _mj_step = types.ExternalFunction("mj_step", types.void(types.intp, types.intp))
 _mj_get_state = types.ExternalFunction(
     "mj_getState", types.void(types.intp, types.intp, types.intp, types.intc)
 )
-_DEPENDS = hashlib.sha256(
-    b"".join(Path(m.__file__).read_bytes() for m in (fused_period, dls_kernel))  # type: ignore[arg-type]
-).hexdigest()
-"""The called kernels' sources: numba's cache keys a function on its own file only, so this
-enters the kernel as a closure constant (part of the cache key): a changed callee recompiles."""
+_DEPENDS = sources_hash(fused_period, dls_kernel)
+"""The called kernels' sources, a closure constant of the kernel (``ambidex.kernel_sources``): a
+changed callee recompiles."""
 
 
 def _build_kernel():  # type: ignore[no-untyped-def]
@@ -383,14 +381,10 @@ def torque_kernel():  # type: ignore[no-untyped-def]
     """:func:`run_torque_periods`, built (and loaded from numba's cache) on the first call."""
     if not _torque:
         global hybrid_period
-        hybrid_kernel, _ = kernel_modules()
+        hybrid_kernel, dynamics_kernel = kernel_modules()
         hybrid_period = hybrid_kernel.hybrid_period
-        depends = hashlib.sha256(
-            b"".join(
-                Path(m.__file__).read_bytes()  # type: ignore[arg-type]
-                for m in (fused_period, dls_kernel, hybrid_kernel)
-            )
-        ).hexdigest()
+        # every file whose code the torque kernel compiles in (hybrid_period's callees too)
+        depends = sources_hash(fused_period, dls_kernel, hybrid_kernel, dynamics_kernel)
         force_at = hybrid_kernel.STATUS_FIELDS.index("contact_force_n")
         _torque.append(_build_torque_kernel(depends, force_at))
     return _torque[0]

@@ -20,13 +20,12 @@ tens of milliseconds).
 
 from __future__ import annotations
 
-import hashlib
 import math
-from pathlib import Path
 
 import numpy as np
 from numba import njit
 
+from ambidex.kernel_sources import sources_hash
 from skills.control import dls_kernel, dynamics_kernel
 from skills.control.dynamics_kernel import chain_for_warm_up, servo_terms_packed
 
@@ -403,9 +402,7 @@ def hybrid_step(
     return tau, wrench
 
 
-_DEPENDS = hashlib.sha256(
-    b"".join(Path(m.__file__).read_bytes() for m in (dynamics_kernel, dls_kernel))  # type: ignore[arg-type]
-).hexdigest()
+_DEPENDS = sources_hash(dynamics_kernel, dls_kernel)
 """The sources :func:`hybrid_period` calls into: numba's cache keys a function on its own file
 only, so their hash enters it as a closure constant (part of the cache key): a changed callee
 recompiles instead of loading stale machine code."""

@@ -22,17 +22,16 @@ an edited callee recompiles instead of loading stale machine code (as
 
 from __future__ import annotations
 
-import hashlib
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numba import njit
 
+from ambidex.kernel_sources import sources_hash
 from skills.operator import emg_smoothing
 from skills.operator.emg_smoothing import _pairwise_sum, moving_means_at
 
-_DEPENDS = hashlib.sha256(Path(emg_smoothing.__file__).read_bytes()).hexdigest()
+_DEPENDS = sources_hash(emg_smoothing)
 """The source of the kernels called here (see the module docstring)."""
 
 
