@@ -98,6 +98,43 @@ _DEPENDS = sources_hash(fused_period, dls_kernel)
 changed callee recompiles."""
 
 
+@njit(cache=True, nogil=True)
+def _state_finite(qpos, qadr):  # type: ignore[no-untyped-def]
+    """Whether the driven joints' positions are finite (their sum of squares, in index order,
+    is below inf: the period's ``actuate`` would report the fault otherwise)."""
+    ss = 0.0
+    for j in range(qadr.shape[0]):
+        x = qpos[qadr[j]]
+        ss += x * x
+    return ss < math.inf
+
+
+@njit(cache=True, nogil=True)
+def _force_trips(kind, limit, armed, f):  # type: ignore[no-untyped-def]
+    """Whether a force monitor's evaluation on grip force ``f`` [N] would change more than its
+    stamp (``skills.control.monitor.BatchCheck``): a NaN force, a slip monitor arming
+    (``armed`` 0) or tripping, a crush over its limit."""
+    if f != f:
+        return True
+    if kind == BATCH_SLIP:
+        return (f >= limit) if armed == 0.0 else (f < limit)
+    if kind == BATCH_CRUSH:
+        return f > limit
+    return False
+
+
+@njit(cache=True, nogil=True)
+def _out_of_bounds(buf, bound_pos, bound_lo, bound_hi):  # type: ignore[no-untyped-def]
+    """Whether a joint-limit monitor's measured position (in the sample ``buf``) is outside
+    its bounds [rad]."""
+    out = False
+    for r in range(bound_pos.shape[0]):
+        x = buf[bound_pos[r]]
+        if x < bound_lo[r] or x > bound_hi[r]:
+            out = True
+    return out
+
+
 def _build_kernel():  # type: ignore[no-untyped-def]
     depends = _DEPENDS
 
@@ -134,11 +171,7 @@ def _build_kernel():  # type: ignore[no-untyped-def]
             if t - keepalive_s > deadman_s:
                 why = WATCHDOG
                 break
-            ss = 0.0
-            for j in range(qadr.shape[0]):
-                x = qpos[qadr[j]]
-                ss += x * x
-            if not ss < math.inf:
+            if not _state_finite(qpos, qadr):
                 why = NOT_FINITE_STATE
                 break
             buf = sample_plain(*sample)
@@ -163,19 +196,13 @@ def _build_kernel():  # type: ignore[no-untyped-def]
             f = status[2 * n_task] if force_checks.shape[0] else math.nan
             tripped = False
             for r in range(force_checks.shape[0]):
-                kind, limit, armed = force_checks[r, 0], force_checks[r, 1], force_checks[r, 2]
-                if f != f:
-                    tripped = True
-                elif kind == BATCH_SLIP:
-                    tripped = (f >= limit) if armed == 0.0 else (f < limit)
-                elif kind == BATCH_CRUSH:
-                    tripped = f > limit
+                tripped = _force_trips(
+                    force_checks[r, 0], force_checks[r, 1], force_checks[r, 2], f
+                )
                 if tripped:
                     break
-            for r in range(bound_pos.shape[0]):
-                x = buf[bound_pos[r]]
-                if x < bound_lo[r] or x > bound_hi[r]:
-                    tripped = True
+            if _out_of_bounds(buf, bound_pos, bound_lo, bound_hi):
+                tripped = True
             if tripped:
                 why = MONITOR
                 break
@@ -303,11 +330,7 @@ def _build_torque_kernel(depends: str, force_at: int):  # type: ignore[no-untype
             if stamps.shape[0] > 0 and t != stamps[ran]:
                 why = STAMP
                 break
-            ss = 0.0
-            for j in range(nj):
-                x = qpos[qadr[j]]
-                ss += x * x
-            if not ss < math.inf:
+            if not _state_finite(qpos, qadr):
                 why = NOT_FINITE_STATE
                 break
             buf = sample_plain(*sample)
@@ -337,18 +360,15 @@ def _build_torque_kernel(depends: str, force_at: int):  # type: ignore[no-untype
                     if (use0 and f0 != f0) or (use1 and f1 != f1):
                         tripped = True
                         break
-                    if kind == BATCH_SLIP:
-                        f = min(f0, f1) if use0 and use1 else (f0 if use0 else f1)
-                        tripped = (f >= limit) if armed == 0.0 else (f < limit)
-                    elif kind == BATCH_CRUSH:
-                        f = max(f0, f1) if use0 and use1 else (f0 if use0 else f1)
-                        tripped = f > limit
+                    # the pair's weaker grip for slip, the stronger for crush (as the monitors)
+                    f = f0 if use0 else f1
+                    if use0 and use1:
+                        f = min(f0, f1) if kind == BATCH_SLIP else max(f0, f1)
+                    tripped = _force_trips(kind, limit, armed, f)
                     if tripped:
                         break
-                for r in range(bound_pos.shape[0]):
-                    x = buf[bound_pos[r]]
-                    if x < bound_lo[r] or x > bound_hi[r]:
-                        tripped = True
+                if _out_of_bounds(buf, bound_pos, bound_lo, bound_hi):
+                    tripped = True
             if bad or tripped:
                 _restore(h0, b0)
                 if n_hybrid > 1:
