@@ -498,54 +498,19 @@ class HybridForceImpedance:
         refresh = self._steps % self.params.inertia_update_steps == 0
         self._steps += 1
         status = self._status_values
+        # the law's arguments after the rigid-body terms, the same for both kernels
+        law = (
+            inp.dt_s, self.observer.params.gain_per_s, self.observer.state, self._target,
+            self._target_velocity, self._contact, self._q_null, self._gains, self._force_n,
+            self._force_enabled, refresh, *self._inertia, self._force_state, status,
+        )  # fmt: skip
         try:
             if dynamics is not None:
                 tau, wrench, T = self._kernel.hybrid_period(
-                    *dynamics,
-                    self._gravity,
-                    q,
-                    dq,
-                    tau_prev,
-                    inp.dt_s,
-                    self.observer.params.gain_per_s,
-                    self.observer.state,
-                    self._target,
-                    self._target_velocity,
-                    self._contact,
-                    self._q_null,
-                    self._gains,
-                    self._force_n,
-                    self._force_enabled,
-                    refresh,
-                    *self._inertia,
-                    self._force_state,
-                    status,
+                    *dynamics, self._gravity, q, dq, tau_prev, *law
                 )
             else:
-                tau, wrench = self._kernel.hybrid_step(
-                    U,
-                    C,
-                    T,
-                    J,
-                    q,
-                    dq,
-                    tau_prev,
-                    g,
-                    inp.dt_s,
-                    self.observer.params.gain_per_s,
-                    self.observer.state,
-                    self._target,
-                    self._target_velocity,
-                    self._contact,
-                    self._q_null,
-                    self._gains,
-                    self._force_n,
-                    self._force_enabled,
-                    refresh,
-                    *self._inertia,
-                    self._force_state,
-                    status,
-                )
+                tau, wrench = self._kernel.hybrid_step(U, C, T, J, q, dq, tau_prev, g, *law)
         except ValueError as e:
             raise SkillError(str(e)) from e
         st = self.status
