@@ -10,8 +10,8 @@ recorded EMG in uneven chunks, state carried across chunks):
 
 - the filter is SciPy's ``_sosfilt`` loop (direct form II transposed per section, the sections
   in order): ``y = b0 x + z0``, ``z0 = (b1 x - a1 y) + z1``, ``z1 = b2 x - a2 y``;
-- the rectified samples are summed per window in numpy's pairwise order
-  (``emg_smoothing._pairwise_sum``) and divided by the window length.
+- the rectified samples are averaged per window by ``emg_smoothing.rectified_means`` itself
+  (the chain's second call: numpy's pairwise summation order).
 
 No ``fastmath`` (it would reorder the sums); ``cache=True`` keeps the machine code beside this
 file. Numba keys that cache on this file alone, so the hash of ``emg_smoothing``'s source (the
@@ -29,7 +29,7 @@ from numba import njit
 
 from ambidex.kernel_sources import sources_hash
 from skills.operator import emg_smoothing
-from skills.operator.emg_smoothing import _pairwise_sum, moving_means_at
+from skills.operator.emg_smoothing import moving_means_at, rectified_means
 
 _DEPENDS = sources_hash(emg_smoothing)
 """The source of the kernels called here (see the module docstring)."""
@@ -59,11 +59,8 @@ def _build() -> tuple[Any, Any]:  # the closure's only cell is the callees' hash
             w = 1
         m, c = samples.shape
         n_sections = sos.shape[0]
-        h = history.shape[1]
-        rectified = np.empty((c, h + m))
+        filtered = np.empty((c, m))
         for ch in range(c):
-            for i in range(h):
-                rectified[ch, i] = history[ch, i]
             for i in range(m):
                 x_cur = samples[i, ch]
                 for s in range(n_sections):
@@ -71,13 +68,8 @@ def _build() -> tuple[Any, Any]:  # the closure's only cell is the callees' hash
                     zi[ch, s, 0] = sos[s, 1] * x_cur - sos[s, 4] * x_new + zi[ch, s, 1]
                     zi[ch, s, 1] = sos[s, 2] * x_cur - sos[s, 5] * x_new
                     x_cur = x_new
-                rectified[ch, h + i] = abs(x_cur)
-        out = np.empty((m, c))
-        for ch in range(c):
-            row = rectified[ch]
-            for i in range(m):
-                out[i, ch] = _pairwise_sum(row, i, w) / w
-        return out, rectified[:, m:].copy()
+                filtered[ch, i] = x_cur
+        return rectified_means(history, filtered, w)  # the two-call chain's own second call
 
     @njit(cache=True)
     def envelope_levels_chunk(
