@@ -12,7 +12,7 @@ import re
 import sys
 import time
 import traceback
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -40,7 +40,17 @@ MAX_FLAG_TIME_S = 1e6
 """Longest ``--max-time``, ``--setup-timeout`` and latest ``--at`` [s] (about 11.6 days)."""
 
 
-def _parser() -> argparse.ArgumentParser:
+COMMANDS = (
+    "validate", "show", "run", "nodes", "scenes", "replay", "operator", "serve", "certs", "view",
+    "sweep",
+)  # fmt: skip
+"""The ``ambidex`` sub-commands."""
+
+
+def _parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The ``ambidex`` command-line parser; ``only``: with that sub-command's options alone (what
+    :func:`main` parses a command line with: the other commands' options import zenoh,
+    cryptography and the Foxglove server, ~0.1 s of CPU that a run does not need)."""
     parser = argparse.ArgumentParser(
         prog="ambidex", description="Behaviour-tree task executive (py_trees) for manipulation."
     )
@@ -57,9 +67,52 @@ def _parser() -> argparse.ArgumentParser:
             help="override a tree parameter (VALUE is YAML); repeatable",
         )
 
-    p = sub.add_parser("validate", help="check a tree file and report every problem")
-    tree_args(p)
+    def wanted(command: str) -> bool:
+        return only is None or only == command
 
+    if wanted("validate"):
+        p = sub.add_parser("validate", help="check a tree file and report every problem")
+        tree_args(p)
+    if wanted("show"):
+        _add_show(sub, tree_args)
+    if wanted("run"):
+        _add_run(sub, tree_args)
+    if wanted("nodes"):
+        p = sub.add_parser("nodes", help="list node types and their parameters")
+        p.add_argument("types", nargs="*", help="only these types")
+        p.add_argument("--format", choices=("text", "json", "markdown"), default="text")
+    if wanted("scenes"):
+        p = sub.add_parser(
+            "scenes", help="list scenes, or one scene's arms, frames, objects, options"
+        )
+        p.add_argument("names", nargs="*", metavar="NAME", help="describe these scenes")
+        p.add_argument("--format", choices=("text", "json"), default="text")
+    if wanted("replay"):
+        _add_replay(sub)
+    if wanted("operator"):
+        from executive import operator_cli
+
+        operator_cli.add_operator_parser(sub)
+    if wanted("serve"):
+        from executive import serve_cli
+
+        serve_cli.add_serve_parser(sub)
+    if wanted("certs"):
+        from executive import certs_cli
+
+        certs_cli.add_certs_parser(sub)
+    if wanted("view"):
+        from executive import view_cli
+
+        view_cli.add_view_parser(sub)
+    if wanted("sweep"):
+        from executive import sweep_cli
+
+        sweep_cli.add_sweep_parser(sub)
+    return parser
+
+
+def _add_show(sub: Any, tree_args: Callable[[argparse.ArgumentParser], None]) -> None:
     p = sub.add_parser("show", help="draw a tree (text, dot or svg)")
     tree_args(p)
     p.add_argument("--format", choices=("text", "dot", "svg"), default="text")
@@ -67,6 +120,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--run", type=Path, metavar="RUN_DIR", help="show statuses of a recorded run")
     p.add_argument("--at", type=float, metavar="T", help="with --run: statuses at time T [s]")
 
+
+def _add_run(sub: Any, tree_args: Callable[[argparse.ArgumentParser], None]) -> None:
     p = sub.add_parser("run", help="run a tree")
     tree_args(p)
     p.add_argument("--scene", help="scene to build the world from (default: the tree's scene:)")
@@ -143,14 +198,8 @@ def _parser() -> argparse.ArgumentParser:
 
     foxglove_cli.add_run_arguments(p)
 
-    p = sub.add_parser("nodes", help="list node types and their parameters")
-    p.add_argument("types", nargs="*", help="only these types")
-    p.add_argument("--format", choices=("text", "json", "markdown"), default="text")
 
-    p = sub.add_parser("scenes", help="list scenes, or one scene's arms, frames, objects, options")
-    p.add_argument("names", nargs="*", metavar="NAME", help="describe these scenes")
-    p.add_argument("--format", choices=("text", "json"), default="text")
-
+def _add_replay(sub: Any) -> None:
     p = sub.add_parser("replay", help="print a recorded run and draw it at a time")
     p.add_argument("run_dir", type=Path)
     p.add_argument("--at", type=float, metavar="T", help="draw the tree at time T [s]")
@@ -163,44 +212,16 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", type=Path)
     p.add_argument("--no-history", action="store_true", help="only draw the tree")
     p.add_argument("--plots", action="store_true", help="(re)draw RUN_DIR/plots/*.png")
-    from executive import operator_cli
-
-    operator_cli.add_operator_parser(sub)
-    from executive import serve_cli
-
-    serve_cli.add_serve_parser(sub)
-    from executive import certs_cli
-
-    certs_cli.add_certs_parser(sub)
-    from executive import view_cli
-
-    view_cli.add_view_parser(sub)
-    from executive import sweep_cli
-
-    sweep_cli.add_sweep_parser(sub)
-    return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``ambidex`` console script."""
-    from executive import certs_cli, operator_cli, serve_cli, sweep_cli, view_cli
-
-    args = _parser().parse_args(argv)
-    handlers = {
-        "validate": _validate,
-        "show": _show,
-        "run": _run,
-        "nodes": _nodes,
-        "scenes": _scenes,
-        "replay": _replay,
-        "operator": operator_cli.run_operator,
-        "serve": serve_cli.run_serve,
-        "certs": certs_cli.run_certs,
-        "view": view_cli.run_view,
-        "sweep": sweep_cli.run_sweep_command,
-    }
+    words = list(sys.argv[1:] if argv is None else argv)
+    command = words[0] if words and words[0] in COMMANDS else None  # else: every command's
+    # options, for the help and the error message
+    args = _parser(command).parse_args(words)
     try:
-        code = handlers[args.command](args)
+        code = _handler(args.command)(args)
     except TreeLoadError as e:
         for d in e.diagnostics:
             print(d, file=sys.stderr)
@@ -215,6 +236,35 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("ambidex: interrupted", file=sys.stderr)
         code = EXIT_FAILED
     return code
+
+
+def _handler(command: str) -> Callable[[argparse.Namespace], int]:
+    """The function that runs a sub-command (the other commands' modules are not imported)."""
+    if command == "operator":
+        from executive import operator_cli
+
+        return operator_cli.run_operator
+    if command == "serve":
+        from executive import serve_cli
+
+        return serve_cli.run_serve
+    if command == "certs":
+        from executive import certs_cli
+
+        return certs_cli.run_certs
+    if command == "view":
+        from executive import view_cli
+
+        return view_cli.run_view
+    if command == "sweep":
+        from executive import sweep_cli
+
+        return sweep_cli.run_sweep_command
+    local = {
+        "validate": _validate, "show": _show, "run": _run, "nodes": _nodes, "scenes": _scenes,
+        "replay": _replay,
+    }  # fmt: skip
+    return local[command]
 
 
 def _validate(args: argparse.Namespace) -> int:

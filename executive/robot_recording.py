@@ -198,24 +198,21 @@ class RobotRecording:
 
     def _text(self, sample: RobotSample) -> str:
         """The robot.jsonl line of a sample: ``dumps(self._line(sample))``, written by the
-        compiled encoder (``executive/rounded_json.py``, the same bytes) whenever it can."""
-        values = self._rounded(sample)
+        compiled encoder (``executive/rounded_json.py``: it rounds, the same bytes) whenever it
+        can."""
+        values = self._values(sample)
         t = sample.t_s
         if type(t) is float and math.isfinite(t):
-            q = sample.q
-            shape = (
-                tuple((arm, len(v)) for arm, v in q.items()),
-                len(sample.links),
-                self.sampler.objects,
-                None if sample.qpos is None else len(sample.qpos),
-            )
+            # the record's shape: the arms' lengths are the sampler's (fixed), the objects go
+            # when a remote world's truth does
+            shape = (values.shape[0], sample.objects.shape[0], sample.qpos is None)
             if shape != self._shape:
                 self._shape = shape
                 self._encoder = self._encoder_of(sample)
             body = self._encoder.encode(values)
             if body is not None:  # '{...}' of the record without "t"
                 return '{"t":' + repr(t) + "," + body[1:]
-        return dumps(self._line(sample, values))
+        return dumps(self._line(sample, np.round(values, DECIMALS)))
 
     def _encoder_of(self, sample: RobotSample) -> RoundedJson:
         """The compiled encoder of the records shaped like ``sample`` (keys, list lengths)."""
@@ -232,22 +229,25 @@ class RobotRecording:
         return RoundedJson(template)
 
     @staticmethod
-    def _rounded(sample: RobotSample) -> np.ndarray:
-        """Every number of a sample's record but ``t``, in record order, rounded in one
-        ``np.round`` (the same element-wise rounding as per array)."""
+    def _values(sample: RobotSample) -> np.ndarray:
+        """Every number of a sample's record but ``t``, in record order, unrounded."""
         parts = [*sample.q.values(), sample.links.ravel(), sample.objects.ravel()]
         if sample.qpos is not None:
             parts.append(sample.qpos)
-        return np.round(np.concatenate(parts), DECIMALS)
+        return np.concatenate(parts)
 
     def _line(self, sample: RobotSample, rounded: np.ndarray | None = None) -> dict[str, Any]:
-        """The robot.jsonl record of a sample (``rounded``: its ``_rounded`` values, if made).
+        """The robot.jsonl record of a sample (``rounded``: its ``_values`` rounded to
+        ``DECIMALS``, if made).
 
-        The lists are cut from one ``tolist`` of the rounded values.
+        The lists are cut from one ``tolist`` of the rounded values (one ``np.round``: the same
+        element-wise rounding as per array).
         """
         s = self.sampler
         q = sample.q
-        flat = (self._rounded(sample) if rounded is None else rounded).tolist()
+        if rounded is None:
+            rounded = np.round(self._values(sample), DECIMALS)
+        flat = rounded.tolist()
         at = 0
         q_lists: dict[str, list[float]] = {}
         for arm, values in q.items():

@@ -2,11 +2,19 @@
 
 A :class:`RobotSampler` reads a world only through its interfaces (``drivers.interfaces``): the
 measured joint positions of every arm (``arm.state().q``) and the finger positions of every
-gripper, the link poses from its own pinocchio model (the robot's ``robot.model``, with its own
-data buffer so the servo loop's model is never touched), the true object poses from
-``World.ground_truth`` (metrics and viewers only), and -- only for a MuJoCo world, duck-typed on
-its ``model``/``data`` -- the MuJoCo state vector ``qpos`` and the objects' geometry. It works the
-same for the in-process MuJoCo world and the zenoh remote world (no ground truth there).
+gripper, the link poses by forward kinematics of the robot's model (its own copy, so the servo
+loop's model is never touched), the true object poses from ``World.ground_truth`` (metrics and
+viewers only), and -- only for a MuJoCo world, duck-typed on its ``model``/``data`` -- the
+MuJoCo state vector ``qpos`` and the objects' geometry. It works the same for the in-process
+MuJoCo world and the zenoh remote world (no ground truth there).
+
+The link poses come from one compiled call (``skills.kinematics.link_poses``) on the model's
+chain (``RobotModel.kinematic_tree``); pinocchio's ``framesForwardKinematics`` and
+``SE3ToXYZQUAT`` per link (:meth:`RobotSampler.pinocchio_link_poses`) are the reference, equal to
+~1e-16 (``tests/skills/kinematics/test_link_poses.py``), and the path of a model with other
+joints. A MuJoCo world's object poses are read from the bodies' ``xmat``/``xpos`` (what its
+ground truth returns, checked when the sampler is made) and converted by the same compiled
+quaternion, which is pinocchio's bit for bit on the same matrix.
 
 Poses are ``[x, y, z, qw, qx, qy, qz]`` in the world frame, metres (the robot.jsonl format of
 ``/work/notes/s3/viewer_contract.md``). Links are named ``"<arm>/<link>"``: a link belongs to the
@@ -25,6 +33,11 @@ import pinocchio as pin
 
 from ambidex.errors import AmbidexError, DriverError
 from drivers.interfaces import GroundTruth, World
+from skills.kinematics.link_poses import (
+    frame_poses_wxyz_into,
+    pack_frames,
+    rotation_poses_wxyz_into,
+)
 from skills.kinematics.model import RobotModel
 
 BASE_GROUP = "base"
@@ -112,46 +125,109 @@ class RobotSampler:
             ]
         self._objects = np.empty((len(self.objects), 7))
         """The object poses of a world without ground truth: none."""
+        self._arm_slots = [_slot(cols) for cols in self._arm_cols]
+        """Each arm's columns of the configuration, as a slice when they are consecutive (a
+        slice assignment is cheaper than an indexed one)."""
+        fingers = self._gripper_qadr or []
+        self._finger_cols = np.concatenate([np.zeros(0, dtype=int), *self._gripper_cols])
+        self._finger_qadr = np.concatenate([np.zeros(0, dtype=int), *fingers])
+        """Every gripper's finger columns and their MuJoCo ``qpos`` addresses, concatenated."""
+        names = [pm.frames[f].name for f in self._link_fids]
+        unique = [self.model.frame_id(name) for name in names] == list(self._link_fids)
+        tree = self.model.kinematic_tree(names) if unique else None
+        self._packed = pack_frames(tree) if tree is not None else None
+        """The links' chain for the compiled kinematics; None: pinocchio's (a joint that is
+        not a 1-DoF revolute or prismatic one, or a link name two frames share)."""
+        self._object_bodies = self._mujoco_object_bodies()
+        """MuJoCo body index of each object, whose pose MuJoCo's ``xmat``/``xpos`` hold (the
+        MuJoCo ground truth's own source); None: the poses through ``GroundTruth``."""
+        # load the compiled functions now (on these very argument types), not in a run's first
+        # tick; reads nothing of the world (a read draws the measurement noise)
+        if self._packed is not None:
+            frame_poses_wxyz_into(self._q, *self._packed, np.empty((len(self._link_fids), 7)))
+        if self._object_bodies is not None and self._mj is not None:
+            data = self._mj[1]
+            rows = self._object_bodies
+            rotation_poses_wxyz_into(data.xmat, data.xpos, rows, np.empty((len(rows), 7)))
 
     def sample(self, t_s: float) -> RobotSample:
         """The state now: measured joints, forward kinematics, true object poses, qpos."""
         q_full = self._q
         q_arms: dict[str, np.ndarray] = {}
-        for name, arm, cols in zip(self.arms, self._arms, self._arm_cols, strict=True):
+        for name, arm, cols in zip(self.arms, self._arms, self._arm_slots, strict=True):
             q = arm.state().q
             q_arms[name] = q
             q_full[cols] = q
         if self._gripper_qadr is not None and self._mj is not None:
-            qpos_now = self._mj[1].qpos
-            for adr, cols in zip(self._gripper_qadr, self._gripper_cols, strict=True):
-                q_full[cols] = qpos_now[adr]
+            if self._finger_cols.size:  # every gripper's fingers in one indexing
+                q_full[self._finger_cols] = self._mj[1].qpos[self._finger_qadr]
         else:
             for gripper, cols in zip(self._grippers, self._gripper_cols, strict=True):
                 q_full[cols] = gripper.state().q
+        links = np.empty((len(self._link_fids), 7))
+        if self._packed is not None:
+            frame_poses_wxyz_into(q_full, *self._packed, links)
+        else:
+            self.pinocchio_link_poses(q_full, links)
+        objects = self._objects
+        truth = self._truth
+        if self._object_bodies is not None and self._mj is not None:
+            objects = np.empty((len(self.objects), 7))
+            data = self._mj[1]
+            rotation_poses_wxyz_into(data.xmat, data.xpos, self._object_bodies, objects)
+        elif truth is not None:
+            try:
+                objects = self._truth_poses(truth)
+            except AmbidexError:  # the truth went away (a remote world): no objects from now
+                self._truth, self.objects = None, ()
+                objects = self._objects = np.empty((0, 7))
+        qpos = self._mj[1].qpos.copy() if self._mj is not None else None
+        return RobotSample(t_s=t_s, q=q_arms, links=links, objects=objects, qpos=qpos)
+
+    def pinocchio_link_poses(self, q_full: np.ndarray, out: np.ndarray) -> None:
+        """The links' poses at the full configuration ``q_full`` by pinocchio (the reference of
+        the compiled kinematics, and its fallback) into ``out`` ((n_links, 7), wxyz)."""
         pm, data = self._pm, self._data
         pin.framesForwardKinematics(pm, data, q_full)
         # one copy of every frame placement (indexing data.oMf costs ~5 us a frame), the poses
         # stacked by one np.array and reordered by one indexing
         oMf, to_xyzquat = data.oMf.tolist(), pin.SE3ToXYZQUAT
-        links = np.array([to_xyzquat(oMf[fid]) for fid in self._link_fids]).reshape(-1, 7)
-        objects = self._objects
-        truth = self._truth
-        if truth is not None:
-            try:
-                objects = np.array(
-                    [to_xyzquat(pin.SE3(truth.object_pose(name))) for name in self.objects]
-                ).reshape(-1, 7)
-            except AmbidexError:  # the truth went away (a remote world): no objects from now
-                self._truth, self.objects = None, ()
-                objects = self._objects = np.empty((0, 7))
-        qpos = self._mj[1].qpos.copy() if self._mj is not None else None
-        return RobotSample(
-            t_s=t_s,
-            q=q_arms,
-            links=links[:, _XYZQUAT_TO_WXYZ],
-            objects=objects[:, _XYZQUAT_TO_WXYZ],
-            qpos=qpos,
-        )
+        xyzquat = np.array([to_xyzquat(oMf[fid]) for fid in self._link_fids]).reshape(-1, 7)
+        out[:] = xyzquat[:, _XYZQUAT_TO_WXYZ]
+
+    def _truth_poses(self, truth: GroundTruth) -> np.ndarray:
+        """The objects' poses from the ground truth's ``T_world_object`` (n_objects, 7), wxyz.
+
+        Raises:
+            AmbidexError: the ground truth cannot answer (e.g. a remote world lost it).
+        """
+        n = len(self.objects)
+        rotations, positions = np.empty((n, 9)), np.empty((n, 3))
+        for k, name in enumerate(self.objects):
+            T = np.asarray(truth.object_pose(name), dtype=float)
+            rotations[k] = T[:3, :3].ravel()
+            positions[k] = T[:3, 3]
+        out = np.empty((n, 7))
+        rotation_poses_wxyz_into(rotations, positions, np.arange(n, dtype=np.int64), out)
+        return out
+
+    def _mujoco_object_bodies(self) -> np.ndarray | None:
+        """The MuJoCo body of each object, when the world is MuJoCo and its ground truth gives
+        those bodies' ``xmat``/``xpos`` now (checked value for value); else None."""
+        if self._mj is None or self._truth is None:
+            return None
+        model, data = self._mj
+        try:
+            bodies = np.array([model.body(name).id for name in self.objects], dtype=np.int64)
+        except KeyError:  # an object that is not a body of that name
+            return None
+        for name, b in zip(self.objects, bodies, strict=True):
+            T = np.asarray(self._truth.object_pose(name), dtype=float)
+            if not (np.array_equal(T[:3, :3].ravel(), data.xmat[b]) and np.array_equal(
+                T[:3, 3], data.xpos[b]
+            )):  # fmt: skip
+                return None
+        return bodies
 
     def base_poses(self) -> dict[str, list[float]]:
         """Per arm, the world pose of its first joint's frame at the home configuration [m]."""
@@ -203,6 +279,13 @@ def _q_columns(model: pin.Model, joints: Sequence[str]) -> np.ndarray:
                 f"joint {name!r} is not in the robot model; its joints are {list(model.names)[1:]}"
             )
         cols[k] = model.joints[model.getJointId(name)].idx_q
+    return cols
+
+
+def _slot(cols: np.ndarray) -> slice | np.ndarray:
+    """``cols`` as the slice of the same entries when they are consecutive, else ``cols``."""
+    if cols.size and np.array_equal(cols, np.arange(cols[0], cols[0] + cols.size)):
+        return slice(int(cols[0]), int(cols[0]) + int(cols.size))
     return cols
 
 

@@ -15,6 +15,12 @@ decimal of at most as many digits differs from it by at least ``1e-5``). Python 
 ``<k>e-05`` for ``1 <= |n| <= 9`` (repr switches to an exponent below ``1e-4``). A value that is
 not finite or not below ``1e9`` in magnitude makes the call return -1: the caller writes that
 record with ``json.dumps`` instead.
+
+The writer takes the values unrounded and rounds them itself: numpy's ``np.round(x, 5)`` is
+``fl(rint(fl(x * 1e5)) / 1e5)``, so the text depends on ``n = rint(x * 1e5)`` alone (its sign
+too: ``-0.0`` when ``n`` is a negative zero), and ``n`` of an already rounded value is that
+value's own ``n`` (above): rounded or not, the bytes are those of ``json.dumps`` of
+``np.round(values, 5)``, without the rounded array.
 """
 
 from __future__ import annotations
@@ -42,9 +48,10 @@ _ZERO, _MINUS, _DOT, _E = ord("0"), ord("-"), ord("."), ord("e")
 def write_rounded(
     values: np.ndarray, seps: np.ndarray, offsets: np.ndarray, out: np.ndarray
 ) -> int:  # pragma: no cover - compiled; tests call it and compare with json.dumps
-    """Write ``seps[offsets[i]:offsets[i+1]]`` then ``values[i]`` as Python's repr, for each i,
-    then the last separator; returns the length written into ``out`` (uint8), or -1 when a value
-    is not finite or ``|value| >= MAX_ABS`` (nothing usable is written then).
+    """Write ``seps[offsets[i]:offsets[i+1]]`` then ``np.round(values[i], 5)`` as Python's repr,
+    for each i, then the last separator; returns the length written into ``out`` (uint8), or -1
+    when a value is not finite or ``|value| >= MAX_ABS`` (nothing usable is written then).
+    Values already rounded are written as they are (rounding them again changes nothing).
 
     ``out`` must hold ``len(seps) + 24 * len(values)`` bytes (a value takes at most 1 + 10 + 1 + 5).
     """
@@ -57,8 +64,9 @@ def write_rounded(
         x = values[i]
         if not (abs(x) < MAX_ABS):  # also NaN
             return -1
-        k = np.int64(abs(np.rint(x * 1e5)))
-        if x < 0.0 or (x == 0.0 and np.signbit(x)):
+        n = np.rint(x * 1e5)  # np.round(x, 5) is n / 1e5, with n's sign (also -0.0)
+        k = np.int64(abs(n))
+        if n < 0.0 or (n == 0.0 and np.signbit(n)):
             out[at] = _MINUS
             at += 1
         if 0 < k < 10:  # below 1e-4 repr writes "<k>e-05"
@@ -126,8 +134,9 @@ class RoundedJson:
         self._out = np.empty(len(self._seps) + 24 * self.count, dtype=np.uint8)
 
     def encode(self, values: np.ndarray) -> str | None:
-        """The record's JSON text with ``values`` (float64, rounded to ``DECIMALS``, in order),
-        or None when a value is outside what the compiled writer does exactly (see module).
+        """The record's JSON text with ``np.round(values, DECIMALS)`` (float64, in order; rounded
+        already or not), or None when a value is outside what the compiled writer does exactly
+        (see module).
 
         Raises:
             ValueError: not ``count`` values.

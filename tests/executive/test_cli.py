@@ -152,3 +152,25 @@ def test_sigint_halts_a_run_and_leaves_a_complete_recording(tmp_path: Path) -> N
     assert sorted(s for _, s, _ in lines[-1]["s"]) == ["INVALID"] * 3
     assert summary["ticks"]["ticks"] == lines[-1]["tick"] + 1
     assert "interrupted: root RUNNING" in out
+
+
+def test_a_command_line_builds_only_its_command_s_options_and_help_lists_every_command() -> None:
+    """``main`` parses with the invoked command's sub-parser alone: the other commands' options
+    import zenoh, cryptography and the certificates module (~0.05 s of CPU a run does not
+    need); ``ambidex --help`` still lists every command."""
+    code = (
+        "import sys\n"
+        "from executive import cli\n"
+        "args = cli._parser('nodes').parse_args(['nodes', '--format', 'json'])\n"
+        "assert args.command == 'nodes' and args.format == 'json', args\n"
+        "for m in ('executive.certs_cli', 'executive.serve_cli', 'executive.sweep_cli', 'zenoh'):\n"
+        "    assert m not in sys.modules, m\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=60
+    )
+    assert done.returncode == 0, done.stderr
+    helped = ambidex("--help")
+    assert helped.returncode == 0, helped.stderr
+    for command in ("validate", "run", "certs", "serve", "sweep", "view", "operator"):
+        assert command in helped.stdout

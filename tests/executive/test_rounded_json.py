@@ -52,3 +52,17 @@ def test_wrong_counts_and_templates_holding_numbers_are_refused() -> None:
         enc.encode(np.zeros(3))
     with pytest.raises(ValueError, match="holds only keys, lists and None"):
         RoundedJson({"q": [1.0]})
+
+
+def test_unrounded_values_are_written_as_json_dumps_writes_them_rounded() -> None:
+    """The writer rounds itself: the text of ``x`` is that of ``np.round(x, 5)``, also next to
+    the rounding boundaries, for the negative zeros rounding makes and below ``1e-4``."""
+    enc = RoundedJson(TEMPLATE)
+    rng = np.random.default_rng(11)
+    edges = np.array([-0.4e-5, -0.5e-5, 0.5e-5, 1.5e-5, -2.5e-5, 4.9999e-5, -1e-12, 0.123455])
+    for k in range(3000):
+        scale = 10.0 ** rng.integers(-7, 9)
+        values = rng.normal(size=enc.count) * scale
+        values[k % enc.count] = edges[k % len(edges)] + (k % 3 - 1) * 1e-21
+        rounded = np.round(values, 5)
+        assert enc.encode(values) == enc.encode(rounded) == _dumps(rounded.tolist()), values
