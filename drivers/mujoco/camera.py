@@ -2,7 +2,8 @@
 
 Images come from ``mujoco.Renderer`` (one per image size and thread, shared by the cameras of a
 world) with shadows off and no multisampling, which makes osmesa rendering about 20x faster
-(measured in the first session; docs/architecture.md).
+(measured in the first session; docs/architecture.md), and built-in cylinders with fewer stacks
+where that changes no outline (``shading_stacks``).
 
 A capture has two halves so that rendering (5-12 ms) can leave the tick: ``snapshot`` copies,
 on the caller's thread, what the image depends on (joint positions, mocap poses, geom colours
@@ -99,15 +100,49 @@ def _new_renderer(model: mujoco.MjModel, width_px: int, height_px: int) -> mujoc
     return r
 
 
+SHADING_STACKS = 4
+"""Stacks of MuJoCo's built-in cylinders in the renderers' model copy where no geom's outline
+depends on them (``shading_stacks``); MuJoCo's default is 16 [count]."""
+
+_STACKED_OUTLINES = (
+    int(mujoco.mjtGeom.mjGEOM_SPHERE),
+    int(mujoco.mjtGeom.mjGEOM_CAPSULE),
+    int(mujoco.mjtGeom.mjGEOM_ELLIPSOID),
+)
+"""Built-in geoms whose outline the stacks shape (a sphere's latitude rings)."""
+
+
+def shading_stacks(model: mujoco.MjModel) -> int:
+    """The stacks the renderers draw ``model``'s built-in geoms with: ``SHADING_STACKS`` when it
+    has no sphere, capsule or ellipsoid, else the model's own.
+
+    A cylinder's side is straight along its axis, so its stacks only subdivide flat quads
+    (where the fixed-function pipeline interpolates the per-vertex lighting); spheres'
+    stacks shape their outline. Every stack is triangles for the software rasteriser to set
+    up: system A's wrist cameras see the other arm's 17 cylinders (28 slices x 16 stacks
+    each), and 4 stacks draw a region of interest 12 % cheaper and a full frame 15 % (2026-12-18,
+    106 region and 120 full frames of A seed 1: every region pixel the same, 5 pixels a full
+    frame one grey level apart on the arms' shading; in the task a region look 10.5 -> 8.0-8.5
+    CPU-ms, and A's recordings of seeds 1-10 are byte-identical). In general the shading
+    moves by a grey level or two, and a single pixel on a cylinder's outline can flip (the
+    same edge rasterised from other end points).
+    """
+    if np.isin(model.geom_type, _STACKED_OUTLINES).any():
+        return int(model.vis.quality.numstacks)
+    return min(SHADING_STACKS, int(model.vis.quality.numstacks))
+
+
 class ThreadRenderers:
     """What one thread renders snapshots with: its own model copy, data and renderers.
 
     Args:
-        model: the world's model (copied: faults change its colours while workers render).
+        model: the world's model (copied: faults change its colours while workers render;
+            drawn with ``shading_stacks``).
     """
 
     def __init__(self, model: mujoco.MjModel) -> None:
         self.model = copy.copy(model)
+        self.model.vis.quality.numstacks = shading_stacks(model)
         self.data = mujoco.MjData(self.model)
         self._renderers: dict[tuple[int, int], mujoco.Renderer] = {}
 

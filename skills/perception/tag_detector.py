@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -154,6 +155,35 @@ def _intersect(p: np.ndarray, d: np.ndarray, q: np.ndarray, e: np.ndarray) -> np
     return p + t[0] * d
 
 
+@functools.lru_cache(maxsize=8)
+def _edge_fractions(samples: int) -> np.ndarray:
+    """Where along an edge its ``samples`` profiles sit, 0.2 to 0.8 of its length (read-only)."""
+    ts = np.linspace(0.2, 0.8, samples)
+    ts.setflags(write=False)
+    return ts
+
+
+def _edge_frames(
+    corners_px: np.ndarray, centre_px: np.ndarray, samples: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each edge's outward unit normal (4, 2) and its profile bases (4, samples, 2) [px]; edge
+    k runs from corner k to corner k + 1 of ``corners_px`` (4, 2), and its bases sit 0.2 to 0.8
+    of the way along it.
+
+    All four edges at once: a 2-vector's norm and dot product here are the same two products
+    and one sum that ``np.linalg.norm`` and ``@`` of one edge compute (numpy's 2-element dot
+    fuses no multiply-add), so the values are a per-edge loop's to the bit (tests).
+    """
+    edges = corners_px[[1, 2, 3, 0]] - corners_px
+    d = edges / np.sqrt((edges * edges).sum(axis=1))[:, None]
+    normals = np.stack([d[:, 1], -d[:, 0]], axis=1)
+    inward = (normals * (corners_px - centre_px)).sum(axis=1) < 0
+    normals[inward] = -normals[inward]
+    ts = _edge_fractions(samples)
+    bases = corners_px[:, None, :] + ts[None, :, None] * edges[:, None, :]
+    return normals, bases
+
+
 def refine_corners_on_edges(gray: np.ndarray, corners_px: np.ndarray, samples: int) -> np.ndarray:
     """Corners (4, 2) [px] re-estimated from sub-pixel crossings of the four outer edges.
 
@@ -175,17 +205,7 @@ def refine_corners_on_edges(gray: np.ndarray, corners_px: np.ndarray, samples: i
     if side < 12.0:
         return c
     offsets = np.linspace(-reach, reach, max(5, int(reach / 0.25) * 2 + 1))
-    ts = np.linspace(0.2, 0.8, samples)
-    normals = np.empty((4, 2))
-    bases = np.empty((4, samples, 2))
-    for k in range(4):
-        a, b = c[k], c[(k + 1) % 4]
-        d = (b - a) / np.linalg.norm(b - a)
-        n = np.array([d[1], -d[0]])
-        if n @ (a - centre) < 0:
-            n = -n
-        normals[k] = n
-        bases[k] = a[None, :] + ts[:, None] * (b - a)[None, :]
+    normals, bases = _edge_frames(c, centre, samples)
     # profile points (edge, sample, offset, uv): base + offset * normal, as per edge
     pts = bases[:, :, None, :] + offsets[None, None, :, None] * normals[:, None, None, :]
     prof = cv2.remap(
