@@ -42,10 +42,14 @@ The kill figures of the issue (SIGKILL / SIGSTOP detection) are measured by the 
 tests (``tests/zenoh/test_liveliness.py``).
 
 ``--serve-render thread|process`` (default: ``ambidex serve``'s, the thread in lock-step) sets
-where the served world of ``lockstep_rtf`` draws its cameras, to A/B the two.
+where the served world of ``lockstep_rtf`` draws its cameras, to A/B the two. ``--stamps`` stamps
+every step of the remote run in both processes (``bench/zenoh_stamps.py``) and adds
+``per_tick_us``: each part of a tick's critical path (the two hops, the world's decode, advance
+and reply, the executive's decode and tree tick, its overlapped work past the world's step) as
+p50 / mean / p90 [us], with the thread CPU of the world's handler and the executive's parts.
 
 Usage: ``python bench/zenoh_loop.py [--rtt-samples N] [--max-time S] [--seed N] [--only rtt|rtf]
-[--serve-render thread|process]``
+[--serve-render thread|process] [--stamps]``
 """
 
 from __future__ import annotations
@@ -69,6 +73,8 @@ import zenoh
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+import zenoh_stamps  # noqa: E402  (bench/, beside this file)
+
 from ambidex.session import Freeze, Resume, SessionState  # noqa: E402
 from drivers.zenoh import keys  # noqa: E402
 from drivers.zenoh.link import open_link  # noqa: E402
@@ -91,18 +97,23 @@ def free_port() -> int:
 
 
 class WorldProcess:
-    """``ambidex serve SCENE`` in a subprocess on a free port (context manager)."""
+    """``ambidex serve SCENE`` in a subprocess on a free port (context manager); with
+    ``stamps``, ``bench/zenoh_stamps.py serve``, which writes the world's step stamps there."""
 
-    def __init__(self, scene: str, seed: int, name: str, *extra: str) -> None:
+    def __init__(
+        self, scene: str, seed: int, name: str, *extra: str, stamps: Path | None = None
+    ) -> None:
         self.name = name
         self.endpoint = f"tcp/127.0.0.1:{free_port()}"
+        serve = ["-m", "executive.cli"] if stamps is None else [str(REPO / "bench/zenoh_stamps.py")]
         self._cmd = [
-            sys.executable, "-m", "executive.cli", "serve", scene, "--seed", str(seed),
+            sys.executable, *serve, "serve", scene, "--seed", str(seed),
             "--name", name, "--listen", self.endpoint, *extra,
         ]  # fmt: skip
+        self._env = {} if stamps is None else {zenoh_stamps.ENV: str(stamps)}
 
     def __enter__(self) -> WorldProcess:
-        env = {**os.environ, "MUJOCO_GL": "osmesa", "PYOPENGL_PLATFORM": "osmesa"}
+        env = {**os.environ, "MUJOCO_GL": "osmesa", "PYOPENGL_PLATFORM": "osmesa", **self._env}
         self.proc = subprocess.Popen(
             self._cmd, cwd=REPO, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT, text=True, env=env,
@@ -186,6 +197,7 @@ class EchoProcess(WorldProcess):
         self.name = "echo"
         self.endpoint = f"tcp/127.0.0.1:{free_port()}"
         self._cmd = [sys.executable, str(Path(__file__).resolve()), "--echo", self.endpoint]
+        self._env = {}
 
     def __exit__(self, *exc: object) -> None:
         if self.proc.stdin is not None and not self.proc.stdin.closed:
@@ -382,11 +394,20 @@ def _run(argv: list[str], out: Path) -> dict[str, object]:
     return summary
 
 
+_EXEC_STAMPS: dict[str, list[int]] | None = None
+"""The executive's step stamps (``zenoh_stamps.install_executive``, installed once)."""
+
+
 def lockstep_rtf(
-    seed: int, max_time: float | None, serve_options: list[str] | None = None
+    seed: int,
+    max_time: float | None,
+    serve_options: list[str] | None = None,
+    stamps: bool = False,
 ) -> dict[str, object]:
     """Wall time of system A's task in-process and over zenoh (lock-step), and CPU time (the
-    figure that means something on a loaded machine: in-process vs executive + world)."""
+    figure that means something on a loaded machine: in-process vs executive + world); with
+    ``stamps``, where the remote run's ticks went (``zenoh_stamps.breakdown``)."""
+    global _EXEC_STAMPS
     tree = str(REPO / "trees/system_a/box_task.yaml")
     events = str(REPO / "trees/system_a/operator_demo.yaml")
     base = ["run", tree, "--seed", str(seed), "--events", events]
@@ -395,7 +416,13 @@ def lockstep_rtf(
     with tempfile.TemporaryDirectory() as tmp:
         local = _run([*base, "--scene", "torso_dual_arm"], Path(tmp) / "local")
         extra = [a for o in serve_options or [] for a in ("--scene-option", o)]
-        with WorldProcess("torso_dual_arm", seed, "bench_a", *extra) as wp:
+        world_stamps = Path(tmp) / "world_stamps.json" if stamps else None
+        if stamps:
+            if _EXEC_STAMPS is None:
+                _EXEC_STAMPS = zenoh_stamps.install_executive()
+            for values in _EXEC_STAMPS.values():
+                values.clear()
+        with WorldProcess("torso_dual_arm", seed, "bench_a", *extra, stamps=world_stamps) as wp:
             world_cpu0 = wp.cpu_s()  # the scene build before the run
             remote = _run(
                 [*base, "--world", f"zenoh:{wp.name}", "--connect", wp.endpoint],
@@ -403,6 +430,9 @@ def lockstep_rtf(
             )
             world_cpu = wp.cpu_s() - world_cpu0
         world_line = wp.stopped_line  # "world NAME stopped after N requests (...)"
+        per_tick = None
+        if world_stamps is not None and _EXEC_STAMPS is not None:
+            per_tick = zenoh_stamps.breakdown(json.loads(world_stamps.read_text()), _EXEC_STAMPS)
         same = (Path(tmp) / "local/ticks.jsonl").read_bytes() == (
             Path(tmp) / "remote/ticks.jsonl"
         ).read_bytes()
@@ -437,6 +467,7 @@ def lockstep_rtf(
         "step_wait_ms_per_tick": None if waited is None else round(1e3 * waited / ticks, 3),
         "world": world_line.partition(" stopped after ")[2],
         "load_1min": round(os.getloadavg()[0], 2),
+        **({} if per_tick is None else {"per_tick_us": per_tick}),
     }
 
 
@@ -457,6 +488,11 @@ def main() -> None:
         help="lockstep_rtf: where the served world draws its cameras (default: ambidex serve's "
         "default, its render thread in lock-step)",
     )  # fmt: skip
+    parser.add_argument(
+        "--stamps", action="store_true",
+        help="lockstep_rtf: stamp every step in both processes and print where the remote "
+        "run's ticks went (bench/zenoh_stamps.py)",
+    )  # fmt: skip
     parser.add_argument("--echo", metavar="ENDPOINT", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.echo:
@@ -471,7 +507,7 @@ def main() -> None:
         if args.serve_render is not None:
             args.serve_option.append(f"render={args.serve_render}")
         for _ in range(args.rtf_runs):
-            line = lockstep_rtf(args.seed, args.max_time, args.serve_option)
+            line = lockstep_rtf(args.seed, args.max_time, args.serve_option, args.stamps)
             print(json.dumps({**line, "serve_options": args.serve_option}), flush=True)
 
 

@@ -434,14 +434,14 @@ class Runner:
             # a robot listener may ask the world (the Foxglove images snapshot the cameras),
             # which would finish the step first: then begin it after the robot's sample
             late = ahead_ok and robot is not None and bool(robot.listeners)
-            stepping = ahead_ok and not late and self._begin_advance(k, t, period)
+            stepping = ahead_ok and not late and self._begin_advance(ahead, k, t, period)
             changes = self.last_changes = self._changes()
             if self._watched:
                 self._sample_keys()
             if robot is not None:  # the robot's state at t, before the world advances
                 robot.tick(k, t)
             if late:
-                stepping = self._begin_advance(k, t, period)
+                stepping = self._begin_advance(ahead, k, t, period)
             samples = self.last_samples = drain()
             if recorder is not None:
                 written = self.last_blackboard = bb_drain(delivery)
@@ -494,20 +494,21 @@ class Runner:
         except DriverError:
             self._on_world_error(k, t)
 
-    def _begin_advance(self, k: int, t: float, period: float) -> bool:
-        """Keep-alive and begin the world's step (``SteppingAhead``) on tick ``k`` (at ``t``);
-        whether one is pending now (a world lost on the way is a loss, as in
-        ``_advance_world``)."""
+    def _begin_advance(self, ahead: SteppingAhead | None, k: int, t: float, period: float) -> bool:
+        """Keep-alive and begin the step of ``ahead`` (the run's world as ``SteppingAhead``,
+        checked once per run: the Protocol's ``isinstance`` costs ~11 us, on the critical path
+        of every remote tick) on tick ``k`` (at ``t``); whether one is pending now (a world
+        lost on the way is a loss, as in ``_advance_world``)."""
         world = self.world
-        if world is None or not isinstance(world, SteppingAhead):
+        if ahead is None or world is None:
             return False
         try:
             world.keepalive()
-            world.begin_advance(period)
+            ahead.begin_advance(period)
         except DriverError:
             self._on_world_error(k, t)
             return False
-        self._stepping = world
+        self._stepping = ahead
         return True
 
     def _finish_advance(self, k: int, t: float) -> None:

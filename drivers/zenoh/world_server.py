@@ -226,7 +226,8 @@ class WorldServer:
         # a step (a few ms of physics) is a put, served on its callback's thread when nothing
         # is queued (``_inline``: one thread wake per tick fewer); its reply a put on
         # ``step_ack`` (a query and its reply cost ~150 us of CPU more per round trip)
-        self._declared.append(s.declare_subscriber(keys.world_step(w), short(self._step)))
+        step = short(self._step, self._step_held)  # inline: in the callback's turn
+        self._declared.append(s.declare_subscriber(keys.world_step(w), step))
         self._declared.append(s.declare_queryable(keys.camera_any(w), post(self._camera)))
         self._declared.append(s.declare_subscriber(keys.world_keepalive(w), short(self._keepalive)))
         self._declared.append(
@@ -523,34 +524,39 @@ class WorldServer:
         return {"ok": True, **self._state()}
 
     def _step(self, sample: zenoh.Sample) -> None:
-        """A ``step`` put: apply its setpoints; step and put the reply now, or hold it
-        (``_may_step``). A step without a ``seq`` (undecodable) gets no reply: the executive
-        times out, as for a command."""
+        """A ``step`` put queued behind other requests: ``_step_held`` in its own turn."""
+        with self._turn(str(sample.key_expr)):
+            self._step_held(sample)
+
+    def _step_held(self, sample: zenoh.Sample) -> None:
+        """A ``step`` put, under the world's lock (served inline: the turn its callback took,
+        without a second one, ~5 us of the tick's critical path; queued: ``_step``'s): apply
+        its setpoints; step and put the reply now, or hold it (``_may_step``). A step without
+        a ``seq`` (undecodable) gets no reply: the executive times out, as for a command."""
         key = str(sample.key_expr)
-        with self._turn(key):
-            self.requests += 1
-            try:
-                req = decode_message(sample.payload.to_bytes(), key)
-                seq = int(req["seq"])
-                pub = self._step_routes.get(req["reply_to"])
-                if pub is None:  # the executive's first step
-                    reply_to = str(req["reply_to"])
-                    pub = self._ack_publisher(keys.step_ack(self.name, reply_to))
-                    self._step_routes[reply_to] = pub
-            except (AmbidexError, KeyError, TypeError, ValueError) as e:
-                self._refuse(key, e)
+        self.requests += 1
+        try:
+            req = decode_message(sample.payload.to_bytes(), key)
+            seq = int(req["seq"])
+            pub = self._step_routes.get(req["reply_to"])
+            if pub is None:  # the executive's first step
+                reply_to = str(req["reply_to"])
+                pub = self._ack_publisher(keys.step_ack(self.name, reply_to))
+                self._step_routes[reply_to] = pub
+        except (AmbidexError, KeyError, TypeError, ValueError) as e:
+            self._refuse(key, e)
+            return
+        try:
+            for wire_id, message in req.get("setpoints", ()):  # lock-step: the tick's
+                self._apply_setpoint(str(wire_id), message, key)
+            deadline = time.monotonic() + PROGRESS_WAIT_S
+            if not self._may_step(req, deadline):
+                self._held_steps.append((req, deadline, pub))
                 return
-            try:
-                for wire_id, message in req.get("setpoints", ()):  # lock-step: the tick's
-                    self._apply_setpoint(str(wire_id), message, key)
-                deadline = time.monotonic() + PROGRESS_WAIT_S
-                if not self._may_step(req, deadline):
-                    self._held_steps.append((req, deadline, pub))
-                    return
-            except (AmbidexError, KeyError, TypeError, ValueError) as e:
-                pub.put(encode_plain_message({**self._refuse(key, e), "ack": seq}))
-                return
-            self._answer_step(req, pub)
+        except (AmbidexError, KeyError, TypeError, ValueError) as e:
+            pub.put(encode_plain_message({**self._refuse(key, e), "ack": seq}))
+            return
+        self._answer_step(req, pub)
 
     def _answer_step(self, req: Mapping[str, Any], pub: Any) -> None:
         """Step and put the reply on ``pub`` (under the lock; a failure, an unstable
