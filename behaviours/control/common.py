@@ -25,6 +25,7 @@ from ambidex.errors import BehaviourError
 from ambidex.session import ControllerHandle, ControllerSpec, Freeze, ServoStatus
 from behaviours.context import LeafContext
 from behaviours.control.context_leaf import ContextLeaf, session_problem
+from behaviours.key_reader import MISSING, KeyReader
 from drivers.interfaces import Arm, World
 from skills.control.dls import DlsParams
 from skills.control.kinds.dls import DlsSessionParams
@@ -34,6 +35,9 @@ from skills.control.squeeze import SqueezeParams
 from skills.control.tracking import SmoothingLimits
 
 DLS_KIND = "dls"
+
+_ARRIVAL = "{}: {:.1f} mm, {:.2f} deg"
+"""Feedback of :meth:`ArmLeaf.arrival`: the phrase, then the pose error (mm, deg)."""
 
 
 class DlsLeafParams(BaseModel):
@@ -76,13 +80,63 @@ def pose_from_value(value: Any, who: str, key: str) -> np.ndarray:
     if value is None:
         raise BehaviourError(f"{who}: blackboard key '{key}' holds no pose", node=who, key=key)
     T = np.array(value, dtype=float)
-    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+    if T.shape != (4, 4) or not np.isfinite(T).all():
         raise BehaviourError(
             f"{who}: blackboard key '{key}' is not a finite 4x4 pose (shape {T.shape})",
             node=who,
             key=key,
         )
     return T
+
+
+class PoseKey:
+    """A blackboard key holding a pose, read every tick, checked once per value written.
+
+    :meth:`read` gives the pose of the key's value as :func:`pose_from_value` does, as a
+    read-only array. A read-only array on the key (what the writers of poses write: the
+    localiser, the operator leaf, ``offset_pose``) is checked and copied once: while the key
+    holds the same object, each read returns the same pose. Any other value (a writable array
+    or list, a record) is read and checked again on every read, since it may have changed in
+    place.
+
+    Args:
+        client: the leaf's blackboard client (``key`` registered with it).
+        key: the key.
+        who: the leaf's name, for errors.
+    """
+
+    def __init__(self, client: py_trees.blackboard.Client, key: str, who: str) -> None:
+        self.key = key
+        self._reader = KeyReader(client, key)
+        self._who = who
+        self._value: Any = MISSING
+        self._pose: np.ndarray | None = None
+
+    def read(self) -> np.ndarray | None:
+        """The pose (4x4, read-only), or None when the key is not set.
+
+        Raises:
+            BehaviourError: the value holds no finite 4x4 pose.
+        """
+        value = self._reader.value()
+        if value is MISSING:
+            return None
+        if value is self._value:
+            return self._pose
+        T = pose_from_value(value, self._who, self.key)
+        T.setflags(write=False)
+        if isinstance(value, np.ndarray) and not value.flags.writeable:
+            self._value, self._pose = value, T
+        return T
+
+
+def distance_m(p: np.ndarray, q: np.ndarray) -> float:
+    """``|p - q|`` of two points (3,) [m], on floats: ``float(np.linalg.norm(p - q))`` to the
+    bit (numpy adds a 3-vector's squares left to right too), without three array operations."""
+    p0, p1, p2 = p.tolist()
+    q0, q1, q2 = q.tolist()
+    d0, d1, d2 = p0 - q0, p1 - q1, p2 - q2
+    return math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
 
 
 def frames_by_role(arm: Arm, role: str, who: str) -> tuple[str, ...]:
@@ -141,14 +195,14 @@ class ArmLeaf(ContextLeaf):
     ) -> Status:
         """SUCCESS when ``arrived``, FAILURE once ``timeout_s`` has run out, else RUNNING; the
         feedback is the phrase for the outcome followed by the pose error (mm, deg)."""
-        text = f"{error.position_m * 1000:.1f} mm, {math.degrees(error.angle_rad):.2f} deg"
+        mm, deg = error.position_m * 1000, math.degrees(error.angle_rad)
         if arrived:
-            self.feedback_message = f"{at}: {text}"
+            self.feedback_later(_ARRIVAL, at, mm, deg)
             return Status.SUCCESS
         if self.elapsed_s() > timeout_s:
-            self.feedback_message = f"{timeout}: {text}"
+            self.feedback_later(_ARRIVAL, timeout, mm, deg)
             return Status.FAILURE
-        self.feedback_message = f"{moving}: {text}"
+        self.feedback_later(_ARRIVAL, moving, mm, deg)
         return Status.RUNNING
 
 

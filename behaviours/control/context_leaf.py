@@ -32,7 +32,12 @@ from ambidex.session import (
     SessionState,
 )
 from behaviours.context import LeafContext, context_from_kwargs
+from behaviours.feedback import DeferredFeedback
 from drivers.interfaces import Arm
+
+_WORKING = (SessionState.OPEN, SessionState.RUNNING, SessionState.FROZEN)
+"""Session states that are no problem by themselves (the arm's lifecycle still may be)."""
+_STOPPED_ARM = (Lifecycle.FAULT, Lifecycle.ESTOP)
 
 
 def is_reset(leaf: py_trees.behaviour.Behaviour, new_status: Status) -> bool:
@@ -50,8 +55,11 @@ def session_problem(status: ServoStatus) -> str | None:
     """Why a session's latest snapshot means its leaf must fail, or None while it works.
 
     A ``failed`` session names its controller and what it did; ``replaced`` and ``closed`` name
-    the session; an arm in ``fault`` or ``estop`` names its lifecycle state.
+    the session; an arm in ``fault`` or ``estop`` names its lifecycle state. (A working
+    session is answered before any message is built: leaves ask on every tick.)
     """
+    if status.state in _WORKING and status.lifecycle not in _STOPPED_ARM:
+        return None
     what = f"{status.kind} session {status.session} on arm '{status.arm}'"
     if status.state is SessionState.FAILED:
         return f"controller '{status.kind}' on arm '{status.arm}' failed: {status.error}"
@@ -59,14 +67,17 @@ def session_problem(status: ServoStatus) -> str | None:
         return f"{what} was replaced by another session on its joints"
     if status.state is SessionState.CLOSED:
         return f"{what} was closed"
-    if status.lifecycle in (Lifecycle.FAULT, Lifecycle.ESTOP):
+    if status.lifecycle in _STOPPED_ARM:
         reason = f": {status.error}" if status.error else ""
         return f"arm '{status.arm}' is in {status.lifecycle.value}{reason}"
     return None
 
 
-class ContextLeaf(py_trees.behaviour.Behaviour):
-    """Stores the parameters; ``setup`` takes the context; ``take_drivers`` the handles."""
+class ContextLeaf(DeferredFeedback, py_trees.behaviour.Behaviour):
+    """Stores the parameters; ``setup`` takes the context; ``take_drivers`` the handles.
+
+    ``feedback_later`` (:class:`~behaviours.feedback.DeferredFeedback`) sets a feedback message
+    that is formatted only when read."""
 
     def __init__(self, name: str, params: Any) -> None:
         super().__init__(name)

@@ -58,7 +58,7 @@ class HoldSqueeze(DlsLeaf):
             return Status.FAILURE  # the session stopped: the feedback names why
         f = math.nan if st.squeeze_force_n is None else st.squeeze_force_n
         self.ctx.metrics.signal(f"{self.name}.force_n", None if math.isnan(f) else f)
-        self.feedback_message = f"holding at {f:.2f} N (desired {self.params.hold_force_n:.1f} N)"
+        self.feedback_later("holding at {:.2f} N (desired {:.1f} N)", f, self.params.hold_force_n)
         return Status.RUNNING
 
     def halt(self, new_status: Status) -> None:

@@ -112,6 +112,7 @@ class HybridMoveObject(ArmsLeaf):
         self._touchdown_s: float | None = None
         self._landed_s: float | None = None
         self._touch_z_m: dict[str, float] = {}
+        self._end_z_m: dict[str, float] = {}
 
     def initialise(self) -> None:
         """Take the sessions over; plan each target's motion from where it is now."""
@@ -128,6 +129,7 @@ class HybridMoveObject(ArmsLeaf):
         self._touchdown_s = None
         self._landed_s = None
         self._touch_z_m = {}
+        self._end_z_m = {}
         self.start_clock()
         handles = self.sessions_in()
         if handles is None:
@@ -143,11 +145,12 @@ class HybridMoveObject(ArmsLeaf):
             T0 = np.array(s.setpoints[0])
             T1 = T0.copy()
             T1[:3, 3] += p.displacement_m
-            self._plans[arm] = MinimumJerkPlan(T0, T1, p.duration_s)
+            self._plans[arm] = plan = MinimumJerkPlan(T0, T1, p.duration_s)
+            self._end_z_m[arm] = float(plan.pose_at(p.duration_s)[2, 3])
             self._forces[arm] = []
             self._f_d[arm] = float(s.detail.get("force_n", 0.0))
             self._start_m[arm] = np.array(s.frame_poses[0][:3, 3])
-        self._sag0_m = float(np.mean([_sag_m(s) for s in statuses.values()]))
+        self._sag0_m = _mean([_sag_m(s) for s in statuses.values()])
         start = {a: x.copy() for a, x in self._start_m.items()}
         for x in start.values():
             x.setflags(write=False)
@@ -185,7 +188,7 @@ class HybridMoveObject(ArmsLeaf):
             forces = [round(f[-1], 2) for f in self._forces.values() if f]
             self.feedback_message = f"moved by {list(p.displacement_m)} m, forces {forces} N"
             return Status.SUCCESS
-        self.feedback_message = f"moving ({min(t / p.duration_s, 1.0) * 100:.0f} %)"
+        self.feedback_later("moving ({:.0f} %)", min(t / p.duration_s, 1.0) * 100)
         return Status.RUNNING
 
     def _target(self, arm: str, plan: MinimumJerkPlan, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -198,9 +201,10 @@ class HybridMoveObject(ArmsLeaf):
             return T, plan.velocity_at(t)
         v = np.zeros(3)
         z = self._touch_z_m[arm] - self.params.landing_speed_m_s * (t - self._touchdown_s)
-        if z > self._end_z(plan):
+        end_z = self._end_z_m[arm]
+        if z > end_z:
             v[2] = -self.params.landing_speed_m_s
-        T[2, 3] = max(z, self._end_z(plan))
+        T[2, 3] = max(z, end_z)
         return T, v
 
     def _land(self, statuses: dict[str, Any], t: float) -> None:
@@ -211,9 +215,7 @@ class HybridMoveObject(ArmsLeaf):
             return
         if self._touchdown_s is not None:
             drop = p.landing_speed_m_s * (t - self._touchdown_s)
-            if all(
-                self._touch_z_m[a] - drop <= self._end_z(plan) for a, plan in self._plans.items()
-            ):
+            if all(self._touch_z_m[a] - drop <= self._end_z_m[a] for a in self._plans):
                 self._landed_s = t
                 self._hold = {
                     arm: _held_on_tip(self._target(arm, plan, t)[0], statuses[arm])
@@ -223,17 +225,13 @@ class HybridMoveObject(ArmsLeaf):
         fresh = [s for s in statuses.values() if s.stepped and s.setpoints and s.frame_poses]
         if len(fresh) != len(self._plans):
             return
-        sag = float(np.mean([_sag_m(s) for s in fresh]))
+        sag = _mean([_sag_m(s) for s in fresh])
         self.ctx.metrics.signal(f"{self.name}.sag_m", sag)
         if sag - self._sag0_m >= p.touchdown_fraction * -self._sag0_m:
             self._touchdown_s = t
             self._touch_z_m = {
                 arm: float(plan.pose_at(t)[2, 3]) for arm, plan in self._plans.items()
             }
-
-    def _end_z(self, plan: MinimumJerkPlan) -> float:
-        """The profile's end height [m]."""
-        return float(plan.pose_at(self.params.duration_s)[2, 3])
 
     def _watch(self, statuses: dict[str, Any]) -> None:
         """Keep each arm's force and the tips' rise from this tick's snapshots."""
@@ -246,7 +244,7 @@ class HybridMoveObject(ArmsLeaf):
             self._last_m[arm] = x
             rises.append(float(x[2] - self._reference_m[arm][2]))
         if rises:
-            self._max_rise_m = max(self._max_rise_m, float(np.mean(rises)))
+            self._max_rise_m = max(self._max_rise_m, _mean(rises))
 
     def halt(self, new_status: Status) -> None:
         """Report the metrics (the squeeze keeps running: the sessions stay with the key)."""
@@ -270,6 +268,17 @@ class HybridMoveObject(ArmsLeaf):
             )
         self._forces = {}
         self._last_m = {}
+
+
+def _mean(values: list[float]) -> float:
+    """``float(np.mean(values))``, on floats for the few values of a tick (one per arm): numpy
+    adds fewer than 8 values left to right from 0.0 (more: in 8 interleaved partial sums)."""
+    if not values or len(values) >= 8:
+        return float(np.mean(values))
+    total = 0.0
+    for v in values:
+        total += v
+    return total / len(values)
 
 
 def _sag_m(status: Any) -> float:

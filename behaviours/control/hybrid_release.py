@@ -21,6 +21,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from ambidex.session import Freeze, ServoStatus, SessionState, SetForce, SetTargets
 from behaviours.control.arms_leaf import ArmsLeaf
+from behaviours.control.common import distance_m
 from behaviours.registry import bb_read, register_leaf
 from skills.planning.human_like import MinimumJerkPlan
 
@@ -57,6 +58,8 @@ class HybridRelease(ArmsLeaf):
         super().__init__(name, params, session_in=params.session_in)
         self._force_n: dict[str, float] = {}
         self._plans: dict[str, MinimumJerkPlan] = {}
+        self._goals_m: dict[str, np.ndarray] = {}
+        """Each retreat plan's end point (3,) [m]."""
         self._retreat_start_s = 0.0
         self._held = False
 
@@ -66,6 +69,7 @@ class HybridRelease(ArmsLeaf):
         self._handles = {}
         self._force_n = {}
         self._plans = {}
+        self._goals_m = {}
         self._retreat_start_s = 0.0
         self._held = False
         self.start_clock()
@@ -132,12 +136,12 @@ class HybridRelease(ArmsLeaf):
                     self.feedback_message = self._problem or ""
                     return Status.FAILURE
                 self._plans[arm] = plan
+                self._goals_m[arm] = plan.pose_at(plan.duration_s)[:3, 3]
             tr = t - self._retreat_start_s
             if not self.command(arm, SetTargets((plan.pose_at(tr),), (plan.velocity_at(tr),))):
                 self.feedback_message = self._problem or ""
                 return Status.FAILURE
-            goal = plan.pose_at(plan.duration_s)
-            errors.append(float(np.linalg.norm(s.frame_poses[0][:3, 3] - goal[:3, 3])))
+            errors.append(distance_m(s.frame_poses[0][:3, 3], self._goals_m[arm]))
         worst = max(errors, default=0.0)
         retreat_done = not self._plans or t - self._retreat_start_s >= p.duration_s
         if retreat_done and worst <= p.tolerance_m:
@@ -146,7 +150,7 @@ class HybridRelease(ArmsLeaf):
         if t > p.timeout_s:
             self.feedback_message = f"timeout: a tip is {worst * 1000:.1f} mm from its retreat"
             return Status.FAILURE
-        self.feedback_message = f"backing off ({worst * 1000:.0f} mm to go)"
+        self.feedback_later("backing off ({:.0f} mm to go)", worst * 1000)
         return Status.RUNNING
 
     def halt(self, new_status: Status) -> None:

@@ -57,6 +57,7 @@ class LiftMonitor(ContextLeaf):
         self._frame = ""
         self._z0_m = 0.0
         self._record = LiftRecord(params.min_lift_m)
+        self._names = tuple(f"{name}.{m}" for m in ("lift_m", "max_lift_m", "held_s", "success"))
 
     def take_drivers(self, ctx: LeafContext) -> None:
         """Take the arm (with its ``frame_role`` frame) and the gripper.
@@ -99,15 +100,16 @@ class LiftMonitor(ContextLeaf):
         lift = self._lift_m()
         self._record.update(self.ctx.events.now_s(), lift)
         self._report(lift)
-        self.feedback_message = f"lift {lift * 100:.1f} cm, held {self._record.held_s:.2f} s"
+        self.feedback_later("lift {:.1f} cm, held {:.2f} s", lift * 100, self._record.held_s)
         return Status.RUNNING
 
     def _report(self, lift_m: float) -> None:
-        m, rec = self.ctx.metrics, self._record
-        m.report(f"{self.name}.lift_m", round(lift_m, 4))
-        m.report(f"{self.name}.max_lift_m", round(rec.max_lift_m, 4))
-        m.report(f"{self.name}.held_s", round(rec.held_s, 3))
-        m.report(f"{self.name}.success", rec.held_s >= self.params.hold_s - 1e-9)
+        report, rec = self.ctx.metrics.report, self._record
+        lift, max_lift, held, success = self._names
+        report(lift, round(lift_m, 4))
+        report(max_lift, round(rec.max_lift_m, 4))
+        report(held, round(rec.held_s, 3))
+        report(success, rec.held_s >= self.params.hold_s - 1e-9)
 
     def terminate(self, new_status: Status) -> None:
         """Report the final lift (also on a reset: the metric runs beside the task)."""

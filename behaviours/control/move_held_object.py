@@ -26,6 +26,7 @@ mean, max and final [m].
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import py_trees
@@ -34,12 +35,16 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from ambidex.errors import BehaviourError
 from ambidex.session import ControllerHandle, HoldObject, Resume, SetGains, SetGoals
-from behaviours.control.common import DlsLeaf, pose_from_value
+from behaviours.control.common import DlsLeaf, PoseKey, pose_from_value
+from behaviours.key_reader import MISSING, KeyReader
 from behaviours.registry import bb_read, register_leaf
 from skills.control.grasp import palm_midpoint_frame
 from skills.control.orientation import matrix_from_rotation_vector, pose_distance
 from skills.control.tracking import SmoothingLimits
 from skills.metrics import force_error_stats, tracking_rmse
+
+_PALM_KEYS = (("squeeze_force_left_n", "left"), ("squeeze_force_right_n", "right"))
+"""The snapshot's detail keys of each palm's squeeze force, and the palm."""
 
 
 class MoveHeldObjectParams(BaseModel):
@@ -100,6 +105,22 @@ class MoveHeldObject(DlsLeaf):
             if key:
                 self._bb.register_key(key, access=py_trees.common.Access.READ)
         self._why = ""
+        self._target = PoseKey(self._bb, params.target_key, name) if params.target_key else None
+        self._velocity_key = (
+            KeyReader(self._bb, params.target_velocity_key)
+            if params.target_velocity_key and params.target_key
+            else None
+        )
+        self._velocity_value: Any = MISSING
+        self._velocity_checked: np.ndarray | None = None
+        self._fixed: np.ndarray | None = None
+        self._goal_sent: tuple[np.ndarray | None, np.ndarray | None, SetGoals | None] = (
+            None,
+            None,
+            None,
+        )
+        """The last goal, velocity and command sent, kept when the arrays are read-only."""
+        self._signal_names = (f"{name}.box_target_m", f"{name}.box_m", f"{name}.force_n")
         # over the whole run (every activation of this node): squeeze force and tracking error
         self._forces_n: list[float] = []
         self._desired_n: list[float] = []
@@ -107,18 +128,23 @@ class MoveHeldObject(DlsLeaf):
         self._palm_forces_n: dict[str, list[float]] = {"left": [], "right": []}
 
     def _fixed_goal(self) -> np.ndarray | None:
+        """The fixed desired pose (read-only, built once: the parameters do not change)."""
         p = self.params
         if p.target_key or p.target_xyz_m is None:
             return None
-        T = np.eye(4)
-        T[:3, :3] = matrix_from_rotation_vector(np.array(p.target_rotvec_rad))
-        T[:3, 3] = p.target_xyz_m
-        return T
+        if self._fixed is None:
+            T = np.eye(4)
+            T[:3, :3] = matrix_from_rotation_vector(np.array(p.target_rotvec_rad))
+            T[:3, 3] = p.target_xyz_m
+            T.setflags(write=False)
+            self._fixed = T
+        return self._fixed
 
     def _goal(self) -> np.ndarray | None:
-        key = self.params.target_key
-        if key and self._bb.exists(key):
-            return pose_from_value(self._bb.get(key), self.name, key)
+        if self._target is not None:
+            T = self._target.read()
+            if T is not None:
+                return T
         return self._fixed_goal()
 
     def _grasp(self, handle: ControllerHandle) -> bool:
@@ -144,30 +170,42 @@ class MoveHeldObject(DlsLeaf):
         )
 
     def _velocity(self) -> np.ndarray | None:
-        """The desired pose's velocity from ``target_velocity_key`` [m/s], or None."""
-        key = self.params.target_velocity_key
-        if not key or not self.params.target_key or not self._bb.exists(key):
+        """The desired pose's velocity from ``target_velocity_key`` [m/s], or None (checked
+        once per read-only array written, as :class:`~behaviours.control.common.PoseKey`)."""
+        if self._velocity_key is None:
             return None
-        v = np.asarray(self._bb.get(key), dtype=float)
-        if v.shape != (3,) or not np.all(np.isfinite(v)):
+        value = self._velocity_key.value()
+        if value is MISSING:
+            return None
+        if value is self._velocity_value:
+            return self._velocity_checked
+        v = np.asarray(value, dtype=float)
+        if v.shape != (3,) or not np.isfinite(v).all():
             raise BehaviourError(
-                f"{self.name}: '{key}' must hold a finite linear velocity (3,) [m/s], got "
-                f"{self._bb.get(key)!r}"
+                f"{self.name}: '{self._velocity_key.key}' must hold a finite linear velocity "
+                f"(3,) [m/s], got {value!r}"
             )
+        if isinstance(value, np.ndarray) and not value.flags.writeable:
+            self._velocity_value, self._velocity_checked = value, v
         return v
 
     def _send_goal(self, handle: ControllerHandle, goal: np.ndarray) -> bool:
-        s = self.params.smoothing
+        """Send the goal (every tick: the session's smoother takes an unchanged goal as no
+        change). An unchanged goal and velocity (the same read-only arrays) is sent as the
+        same command object, which is frozen."""
         v = self._velocity()
-        return self.send(
-            handle,
-            SetGoals(
+        sent_goal, sent_v, command = self._goal_sent
+        if command is None or sent_goal is not goal or sent_v is not v:
+            s = self.params.smoothing
+            command = SetGoals(
                 (goal,),
                 linear=s.linear,
                 angular=s.angular,
                 velocities_m_s=None if v is None else (v,),
-            ),
-        )
+            )
+            if not goal.flags.writeable and (v is None or not v.flags.writeable):
+                self._goal_sent = (goal, v, command)
+        return self.send(handle, command)
 
     def initialise(self) -> None:
         """Fix the grasp on the handed-over squeeze and send the first goal."""
@@ -208,16 +246,19 @@ class MoveHeldObject(DlsLeaf):
             return Status.RUNNING
         e_p, e_o = pose_distance(T_o, goal)
         f = math.nan if st.squeeze_force_n is None else st.squeeze_force_n
-        self.ctx.metrics.signal(f"{self.name}.box_target_m", goal[:3, 3].tolist())
-        self.ctx.metrics.signal(f"{self.name}.box_m", T_o[:3, 3].tolist())
-        self.ctx.metrics.signal(f"{self.name}.force_n", None if math.isnan(f) else f)
+        signal = self.ctx.metrics.signal
+        target_name, box_name, force_name = self._signal_names
+        signal(target_name, goal[:3, 3].tolist())
+        signal(box_name, T_o[:3, 3].tolist())
+        signal(force_name, None if math.isnan(f) else f)
         if not math.isnan(f):
             self._forces_n.append(f)
-            self._desired_n.append(st.detail["squeeze_force_target_n"])
-            for side, forces in self._palm_forces_n.items():
-                palm = st.detail.get(f"squeeze_force_{side}_n")
+            detail = st.detail
+            self._desired_n.append(detail["squeeze_force_target_n"])
+            for palm_key, forces in _PALM_KEYS:
+                palm = detail.get(palm_key)
                 if palm is not None:
-                    forces.append(palm)
+                    self._palm_forces_n[forces].append(palm)
         self._errors_m.append(e_p)
         arrive = p.until_reached or not p.target_key
         if (
@@ -226,13 +267,13 @@ class MoveHeldObject(DlsLeaf):
             and e_p <= p.position_tolerance_m
             and e_o <= p.orientation_tolerance_rad
         ):
-            self.feedback_message = f"box at goal: {e_p * 1000:.1f} mm, {math.degrees(e_o):.1f} deg"
+            self.feedback_later("box at goal: {:.1f} mm, {:.1f} deg", e_p * 1000, math.degrees(e_o))
             return Status.SUCCESS
         if arrive and self.elapsed_s() > p.timeout_s:
-            self.feedback_message = f"timeout: box {e_p * 1000:.1f} mm from its goal"
+            self.feedback_later("timeout: box {:.1f} mm from its goal", e_p * 1000)
             return Status.FAILURE
-        self.feedback_message = (
-            f"moving box: {e_p * 1000:.1f} mm, {math.degrees(e_o):.1f} deg, squeeze {f:.1f} N"
+        self.feedback_later(
+            "moving box: {:.1f} mm, {:.1f} deg, squeeze {:.1f} N", e_p * 1000, math.degrees(e_o), f
         )
         return Status.RUNNING
 

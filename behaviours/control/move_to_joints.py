@@ -112,11 +112,14 @@ class _JointMotion(ContextLeaf):
         if status.finished and err <= self.params.tolerance_rad:
             self.feedback_message = f"at goal (max joint error {err:.4f} rad)"
             return Status.SUCCESS
-        text = "no servo step yet" if math.isnan(err) else f"max joint error {err:.4f} rad"
         if self.elapsed_s() > self.params.timeout_s:
+            text = "no servo step yet" if math.isnan(err) else f"max joint error {err:.4f} rad"
             self.feedback_message = f"timeout after {self.params.timeout_s:.1f} s: {text}"
             return Status.FAILURE
-        self.feedback_message = f"moving, {text}"
+        if math.isnan(err):
+            self.feedback_message = "moving, no servo step yet"
+        else:
+            self.feedback_later("moving, max joint error {:.4f} rad", err)
         return Status.RUNNING
 
     def halt(self, new_status: Status) -> None:

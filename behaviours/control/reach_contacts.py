@@ -24,6 +24,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from ambidex.session import FollowPlan, Freeze, SetForce
 from behaviours.control.arms_leaf import ArmsLeaf, contact_pose
+from behaviours.control.common import distance_m
 from behaviours.registry import bb_read, bb_write, register_leaf
 from skills.control.hybrid import HybridParams
 from skills.metrics import median_jerk_resampled, rms
@@ -132,7 +133,7 @@ class ReachContacts(ArmsLeaf):
         errors = []
         for arm, s in statuses.items():
             x = s.frame_poses[0][:3, 3]
-            errors.append(float(np.linalg.norm(x - self._goals[arm][:3, 3])))
+            errors.append(distance_m(x, self._goals[arm][:3, 3]))
             self._track[arm].append((s.stamp_s, s.position_error_m[0], x))
         done = all(s.finished for s in statuses.values())
         if done and max(errors) <= self.params.tolerance_m:
@@ -141,7 +142,7 @@ class ReachContacts(ArmsLeaf):
         if self.elapsed_s() > self.params.timeout_s:
             self.feedback_message = f"timeout: tips {max(errors) * 1000:.1f} mm away"
             return Status.FAILURE
-        self.feedback_message = f"reaching ({max(errors) * 1000:.0f} mm to go)"
+        self.feedback_later("reaching ({:.0f} mm to go)", max(errors) * 1000)
         return Status.RUNNING
 
     def halt(self, new_status: Status) -> None:

@@ -14,6 +14,11 @@ and the squeeze crushes it, so the leaf never retargets on grasp poses whose wid
 measured (``/box/unseen_grasp_faces`` non-empty): it keeps its last measured targets (opens no
 session before the first) and fails, naming the unseen face, when no width was measured for
 ``unmeasured_grace_s``.
+
+The faces' target origins depend on the box estimate and the measured width only, so they are
+computed once per estimate written (:class:`~behaviours.control.common.PoseKey`: the same
+read-only array on the key is the same estimate); the targets, which keep each gripper's finger
+line, follow the grippers every tick.
 """
 
 from __future__ import annotations
@@ -27,9 +32,21 @@ from pydantic import Field, model_validator
 
 from ambidex.errors import BehaviourError
 from ambidex.session import SetTargets, SetViewTarget
-from behaviours.control.common import DlsLeaf, DlsLeafParams, frames_by_role, pose_from_value
+from behaviours.control.common import (
+    DlsLeaf,
+    DlsLeafParams,
+    PoseKey,
+    frames_by_role,
+    pose_from_value,
+)
+from behaviours.key_reader import MISSING, KeyReader
 from behaviours.registry import bb_read, bb_write, register_leaf
-from skills.control.grasp_targets import measured_extents, nearest_face_targets
+from skills.control.grasp_targets import (
+    FaceFrame,
+    face_frames,
+    measured_extents,
+    targets_at_faces,
+)
 from skills.control.orientation import PoseDistance
 from skills.control.potentials import KeepInViewParams
 
@@ -102,55 +119,89 @@ class ServoToTarget(DlsLeaf):
         for key in (params.grasp_poses_key, params.unseen_faces_key):
             if key and params.grasp_poses_key:
                 self._bb.register_key(key, access=py_trees.common.Access.READ)
+        self._box_key = PoseKey(self._bb, params.box_pose_key, name)
+        self._palms_key = (
+            KeyReader(self._bb, params.grasp_poses_key) if params.grasp_poses_key else None
+        )
+        self._unseen_key = (
+            KeyReader(self._bb, params.unseen_faces_key)
+            if params.grasp_poses_key and params.unseen_faces_key
+            else None
+        )
+        self._unseen_value: Any = MISSING
+        self._unseen_faces: tuple[str, ...] = ()
+        self._frames_of: tuple[Any, ...] = ()
+        """What ``_frames`` were computed from: the box pose and the palm targets (objects)."""
+        self._frames: tuple[FaceFrame, ...] = ()
+        self._view_sent: tuple[Any, ...] = ()
+        """The session and the box pose of the last view target sent."""
 
     def _box(self) -> np.ndarray | None:
-        key = self.params.box_pose_key
-        if not self._bb.exists(key):
-            return None
-        return pose_from_value(self._bb.get(key), self.name, key)
+        return self._box_key.read()
 
     def _unseen(self) -> tuple[str, ...]:
         """Grasp faces the localiser reports unseen (nothing when nominal extents are used)."""
-        p = self.params
-        key = p.unseen_faces_key
-        if not p.grasp_poses_key or not key or not self._bb.exists(key):
+        if self._unseen_key is None:
             return ()
-        return tuple(str(f) for f in self._bb.get(key))
+        value = self._unseen_key.value()
+        if value is MISSING:
+            return ()
+        if value is not self._unseen_value:
+            faces = tuple(str(f) for f in value)
+            if not isinstance(value, tuple):  # a list may change in place: read it each time
+                return faces
+            self._unseen_value, self._unseen_faces = value, faces
+        return self._unseen_faces
 
     def _source(self) -> str:
         """Which extents the targets come from, for the feedback message."""
         key = self.params.grasp_poses_key
         return f"measured grasp poses '{key}'" if key else "nominal box_extents_m"
 
-    def _extents(self, T_box: np.ndarray) -> np.ndarray | None:
-        """The box extents, the one between the grasp faces measured from the palm targets;
-        None while they are not on the blackboard (nominal extents when no key is set)."""
+    def _face_frames(self, T_box: np.ndarray) -> tuple[FaceFrame, ...] | None:
+        """The grasp faces' target origins and normals, from the box extents with the one
+        between the grasp faces measured from the palm targets; None while they are not on
+        the blackboard (nominal extents when no key is set). Computed again only when the box
+        pose or the palm targets are other objects than last time (read-only ones: a writable
+        palm target is read every time)."""
         p = self.params
-        extents = np.array(p.box_extents_m, dtype=float)
-        key = p.grasp_poses_key
-        if not key:
-            return extents
-        if not self._bb.exists(key):
-            return None
-        palms = self._bb.get(key)
-        if not isinstance(palms, dict) or len(palms) != 2:
-            raise BehaviourError(
-                f"{self.name}: '{key}' holds no two palm targets: {palms!r}",
-                node=self.name,
-                key=key,
+        if self._palms_key is None:
+            source: tuple[Any, ...] = (T_box,)
+            if _same(source, self._frames_of):
+                return self._frames
+            extents = np.array(p.box_extents_m, dtype=float)
+        else:
+            key = self._palms_key.key
+            palms = self._palms_key.value()
+            if palms is MISSING:
+                return None
+            if not isinstance(palms, dict) or len(palms) != 2:
+                raise BehaviourError(
+                    f"{self.name}: '{key}' holds no two palm targets: {palms!r}",
+                    node=self.name,
+                    key=key,
+                )
+            source = (T_box, palms, *palms.values())
+            if _same(source, self._frames_of):
+                return self._frames
+            a, b = (pose_from_value(T, self.name, key) for T in palms.values())
+            extents = measured_extents(
+                T_box, np.array(p.box_extents_m, dtype=float), p.faces, a[:3, 3], b[:3, 3]
             )
-        a, b = (pose_from_value(T, self.name, key) for T in palms.values())
-        return measured_extents(T_box, extents, p.faces, a[:3, 3], b[:3, 3])
+        frames = face_frames(T_box, extents, p.faces, p.standoff_m)
+        if all(_read_only(v) for v in source[2:]):  # palm targets that cannot change in place
+            self._frames_of, self._frames = source, frames
+        return frames
 
     def _retarget(self, T_box: np.ndarray) -> bool:
         """Aim at the faces of the box (opening the session on the first measured targets);
         False (nothing changed) without a measured width or when the arm refused a session."""
         p = self.params
-        extents = self._extents(T_box)
-        if extents is None or self._unseen():
+        frames = self._face_frames(T_box)
+        if frames is None or self._unseen():
             return False
         poses = [self.arm.frame_pose(f) for f in self._grippers]
-        targets = nearest_face_targets(T_box, extents, p.faces, poses, p.standoff_m)
+        targets = targets_at_faces(frames, poses)
         handle = self._session
         if handle is None:
             params = p.session_params(keep_in_view=p.keep_in_view if self._views else None)
@@ -161,9 +212,12 @@ class ServoToTarget(DlsLeaf):
         if not self.send(handle, SetTargets(tuple(targets))):
             self._refused = True
             return False
-        if self._views and not self.send(handle, SetViewTarget(T_box[:3, 3].copy())):
-            self._refused = True
-            return False
+        if self._views and not _same(self._view_sent, (handle, T_box)):
+            # the same box pose is the same view target: sent once per estimate
+            if not self.send(handle, SetViewTarget(T_box[:3, 3].copy())):
+                self._refused = True
+                return False
+            self._view_sent = (handle, T_box)
         return True
 
     def _unmeasured(self) -> Status:
@@ -198,6 +252,13 @@ class ServoToTarget(DlsLeaf):
         self._session = None
         self._refused = False
         self._unmeasured_since = None
+        self._view_sent = ()
+        source = self._source()
+        self._phrases = (
+            f"at pre-grasp (from {source})",
+            f"timeout after {p.timeout_s:.1f} s (from {source})",
+            f"servoing on {source}",
+        )
         self.start_clock()
         T_box = self._box()
         if T_box is not None:
@@ -228,15 +289,19 @@ class ServoToTarget(DlsLeaf):
         arrived = (
             e.position_m <= p.position_tolerance_m and e.angle_rad <= p.orientation_tolerance_rad
         )
-        return self.arrival(
-            arrived,
-            e,
-            p.timeout_s,
-            at=f"at pre-grasp (from {self._source()})",
-            timeout=f"timeout after {p.timeout_s:.1f} s (from {self._source()})",
-            moving=f"servoing on {self._source()}",
-        )
+        at, timeout, moving = self._phrases
+        return self.arrival(arrived, e, p.timeout_s, at=at, timeout=timeout, moving=moving)
 
     def halt(self, new_status: Status) -> None:
         """Stop where the set point is (the session stays, holding its targets)."""
         self.freeze()
+
+
+def _same(a: tuple[Any, ...], b: tuple[Any, ...]) -> bool:
+    """Whether two tuples hold the same objects."""
+    return len(a) == len(b) and all(x is y for x, y in zip(a, b, strict=True))
+
+
+def _read_only(value: Any) -> bool:
+    """Whether ``value`` is an array that cannot change in place."""
+    return isinstance(value, np.ndarray) and not value.flags.writeable

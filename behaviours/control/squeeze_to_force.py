@@ -92,7 +92,7 @@ class SqueezeToForce(DlsLeaf):
                 f"set points moved {st.squeeze_offset_m * 1000:.1f} mm"
             )
             return Status.FAILURE
-        self.feedback_message = f"squeezing: {f:.2f} N of {force_n:.1f} N"
+        self.feedback_later("squeezing: {:.2f} N of {:.1f} N", f, force_n)
         return Status.RUNNING
 
     def halt(self, new_status: Status) -> None:

@@ -22,7 +22,13 @@ from ambidex.errors import BehaviourError
 from ambidex.servo import CommandMode
 from ambidex.session import ControllerHandle, SetGoals, SetTargets
 from behaviours.context import LeafContext
-from behaviours.control.common import DlsLeaf, DlsLeafParams, frames_by_role, pose_from_value
+from behaviours.control.common import (
+    DlsLeaf,
+    DlsLeafParams,
+    PoseKey,
+    distance_m,
+    frames_by_role,
+)
 from behaviours.registry import bb_read, register_leaf
 from skills.control.tracking import SmoothingLimits
 
@@ -52,6 +58,7 @@ class TrackPose(DlsLeaf):
     def __init__(self, name: str, params: TrackPoseParams) -> None:
         super().__init__(name, params)
         self._bb.register_key(params.target_key, access=py_trees.common.Access.READ)
+        self._target_key = PoseKey(self._bb, params.target_key, name)
         self._target: np.ndarray | None = None
         self._changed_s = 0.0
         self._reached = False
@@ -86,10 +93,7 @@ class TrackPose(DlsLeaf):
         self._index = self._frames.index(self._frame)
 
     def _read(self) -> np.ndarray | None:
-        key = self.params.target_key
-        if not self._bb.exists(key):
-            return None
-        return pose_from_value(self._bb.get(key), self.name, key)
+        return self._target_key.read()
 
     def _send_goal(self, handle: ControllerHandle, target: np.ndarray) -> bool:
         goals = list(self._starts)
@@ -127,7 +131,9 @@ class TrackPose(DlsLeaf):
         if st is None:
             return Status.FAILURE  # the session stopped: the feedback names why
         now = self.ctx.events.now_s()
-        if self._target is None or not np.array_equal(target, self._target):
+        if self._target is None or (
+            target is not self._target and not np.array_equal(target, self._target)
+        ):
             if not self._send_goal(self._session, target):
                 return Status.FAILURE
             self._target = target
@@ -135,7 +141,7 @@ class TrackPose(DlsLeaf):
             self._reached = False
             self._retargets += 1
             st = None  # the snapshot predates this goal
-        e_p = float(np.linalg.norm(self.arm.frame_pose(self._frame)[:3, 3] - target[:3, 3]))
+        e_p = distance_m(self.arm.frame_pose(self._frame)[:3, 3], target[:3, 3])
         finished = st is not None and st.finished
         if not self._reached and e_p <= p.position_tolerance_m and finished:
             self._reached = True
@@ -147,7 +153,7 @@ class TrackPose(DlsLeaf):
             )
             return Status.FAILURE
         state = "at target" if self._reached else "tracking"
-        self.feedback_message = f"{state}: {e_p * 1000:.1f} mm, {self._retargets} retargets"
+        self.feedback_later("{}: {:.1f} mm, {} retargets", state, e_p * 1000, self._retargets)
         return Status.RUNNING
 
     def halt(self, new_status: Status) -> None:

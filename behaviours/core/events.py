@@ -14,6 +14,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from ambidex.errors import BehaviourError
 from behaviours.context import EventView, context_from_kwargs
+from behaviours.feedback import DeferredFeedback
 from behaviours.registry import bb_write, register_leaf
 
 
@@ -41,7 +42,7 @@ def view_after_setup(node: py_trees.behaviour.Behaviour, view: EventView | None)
 
 
 @register_leaf("wait_for_event", WaitForEventParams, category="core")
-class WaitForEvent(py_trees.behaviour.Behaviour):
+class WaitForEvent(DeferredFeedback, py_trees.behaviour.Behaviour):
     """Run until the named event arrives after this node started, then succeed."""
 
     def __init__(self, name: str, params: WaitForEventParams) -> None:
@@ -80,7 +81,7 @@ class WaitForEvent(py_trees.behaviour.Behaviour):
         if self.params.timeout_s is not None and waited >= self.params.timeout_s:
             self.feedback_message = f"no '{self.params.event}' within {self.params.timeout_s} s"
             return Status.FAILURE
-        self.feedback_message = f"waiting for '{self.params.event}' ({waited:.2f} s)"
+        self.feedback_later("waiting for '{}' ({:.2f} s)", self.params.event, waited)
         return Status.RUNNING
 
 

@@ -131,16 +131,17 @@ class GuardLeaf(ContextLeaf):
         own = self.check_at_tick()
         if own is not None:
             return self._fail(now, own)
-        blind = self._blind(report, now)
+        stamp_s = report.stamp_s
+        # a newer evaluation than the last one seen is evidence (False while either is NaN)
+        blind = None if stamp_s > self._last_eval_s else self._blind(report, now)
         self._last_now_s = now
-        if not math.isnan(report.stamp_s):
-            self._last_eval_s = report.stamp_s
+        if not math.isnan(stamp_s):
+            self._last_eval_s = stamp_s
         if blind is None:
-            self.feedback_message = (
-                "waiting for the first servo step"
-                if math.isnan(report.stamp_s)
-                else f"clear (evaluated at t={report.stamp_s:.3f} s)"
-            )
+            if math.isnan(stamp_s):
+                self.feedback_message = "waiting for the first servo step"
+            else:
+                self.feedback_later("clear (evaluated at t={:.3f} s)", stamp_s)
             return Status.RUNNING
         if self.params.on_unobservable == "ignore":
             self.feedback_message = f"not observed (on_unobservable: ignore): {blind}"
@@ -150,16 +151,17 @@ class GuardLeaf(ContextLeaf):
     def _blind(self, report: MonitorReport, now: float) -> str | None:
         """Why the report is no evidence of "clear" on this tick, or None when it is."""
         moved = now > self._last_now_s
-        kind = self._spec.kind if self._spec is not None else "guard"
         if math.isnan(report.stamp_s):
             if not moved or now - self._attached_s <= FIRST_EVALUATION_WITHIN_S:
                 return None  # attached just now: its first evaluation may not have arrived
+            kind = self._spec.kind if self._spec is not None else "guard"
             return (
                 f"the {kind} monitor on arm '{self.arm.name}' was not evaluated on any servo "
                 f"step since it was attached at t={self._attached_s:.3f} s"
             )
         fresh = math.isnan(self._last_eval_s) or report.stamp_s > self._last_eval_s
         if moved and not fresh:
+            kind = self._spec.kind if self._spec is not None else "guard"
             return (
                 f"the {kind} monitor on arm '{self.arm.name}' was not evaluated since "
                 f"t={report.stamp_s:.3f} s"

@@ -94,7 +94,7 @@ class HandContactGuard(GripperLeaf):
         self._min_seen_n = min(self._min_seen_n, force)
         if force >= p.min_force_n:
             self._low_since_s = None
-            self.feedback_message = f"holding: {force:.1f} N"
+            self.feedback_later("holding: {:.1f} N", force)
             return Status.RUNNING
         if self._low_since_s is None:
             self._low_since_s = now
@@ -104,7 +104,7 @@ class HandContactGuard(GripperLeaf):
                 f"contact lost on '{p.gripper}': {force:.2f} N < {p.min_force_n} N "
                 f"for {now - self._low_since_s:.2f} s",
             )
-        self.feedback_message = f"contact low: {force:.2f} N"
+        self.feedback_later("contact low: {:.2f} N", force)
         return Status.RUNNING
 
     def _fail(self, now: float, message: str) -> Status:

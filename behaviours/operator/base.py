@@ -16,6 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from ambidex.errors import BehaviourError
 from ambidex.events import Event
 from behaviours.context import EventView, MetricsSink, context_from_kwargs
+from behaviours.feedback import DeferredFeedback
 from behaviours.registry import bb_write
 from skills.operator.faults import OPERATOR_FAULT, fault_message
 
@@ -43,8 +44,11 @@ class EventWaitParams(BaseModel):
         return not (isinstance(confidence, int | float) and confidence < self.min_confidence)
 
 
-class OperatorLeaf(py_trees.behaviour.Behaviour):
-    """A leaf that reads operator events and commands and reports metrics (no world needed)."""
+class OperatorLeaf(DeferredFeedback, py_trees.behaviour.Behaviour):
+    """A leaf that reads operator events and commands and reports metrics (no world needed).
+
+    ``feedback_later`` (:class:`~behaviours.feedback.DeferredFeedback`) sets a feedback message
+    that is formatted only when read."""
 
     def __init__(self, name: str) -> None:
         super().__init__(name)
@@ -131,5 +135,5 @@ class EventWaitLeaf(OperatorLeaf):
         if timeout_s is not None and waited >= timeout_s:
             self.feedback_message = f"no {self._wanted} within {timeout_s} s"
             return Status.FAILURE
-        self.feedback_message = f"waiting for {self._wanted} ({waited:.2f} s)"
+        self.feedback_later("waiting for {} ({:.2f} s)", self._wanted, waited)
         return Status.RUNNING

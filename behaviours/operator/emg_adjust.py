@@ -139,9 +139,8 @@ class EmgAdjust(OperatorLeaf):
         if p.timeout_s is not None and waited >= p.timeout_s:
             self.feedback_message = f"no grasp command within {p.timeout_s} s"
             return Status.FAILURE
-        self.feedback_message = (
-            f"offset {self._correction.offset_m:+.3f} m, next step {self._correction.step_m:.3f} m"
-        )
+        c = self._correction
+        self.feedback_later("offset {:+.3f} m, next step {:.3f} m", c.offset_m, c.step_m)
         return Status.RUNNING
 
     def terminate(self, new_status: Status) -> None:

@@ -34,11 +34,14 @@ class EmgMonitor(OperatorLeaf):
         self._cursor = 0
         self._classes: dict[str, int] = {}
         self._confidences: list[float] = []
+        self._counted = True
+        """Whether the counts changed since the feedback was written."""
 
     def initialise(self) -> None:
         """Start counting from the events delivered for this tick on."""
         self._cursor = self.events().tick_cursor()
         self._classes, self._confidences = {}, []
+        self._counted = True
 
     def update(self) -> Status:
         """Count the new commands."""
@@ -50,12 +53,15 @@ class EmgMonitor(OperatorLeaf):
             if emg_class is None:
                 continue
             self._classes[emg_class.value] = self._classes.get(emg_class.value, 0) + 1
+            self._counted = True
             confidence = event.payload.get("confidence")
             if isinstance(confidence, int | float):
                 self._confidences.append(float(confidence))
             self._report()
         self._cursor = view.cursor()
-        self.feedback_message = f"{sum(self._classes.values())} commands: {self._classes}"
+        if self._counted:  # the text of unchanged counts is the same: built once per change
+            self.feedback_message = f"{sum(self._classes.values())} commands: {self._classes}"
+            self._counted = False
         return Status.RUNNING
 
     def _report(self) -> None:

@@ -58,6 +58,8 @@ class FollowOperatorPose(OperatorLeaf):
         self._velocity = CommandVelocity(CommandVelocityParams(params.velocity_time_constant_s))
         if params.velocity_key:
             self._bb.register_key(params.velocity_key, access=py_trees.common.Access.WRITE)
+        self._until_names = names_meaning(params.until_event) if params.until_event else ()
+        self._signal_name = f"{name}.target_m"
 
     def initialise(self) -> None:
         """Start the dead-man clock; only commands fresher than ``deadman_s`` count."""
@@ -74,7 +76,7 @@ class FollowOperatorPose(OperatorLeaf):
         p = self.params
         if p.until_event and any(
             event_means(e.name, e.payload, p.until_event)
-            for e in view.events_after(self._cursor, names_meaning(p.until_event))
+            for e in view.events_after(self._cursor, self._until_names)
         ):
             self.feedback_message = f"'{p.until_event}' received after {self._updates} updates"
             return Status.SUCCESS
@@ -101,8 +103,8 @@ class FollowOperatorPose(OperatorLeaf):
             self._last_stamp = stamp
             self._updates += 1
             if self._metrics is not None:
-                self._metrics.signal(f"{self.name}.target_m", T[:3, 3].tolist())
-        self.feedback_message = f"following '{p.command}' (age {status.age_s:.3f} s)"
+                self._metrics.signal(self._signal_name, T[:3, 3].tolist())
+        self.feedback_later("following '{}' (age {:.3f} s)", p.command, status.age_s)
         return Status.RUNNING
 
     def terminate(self, new_status: Status) -> None:

@@ -39,7 +39,7 @@ class OperatorDeadman(OperatorLeaf):
         cmd = view.latest_command(self.params.command)
         status = self._deadman.check(view.now_s(), None if cmd is None else cmd.stamp_s)
         if status.alive:
-            self.feedback_message = f"'{self.params.command}' fresh (age {status.age_s:.3f} s)"
+            self.feedback_later("'{}' fresh (age {:.3f} s)", self.params.command, status.age_s)
             return Status.RUNNING
         what = "no command" if not status.seen else "command stale"
         self.feedback_message = (

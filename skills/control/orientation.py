@@ -145,9 +145,24 @@ class PoseDistance(NamedTuple):
 
 def pose_distance(T: np.ndarray, T_desired: np.ndarray) -> PoseDistance:
     """Distance of the origins [m] and angle of ``R R_desired^T`` [rad] (from ``|eps| =
-    sin(angle / 2)``), for arrival checks against a position and an angle tolerance."""
-    d = np.asarray(T)[:3, 3] - np.asarray(T_desired)[:3, 3]
-    eps, _ = orientation_error(np.asarray(T)[:3, :3], np.asarray(T_desired)[:3, :3])
+    sin(angle / 2)``), for arrival checks against a position and an angle tolerance.
+
+    Leaves check arrival every tick: the 3-vector sums are written on floats, left to right as
+    numpy's 3-element dot products add them (the same floats); the rotation product stays
+    numpy's, as :func:`orientation_error` computes it."""
+    T = np.asarray(T)
+    T_desired = np.asarray(T_desired)
+    p0, p1, p2 = T[:3, 3].tolist()
+    q0, q1, q2 = T_desired[:3, 3].tolist()
+    d0, d1, d2 = p0 - q0, p1 - q1, p2 - q2
+    Re = np.asarray(T[:3, :3], dtype=float) @ np.asarray(T_desired[:3, :3], dtype=float).T
+    if Re.shape != (3, 3):
+        raise SkillError(
+            f"rotations must be 3x3, got shapes {np.shape(T[:3, :3])}, "
+            f"{np.shape(T_desired[:3, :3])}"
+        )
+    _, x, y, z = quaternion_wxyz(Re.tolist())
     return PoseDistance(
-        math.sqrt(float(d @ d)), 2.0 * math.asin(min(1.0, math.sqrt(float(eps @ eps))))
+        math.sqrt(d0 * d0 + d1 * d1 + d2 * d2),
+        2.0 * math.asin(min(1.0, math.sqrt(x * x + y * y + z * z))),
     )

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 from pydantic import BaseModel, ValidationError
 
-from behaviours.control.hybrid_move_object import HybridMoveObjectParams
+from behaviours.control.hybrid_move_object import HybridMoveObjectParams, _mean
 from behaviours.control.hybrid_release import HybridReleaseParams
 from behaviours.control.hybrid_squeeze import HybridSqueezeParams
 from behaviours.control.reach_contacts import ReachContactsParams
@@ -82,3 +84,14 @@ def test_validate_reports_a_session_read_that_nothing_writes_at_its_line(
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1, err  # the squeeze writes /ctl/grasp, which the release reads
     assert f"{path}:12:23:" in err[0] and "'/ctl/lifted'" in err[0] and "'lift'" in err[0]
+
+
+def test_mean_of_a_ticks_few_values_is_numpys_mean_to_the_bit() -> None:
+    rng = np.random.default_rng(3)
+    cases = [[-0.0], [-0.0, -0.0], [0.0, -0.0], [1e-3, -1e-3]]
+    cases += [
+        (rng.normal(size=n) * 10.0 ** rng.integers(-6, 1)).tolist() for n in range(1, 12)
+    ] * 50
+    for values in cases:
+        got, expected = _mean(values), float(np.mean(values))
+        assert (got, math.copysign(1.0, got)) == (expected, math.copysign(1.0, expected))

@@ -109,3 +109,53 @@ def test_servo_reads_the_localisers_keys_by_default_and_none_of_them_with_nomina
     _, writes = blackboard_keys(LocaliseBoxTagsParams())
     assert {"/box/grasp_poses", "/box/unseen_grasp_faces"} <= set(reads) <= set(writes)
     assert blackboard_keys(ServoToTargetParams(grasp_poses_key=""))[0] == ["/box/pose"]
+
+
+def _read_only(T: np.ndarray) -> np.ndarray:
+    T = np.array(T, dtype=float)
+    T.setflags(write=False)
+    return T
+
+
+def test_servo_retargets_on_every_new_estimate_and_on_an_estimate_changed_in_place() -> None:
+    world = torso_world()
+    h = Harness(world)
+    bb = py_trees.blackboard.Blackboard
+    T_box = _read_only(world.object_pose("box"))
+    y = T_box[:3, 1]
+
+    def palms(width_m: float) -> dict[str, np.ndarray]:
+        out = {}
+        for arm, side in (("left", 1.0), ("right", -1.0)):
+            T = T_box.copy()
+            T[:3, 3] += side * 0.5 * width_m * y
+            out[arm] = _read_only(T)
+        return out
+
+    bb.set("/box/pose", T_box)
+    bb.set("/box/grasp_poses", palms(0.30))
+    servo = ServoToTarget("servo", ServoToTargetParams(standoff_m=0.05, keep_in_view=None))
+    h.setup(servo)
+
+    def targets() -> np.ndarray:
+        h.run([servo], 0.01)
+        assert servo.status is Status.RUNNING, servo.feedback_message
+        assert servo._session is not None
+        return np.array([T[:3, 3] for T in servo._session.status().setpoints])
+
+    before = targets()
+    assert np.allclose(targets(), before, atol=1e-12)  # same estimate: same origins
+    shifted = T_box.copy()
+    shifted[0, 3] += 0.01
+    bb.set("/box/pose", _read_only(shifted))  # a new estimate (the localiser's way)
+    assert np.allclose(targets() - before, [[0.01, 0, 0]] * 2, atol=1e-9)
+    bb.set("/box/grasp_poses", palms(0.34))  # a wider measured width
+    wide = targets()
+    assert np.linalg.norm(wide[0] - wide[1]) == pytest.approx(0.34 + 2 * 0.05, abs=1e-9)
+    writable = np.array(shifted)
+    bb.set("/box/pose", writable)
+    assert np.allclose(targets(), wide, atol=1e-12)
+    writable[0, 3] += 0.01  # changed in place: read again
+    assert np.allclose(targets() - wide, [[0.01, 0, 0]] * 2, atol=1e-9)
+    servo.stop(Status.INVALID)
+    world.close()

@@ -7,10 +7,14 @@ import pytest
 
 from ambidex.errors import SkillError
 from skills.control.grasp_targets import (
+    FACE_NORMALS,
     along_face,
+    face_frames,
     face_target,
+    grasp_axis,
     measured_extents,
     nearest_face_targets,
+    targets_at_faces,
 )
 from skills.control.orientation import matrix_from_rotation_vector
 
@@ -82,3 +86,51 @@ def test_along_face_drops_the_offset_along_the_normal_whatever_its_length() -> N
     np.testing.assert_allclose(out, [-0.05, 0.05, 0.0], atol=1e-15)
     with pytest.raises(SkillError, match="nonzero"):
         along_face(np.ones(3), np.zeros(3))
+
+
+def _array_face_target(
+    T_box: np.ndarray, extents: np.ndarray, face: str, T_g: np.ndarray, standoff: float
+) -> np.ndarray:
+    """The target on 3-vector arrays (the formula as written before the float version)."""
+    n_box = FACE_NORMALS[face]
+    n = T_box[:3, :3] @ n_box
+    centre = T_box[:3, 3] + (0.5 * float(np.abs(n_box) @ extents) + standoff) * n
+    z = -n
+    x = T_g[:3, 0] - (T_g[:3, 0] @ z) * z
+    x = x / np.linalg.norm(x)
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, np.cross(z, x), z, centre
+    return T
+
+
+def test_targets_from_face_frames_are_the_array_formula_to_the_bit() -> None:
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        T_box = np.eye(4)
+        T_box[:3, :3] = matrix_from_rotation_vector(rng.normal(size=3))
+        T_box[:3, 3] = rng.normal(size=3)
+        grippers = []
+        for _ in range(2):
+            T_g = np.eye(4)
+            T_g[:3, :3] = matrix_from_rotation_vector(rng.normal(size=3))
+            T_g[:3, 3] = T_box[:3, 3] + 0.3 * rng.normal(size=3)
+            grippers.append(T_g)
+        frames = face_frames(T_box, EXTENTS_M, ("+y", "-y"), 0.01)
+        got = targets_at_faces(frames, grippers)
+        assert [f.face for f in frames] == ["+y", "-y"]
+        dists = [np.linalg.norm(np.array(f.origin_m) - grippers[0][:3, 3]) for f in frames]
+        first = ("+y", "-y")[int(np.argmin(dists))]
+        second = "-y" if first == "+y" else "+y"
+        for T, face, T_g in zip(got, (first, second), grippers, strict=True):
+            assert T.tobytes() == _array_face_target(T_box, EXTENTS_M, face, T_g, 0.01).tobytes()
+        assert [T.tobytes() for T in got] == [
+            T.tobytes()
+            for T in nearest_face_targets(T_box, EXTENTS_M, ("+y", "-y"), grippers, 0.01)
+        ]
+
+
+def test_grasp_axis_is_the_axis_between_opposite_faces_and_rejects_others() -> None:
+    assert [grasp_axis(f) for f in (("+x", "-x"), ("-y", "+y"), ("+z", "-z"))] == [0, 1, 2]
+    for faces in (("+x", "-y"), ("y", "-y"), ("+x",), ("+x", "+x")):
+        with pytest.raises(SkillError):
+            grasp_axis(faces)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -82,3 +84,17 @@ def test_rodrigues_on_floats_equals_scipy_rotation_to_rounding(r: np.ndarray) ->
     expected = Rotation.from_rotvec(r).as_matrix()
     np.testing.assert_allclose(np.array(rodrigues_rows(*r.tolist())), expected, atol=2e-15)
     np.testing.assert_allclose(matrix_from_rotation_vector(r), expected, atol=2e-15)
+
+
+def test_pose_distance_on_floats_is_the_array_formula_to_the_bit() -> None:
+    rng = np.random.default_rng(11)
+    for _ in range(500):
+        T, T_d = np.eye(4), np.eye(4)
+        T[:3, :3] = matrix_from_rotation_vector(rng.normal(size=3))
+        T_d[:3, :3] = matrix_from_rotation_vector(0.01 * rng.normal(size=3)) @ T[:3, :3]
+        T[:3, 3] = rng.normal(size=3)
+        T_d[:3, 3] = T[:3, 3] + 1e-3 * rng.normal(size=3)
+        d = T[:3, 3] - T_d[:3, 3]
+        eps, _ = orientation_error(T[:3, :3], T_d[:3, :3])
+        expected = (math.sqrt(float(d @ d)), 2.0 * math.asin(min(1.0, math.sqrt(float(eps @ eps)))))
+        assert tuple(pose_distance(T, T_d)) == expected
