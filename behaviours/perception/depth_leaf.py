@@ -21,6 +21,7 @@ from ambidex.errors import BehaviourError, DriverError
 from behaviours.context import JobQueue, MetricsSink, PendingJob, context_from_kwargs
 from behaviours.perception.camera_warm import warm_cameras
 from drivers.interfaces import Camera, FrameSnapshot, RGBDFrame
+from skills.perception import cloud_kernels
 
 R = TypeVar("R")
 
@@ -85,10 +86,11 @@ class DepthImageLeaf(py_trees.behaviour.Behaviour, Generic[R]):
             self._bb.register_key(key, access=py_trees.common.Access.WRITE)
 
     def setup(self, **kwargs: Any) -> None:
-        """Take the camera, the job queue and the metrics sink; import the backends and warm
-        the camera's renderer on the job worker (``camera_warm``)."""
+        """Take the camera, the job queue and the metrics sink; import the backends, load the
+        cloud kernels and warm the camera's renderer on the job worker (``camera_warm``)."""
         for module in self.backends:
             importlib.import_module(module)
+        cloud_kernels.warm_up()  # the cloud's compiled products, loaded here and not in the job
         ctx = context_from_kwargs(kwargs, self.name)
         self._camera = ctx.camera(self._camera_name, self.name)
         self._jobs = ctx.jobs

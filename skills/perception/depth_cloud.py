@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ambidex.errors import SkillError
+from skills.perception import cloud_kernels
 
 
 def depth_to_points(depth_m: np.ndarray, K: np.ndarray, stride: int = 1) -> np.ndarray:
@@ -29,8 +30,9 @@ def depth_to_points(depth_m: np.ndarray, K: np.ndarray, stride: int = 1) -> np.n
 
 
 def transform_points(T_a_b: np.ndarray, points_b: np.ndarray) -> np.ndarray:
-    """Points (n, 3) given in frame b, expressed in frame a."""
-    return points_b @ T_a_b[:3, :3].T + T_a_b[:3, 3]
+    """Points (n, 3) given in frame b, expressed in frame a (numpy's ``points_b @ R.T + t``
+    floats, computed on one thread: ``cloud_kernels``)."""
+    return cloud_kernels.transform(np.asarray(points_b), T_a_b[:3, :3], T_a_b[:3, 3])
 
 
 def crop_box(points: np.ndarray, lower_m: np.ndarray, upper_m: np.ndarray) -> np.ndarray:

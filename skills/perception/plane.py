@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ambidex.errors import SkillError
+from skills.perception import cloud_kernels
 
 if TYPE_CHECKING:
     import open3d as o3d
@@ -79,8 +80,12 @@ def fit_plane(
     normals = normals[good] / norms[good, None]
     offsets = -np.einsum("ij,ij->i", normals, p0[good])
     best_count, best = -1, 0
+    all_counts = cloud_kernels.plane_inlier_counts(points, normals, offsets, distance_m)
+    if all_counts is not None:  # the same counts on one thread, without the (n, m) blocks
+        best = int(np.argmax(all_counts))  # the first of equal counts, as the chunks below
+        best_count = int(all_counts[best])
     chunk = max(1, 4_000_000 // max(n, 1))  # bound the (n, chunk) distance block to ~32 MB
-    for k in range(0, len(normals), chunk):
+    for k in range(0, len(normals) if all_counts is None else 0, chunk):
         d = np.abs(points @ normals[k : k + chunk].T + offsets[k : k + chunk])
         counts = np.count_nonzero(d <= distance_m, axis=0)
         j = int(np.argmax(counts))  # the first of equal counts: deterministic
