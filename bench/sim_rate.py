@@ -30,6 +30,11 @@ watch for an abort left out). The physics cost is the thread CPU time of the ser
 last physics step of each call, averaged over the phase's calls. Measured inside the task the
 step costs 2-3x what the same states cost stepped back to back (``mj_step`` runs with caches
 the rest of the servo loop has evicted), so this is the figure the 10x budget sees.
+Wrapping ``simulate`` turns the compiled servo batches off (``MujocoWorld.advance`` batches
+only unobserved servo loops, ``drivers/mujoco/servo_batch.py``): every period runs the Python
+servo loop, so the step's caches are those of the Python path, not of the batch the task runs
+with. The batch's physics is not timed here; see its share in the whole task's CPU
+(``bench/system_speed.py``) or in stepped captured states.
 
 ``--timers`` (with ``--task``) adds MuJoCo's own stage timers (``mjData.timer``) to every line:
 ``"stage_us_per_step": {"collision": ..., "col_broad": ..., "col_narrow": ..., "kinematics": ...,
