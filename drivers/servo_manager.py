@@ -63,6 +63,7 @@ from skills.control.kinds.dls import load_compiled as load_dls_kernel
 from skills.control.kinds.hold import HoldParams, HoldSession
 from skills.control.kinds.hybrid import HybridSession
 from skills.control.kinds.hybrid import load_compiled as load_hybrid_kernel
+from skills.control.kinds.joint_trajectory import JointTrajectorySession
 from skills.control.monitor import (
     ArmSensing,
     ArmSignals,
@@ -95,6 +96,11 @@ class _Session:
     mode: CommandMode = CommandMode.POSITION
     monitor_snap: ServoStatus | None = None
     """What the monitors read of the latest step (``MonitoredSession``), or None."""
+    positions: np.ndarray = field(init=False)
+    """The positions ``index`` selects (int64), as a batch's kernel takes them."""
+
+    def __post_init__(self) -> None:
+        self.positions = np.array(_positions_of(self.index), dtype=np.int64)
 
 
 _SignalsKey = tuple[tuple[tuple[str, ...], tuple[str, ...]], bool]
@@ -111,6 +117,11 @@ class _Monitor:
     owner: str | None
     keys: tuple[_SignalsKey, _SignalsKey]
     """The keys of the step's shared signals without and with session snapshots."""
+    positions: np.ndarray = field(init=False)
+    """The positions ``index`` selects (int64), as a batch's kernel takes them."""
+
+    def __post_init__(self) -> None:
+        self.positions = np.array(_positions_of(self.index), dtype=np.int64)
 
 
 @dataclass(eq=False)
@@ -140,6 +151,11 @@ class BatchPlan:
             whether the check reads the first / second session's grip force (1.0 or 0.0).
         hybrid_args: their ``HybridSession.batch_args``.
         hybrid_positions: their joints' positions in the JointIO's order, int64.
+        tables: the ``joint_trajectory`` sessions whose commands are tabled ahead
+            (``JointTrajectorySession.batch_positions``).
+        table_positions: their joints' positions in the JointIO's order (int64).
+        table_values: per period their joints' commands [rad], shape (periods, len
+            ``table_positions``).
     """
 
     dls: _Session | None
@@ -157,6 +173,9 @@ class BatchPlan:
     hybrids: tuple[_Session, ...] = ()
     hybrid_args: tuple[tuple[object, ...], ...] = ()
     hybrid_positions: tuple[np.ndarray, ...] = ()
+    tables: tuple[_Session, ...] = ()
+    table_positions: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    table_values: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
 
 def _positions_of(index: slice | np.ndarray) -> list[int]:
@@ -164,6 +183,19 @@ def _positions_of(index: slice | np.ndarray) -> list[int]:
     if isinstance(index, slice):
         return list(range(index.start, index.stop))
     return [int(i) for i in index]
+
+
+_NO_POSITIONS = np.zeros(0, dtype=np.int64)
+
+_Checks = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+"""A batch's monitor arrays: force checks, bound positions, lower and upper bounds."""
+
+
+def _joined(positions: list[np.ndarray]) -> np.ndarray:
+    """Positions arrays (int64) end to end (one array is passed as it is: not written)."""
+    if len(positions) == 1:
+        return positions[0]
+    return np.concatenate(positions) if positions else _NO_POSITIONS
 
 
 def _index(positions: Sequence[int]) -> slice | np.ndarray:
@@ -203,6 +235,11 @@ class ServoManager:
         self._sessions: dict[str, _Session] = {}
         self._active: list[_Session] = []
         self._monitors: dict[str, _Monitor] = {}
+        self._monitor_generation = 0
+        """Counts the changes of the monitors' set or state (an evaluation, attach, detach,
+        reset, blinding): :meth:`_batch_checks` is rebuilt after one."""
+        self._monitor_arrays: tuple[tuple[object, ...], _Checks | None] | None = None
+        """:meth:`_batch_checks`' latest result and what it was built for."""
         self._ids = itertools.count(1)
         self._keepalive_s: float | None = None
         self._life = Lifecycle.INACTIVE
@@ -459,10 +496,12 @@ class ServoManager:
             DriverError: unknown or detached monitor.
         """
         self._monitor(mid).evaluator.reset()
+        self._monitor_generation += 1
 
     def detach_monitor(self, mid: str) -> None:
         """Stop evaluating monitor ``mid`` (idempotent)."""
         self._monitors.pop(mid, None)
+        self._monitor_generation += 1
 
     def step(self) -> None:
         """One servo period: read, fault check, watchdog, sessions, monitors, write."""
@@ -492,11 +531,15 @@ class ServoManager:
         where a period must run :meth:`step` (see ``drivers.mujoco.servo_batch``).
 
         A batch needs: the manager active; every session stepped before, running or frozen,
-        and either a position hold or the one ``dls`` session whose step is its compiled DLS
-        step and its smoother's (``DlsSession.batch_form``: no plan); every untripped
-        monitor a joint-limit check of the measured joints or a slip / crush check on that
-        session's grip force (its squeeze's sensors among ``sensors``). A tripped monitor
-        only takes the stamps. The caller checks the hardware's side (``batch_ready``).
+        and either a position hold, a started ``joint_trajectory`` (its commands tabled
+        ahead, ``JointTrajectorySession.batch_positions``), the one ``dls`` session whose step
+        is its compiled DLS step and its smoother's (``DlsSession.batch_form``: no plan), or
+        up to two ``hybrid`` sessions (``HybridSession.batch_args``, no ``dls`` then); every
+        untripped monitor a joint-limit check of the measured joints or a slip / crush check
+        on those sessions' grip force (a squeeze's sensors among ``sensors``). A tripped
+        monitor only takes the stamps. The monitors' arrays are rebuilt only after their
+        state changed (``_monitor_generation``). The caller checks the hardware's side
+        (``batch_ready``).
 
         Args:
             sensors: the F/T sensors every period's measurement carries.
@@ -514,10 +557,13 @@ class ServoManager:
             return None
         dls: _Session | None = None
         form: DlsBatchForm | None = None
-        hold_pos: list[int] = []
+        hold_pos: list[np.ndarray] = []
         hold_val: list[np.ndarray] = []
         hybrids: list[_Session] = []
         hybrid_args: list[tuple[object, ...]] = []
+        tables: list[_Session] = []
+        table_pos: list[np.ndarray] = []
+        table_val: list[np.ndarray] = []
         for s in self._active:
             stepped = math.isfinite(s.stamp_s) and s.runner.mode is s.mode
             if s.state not in _BATCHED or not stepped:
@@ -527,7 +573,7 @@ class ServoManager:
                 v = runner.batch_values()
                 if v is None:
                     return None
-                hold_pos += _positions_of(s.index)
+                hold_pos.append(s.positions)
                 hold_val.append(v)
             elif type(runner) is DlsSession and dls is None:
                 form = runner.batch_form(self.dt_s, sensors, periods)
@@ -540,12 +586,51 @@ class ServoManager:
                     return None
                 hybrids.append(s)
                 hybrid_args.append(args)
+            elif type(runner) is JointTrajectorySession:
+                table = runner.batch_positions(periods)
+                if table is None:
+                    return None
+                tables.append(s)
+                table_pos.append(s.positions)
+                table_val.append(table)
             else:
                 return None
         if hybrids and dls is not None:
             return None
+        key = (self._monitor_generation, dls, tuple(hybrids), form.have_wrenches if form else None)
+        cached = self._monitor_arrays
+        if cached is None or cached[0] != key:
+            cached = self._monitor_arrays = (key, self._batch_checks(dls, form, hybrids))
+        checks = cached[1]
+        if checks is None:
+            return None
+        return BatchPlan(
+            dls,
+            form,
+            dls.positions if dls is not None else _NO_POSITIONS,
+            _joined(hold_pos),
+            np.concatenate(hold_val) if hold_val else np.zeros(0),
+            *checks,
+            float(self._keepalive_s) if watched else 0.0,  # type: ignore[arg-type]
+            float(self.deadman_s) if watched else math.inf,  # type: ignore[arg-type]
+            periods,
+            tuple(hybrids),
+            tuple(hybrid_args),
+            tuple(h.positions for h in hybrids),
+            tuple(tables),
+            _joined(table_pos),
+            np.concatenate(table_val, axis=1) if table_val else np.zeros((periods, 0)),
+        )
+
+    def _batch_checks(
+        self, dls: _Session | None, form: DlsBatchForm | None, hybrids: list[_Session]
+    ) -> _Checks | None:
+        """The monitors' part of :meth:`batch_plan` (``BatchPlan.force_checks``,
+        ``bound_positions``, ``bound_lo``, ``bound_hi``), or None where a monitor needs a
+        Python period. It changes only with the monitors' state (cached per
+        ``_monitor_generation``) and the batch's sessions."""
         checks: list[tuple[float, ...]] = []
-        bound_pos: list[int] = []
+        bound_pos: list[np.ndarray] = []
         lo: list[np.ndarray] = []
         hi: list[np.ndarray] = []
         for mon in self._monitors.values():
@@ -556,7 +641,7 @@ class ServoManager:
                 bounds = ev.joint_bounds
                 if bounds is None:
                     return None
-                bound_pos += _positions_of(mon.index)
+                bound_pos.append(mon.positions)
                 lo.append(bounds[0])
                 hi.append(bounds[1])
                 continue
@@ -577,22 +662,11 @@ class ServoManager:
             ):
                 return None
             checks.append((float(check.kind), check.limit, float(check.armed)))
-        return BatchPlan(
-            dls,
-            form,
-            np.array(_positions_of(dls.index) if dls is not None else [], dtype=np.int64),
-            np.array(hold_pos, dtype=np.int64),
-            np.concatenate(hold_val) if hold_val else np.zeros(0),
+        return (
             np.array(checks, dtype=float).reshape(len(checks), 5 if hybrids else 3),
-            np.array(bound_pos, dtype=np.int64),
+            _joined(bound_pos),
             np.concatenate(lo) if lo else np.zeros(0),
             np.concatenate(hi) if hi else np.zeros(0),
-            float(self._keepalive_s) if watched else 0.0,  # type: ignore[arg-type]
-            float(self.deadman_s) if watched else math.inf,  # type: ignore[arg-type]
-            periods,
-            tuple(hybrids),
-            tuple(hybrid_args),
-            tuple(np.array(_positions_of(h.index), dtype=np.int64) for h in hybrids),
         )
 
     def commit_batch(
@@ -624,6 +698,8 @@ class ServoManager:
             elif id(s) in hybrid:
                 wrench, T = hybrid[id(s)]
                 s.runner.commit_batch(periods, m.stamp_s, wrench, T)  # type: ignore[attr-defined]
+            elif type(s.runner) is JointTrajectorySession:
+                s.runner.commit_batch(inp, periods)
             else:
                 s.runner.commit_batch(inp)  # type: ignore[attr-defined]
             s.stamp_s = m.stamp_s
@@ -718,6 +794,7 @@ class ServoManager:
         for mid in s.monitors:
             self._monitors.pop(mid, None)
         s.monitors.clear()
+        self._monitor_generation += 1
 
     def _watchdog(self) -> None:
         self._life = Lifecycle.HELD
@@ -747,6 +824,7 @@ class ServoManager:
         self._active = []
 
     def _blind(self, why: str) -> None:
+        self._monitor_generation += 1
         for mon in self._monitors.values():
             mon.evaluator.blind(self.measurement.stamp_s, why)
 
@@ -759,6 +837,7 @@ class ServoManager:
         takes the stamp: its trip is latched until reset (``MonitorEvaluator.evaluate``).
         """
         stamp = m.stamp_s
+        self._monitor_generation += 1  # trips and slip monitors' arming change in here
         # per (joints, F/T sensors), reads snapshots: the signals all such monitors share
         shared: dict[_SignalsKey, ArmSignals] = {}
         for mon in list(self._monitors.values()):
@@ -936,6 +1015,7 @@ class ServoManager:
             owner,
             ((arm, False), (arm, True)),
         )
+        self._monitor_generation += 1
         if self._life in (Lifecycle.FAULT, Lifecycle.ESTOP):
             self._blind(f"the manager is in {self._life.value}")
         return mid

@@ -11,7 +11,7 @@ period does what the Python path does, with the same compiled kernels in the sam
     q = dls_step(q, ...)                the ``dls`` session (``TaskSpaceDls.step``), if any
     stop if q is not finite             (the manager fails the session: Python does it)
     stop if a monitor's check fails     (a trip or a slip monitor's arming: Python evaluates)
-    values = holds' positions, q        the command of every joint (``io.write``)
+    values = holds', tables' rows, q    the command of every joint (``io.write``)
     position_drive(...)                 ``PositionDrive.apply`` (dead-time line included)
     mj_step(m, d) x substeps            ``MujocoJointIO.simulate``
 
@@ -20,17 +20,24 @@ the kernels' scratch the Python step rewrites); the batch commits the periods it
 (``ServoManager.commit_batch``, ``MujocoJointIO.commit_batch``), so the state afterwards is what
 as many Python periods would have left, bit for bit (the tests compare whole runs).
 
+A "table" is a session whose commands do not read the measurement once started, done ahead
+for the batch's periods in Python (``JointTrajectorySession.batch_positions``: a started
+``joint_trajectory``'s ruckig steps; the periods the batch does not run are taken by the next
+Python steps, in order).
+
 A torque arm (an ``ImpedanceDrive``, system B) runs :func:`run_torque_periods` instead: per
-period the sample, each ``hybrid`` session's step (``hybrid_kernel.hybrid_period``, at most
-two sessions, each on its fixed target or a started plan whose targets are sampled ahead for
-the periods' times, ``HybridSession.batch_targets``), the monitors on the sessions' grip
-forces, the holds, ``impedance_drive`` and ``mj_step``; a stop restores the stopping period's
-session state (observer, task inertia, force PID, status, target), so Python redoes it.
+period the sample, each ``hybrid`` session's step (``hybrid_kernel.hybrid_period``, up to two
+sessions, each on its fixed target, a started plan whose targets are sampled for the periods'
+times in one compiled call, or a started ``SetGoals`` smoother stepped ahead,
+``HybridSession.batch_targets``), the monitors on the sessions' grip forces, the holds and
+tables, ``impedance_drive`` and ``mj_step``; a stop restores the stopping period's session
+state (observer, task inertia, force PID, status, target), so Python redoes it.
 
 What decides a batch (``ServoManager.batch_plan``, ``MujocoJointIO.batch_ready``): every
-session a position hold or the one ``dls`` session with a fixed target, every monitor a
-compiled check or tripped already, the manager active, no fault, noise, dropout, latency or
-time-switched fault, a compiled position drive. Anything else runs period by period.
+session a position hold, a table, the one ``dls`` session (fixed targets or a started
+smoother) or on a torque arm up to two ``hybrid`` sessions, every monitor a compiled check or
+tripped already, the manager active, no fault, noise, dropout, latency or time-switched fault,
+a compiled drive. Anything else runs period by period.
 
 MuJoCo's C functions are called from the compiled code directly: the bindings' ``libmujoco``
 (the same library, loaded once) is made visible to numba's linker and ``mj_step`` /
@@ -141,13 +148,14 @@ def _build_kernel():  # type: ignore[no-untyped-def]
     @njit(cache=True, nogil=True)  # only arrays: other threads run meanwhile, as in mj_step
     def run_periods(  # type: ignore[no-untyped-def]
         n, substeps, model, data, keepalive_s, deadman_s, sample, dls_on, dls_pos, q, dls_args,
-        targets, wrench_slots, hold_pos, hold_val, force_checks, bound_pos, bound_lo, bound_hi,
-        values, drive, head,
+        targets, wrench_slots, hold_pos, hold_val, table_pos, table_val, force_checks, bound_pos,
+        bound_lo, bound_hi, values, drive, head,
     ):  # fmt: skip
         """Up to ``n`` servo periods (the module docstring); ``targets`` (n, k, 4, 4): each
-        period's DLS targets (0 rows: ``dls_args``' own). Returns (periods run, why it
-        stopped, the delay line's head, the last period's stamp [s], its sample buffer, its
-        DLS set point, poses and status)."""
+        period's DLS targets (0 rows: ``dls_args``' own); ``table_val`` (n, len ``table_pos``):
+        each period's commands of the joints at ``table_pos`` (tabled sessions). Returns
+        (periods run, why it stopped, the delay line's head, the last period's stamp [s], its
+        sample buffer, its DLS set point, poses and status)."""
         if len(depends) == 0:  # never: keeps the callees' hash in the cache key
             n = 0
         qpos, qadr = sample[0], sample[3]
@@ -208,6 +216,8 @@ def _build_kernel():  # type: ignore[no-untyped-def]
                 break
             for j in range(hold_pos.shape[0]):
                 values[hold_pos[j]] = hold_val[j]
+            for j in range(table_pos.shape[0]):
+                values[table_pos[j]] = table_val[ran, j]
             for j in range(dls_pos.shape[0]):
                 values[dls_pos[j]] = q_new[j]
             head = position_drive(
@@ -292,13 +302,16 @@ def _build_torque_kernel(depends: str, force_at: int):  # type: ignore[no-untype
     @njit(cache=True, nogil=True)
     def run_torque_periods(  # type: ignore[no-untyped-def]
         n, substeps, model, data, keepalive_s, deadman_s, sample, dt_s, stamps, n_hybrid, h0,
-        pos0, plan0, vel0, h1, pos1, plan1, vel1, hold_pos, hold_val, force_checks, bound_pos,
-        bound_lo, bound_hi, values, codes, last, target, gains, tau, ctrl, act,
+        pos0, plan0, vel0, h1, pos1, plan1, vel1, hold_pos, hold_val, table_pos, table_val,
+        force_checks, bound_pos, bound_lo, bound_hi, values, codes, last, target, gains, tau,
+        ctrl, act,
     ):  # fmt: skip
-        """Up to ``n`` servo periods of a torque (impedance) drive with ``n_hybrid`` (1 or 2)
+        """Up to ``n`` servo periods of a torque (impedance) drive with ``n_hybrid`` (0, 1 or 2)
         ``hybrid`` sessions (``h0`` / ``h1``: ``HybridForceImpedance.batch_args``, on the
         JointIO positions ``pos0`` / ``pos1``; ``plan0`` / ``vel0``: each period's target pose
-        and velocity, 0 rows: the target stays) and position holds, the periods at ``stamps``
+        and velocity, 0 rows: the target stays; with 0 sessions ``h0`` / ``h1`` are not
+        stepped), position holds and tabled sessions (as :func:`run_periods`), the periods at
+        ``stamps``
         [s] (0 rows: any; a period at another time stops the batch), as :func:`run_periods`
         does for a position drive. ``force_checks`` rows: (kind, limit, armed, reads h0,
         reads h1). A stop restores the stopping period's session state. Returns (periods
@@ -335,13 +348,18 @@ def _build_torque_kernel(depends: str, force_at: int):  # type: ignore[no-untype
                 break
             buf = sample_plain(*sample)
             tau_before = tau.copy()
-            _save(h0, b0)
+            bad, w0n, T0n = False, w0, T0
+            if n_hybrid > 0:
+                _save(h0, b0)
             if n_hybrid > 1:
                 _save(h1, b1)
-            if plan0.shape[0] > 0:
-                h0[6][:, :] = plan0[ran]
-                h0[7][:3] = vel0[ran]
-            bad, w0n, T0n = _step_session(h0, pos0, buf, nj, tau_before, values, steps0 + ran, dt_s)
+            if n_hybrid > 0:
+                if plan0.shape[0] > 0:
+                    h0[6][:, :] = plan0[ran]
+                    h0[7][:3] = vel0[ran]
+                bad, w0n, T0n = _step_session(
+                    h0, pos0, buf, nj, tau_before, values, steps0 + ran, dt_s
+                )
             w1n, T1n = w1, T1
             if n_hybrid > 1 and not bad:
                 if plan1.shape[0] > 0:
@@ -370,13 +388,16 @@ def _build_torque_kernel(depends: str, force_at: int):  # type: ignore[no-untype
                 if _out_of_bounds(buf, bound_pos, bound_lo, bound_hi):
                     tripped = True
             if bad or tripped:
-                _restore(h0, b0)
+                if n_hybrid > 0:
+                    _restore(h0, b0)
                 if n_hybrid > 1:
                     _restore(h1, b1)
                 why = NOT_FINITE_COMMAND if bad else MONITOR
                 break
             for j in range(hold_pos.shape[0]):
                 values[hold_pos[j]] = hold_val[j]
+            for j in range(table_pos.shape[0]):
+                values[table_pos[j]] = table_val[ran, j]
             impedance_drive(
                 codes, prev, values, buf[:nj], buf[nj : 2 * nj], target, gains, dt_s, tau,
                 ctrl, act,
@@ -386,7 +407,8 @@ def _build_torque_kernel(depends: str, force_at: int):  # type: ignore[no-untype
                 _mj_step(model, data)
             ran += 1
             t_last, buf_last, tau_cmd_last = t, buf, tau_before
-            w0, T0 = w0n, T0n
+            if n_hybrid > 0:
+                w0, T0 = w0n, T0n
             if n_hybrid > 1:
                 w1, T1 = w1n, T1n
         return ran, why, t_last, buf_last, tau_cmd_last, w0, T0, w1, T1
@@ -435,8 +457,14 @@ class ServoBatch:
         }
         self._no_dls = _idle_dls_args()
         self._no_wrenches = np.zeros(0, dtype=np.int64)
+        self._slot_arrays: dict[tuple[str, str], np.ndarray] = {}
         self._no_targets = np.zeros((0, 1, 4, 4))
         self._no_stamps = np.zeros(0)
+        self._still = (np.zeros((0, 4, 4)), np.zeros((0, 3)))
+        """A torque session's targets that stay (``HybridSession.batch_targets``' 0 rows)."""
+        self._no_hybrid: tuple[object, ...] = ()
+        """``hybrid_period``'s arguments of a synthetic chain (:meth:`_warm_up_torque`), passed
+        for the sessions of a torque batch without ``hybrid`` sessions (not stepped then)."""
         self.periods = 0
         """Servo periods run in batches so far (for tests and benches)."""
         self._warm_up()
@@ -457,7 +485,7 @@ class ServoBatch:
         run_periods(
             0, io.substeps, self._model._address, self._data._address, 0.0, math.inf,
             io.kernel_args, False, none_i, q, args, self._no_targets, none_i, none_i, none_f,
-            np.zeros((0, 3)), none_i, none_f, none_f, io.command_values,
+            none_i, np.zeros((0, 0)), np.zeros((0, 3)), none_i, none_f, none_f, io.command_values,
             (io.command_codes, *state), head,
         )  # fmt: skip
 
@@ -475,6 +503,7 @@ class ServoBatch:
             10.0, True, *inertia, np.zeros(len(hybrid_kernel.FORCE_STATE)),
             np.zeros(len(hybrid_kernel.STATUS_FIELDS)), 0, 1,
         )  # fmt: skip
+        self._no_hybrid = h
         codes = np.zeros(len(io.joint_names), dtype=int)
         pos = np.zeros(0, dtype=np.int64)
         none_f = np.zeros(0)
@@ -482,7 +511,8 @@ class ServoBatch:
         kernel(
             0, io.substeps, self._model._address, self._data._address, 0.0, math.inf,
             io.kernel_args, drive.dt_s, none_f, 1, h, pos, plan, vel, h, pos, plan, vel, pos,
-            none_f, np.zeros((0, 5)), pos, none_f, none_f, io.command_values, codes, codes,
+            none_f, pos, np.zeros((0, 0)), np.zeros((0, 5)), pos, none_f, none_f,
+            io.command_values, codes, codes,
             np.zeros(len(codes)), np.zeros((4, len(codes))), np.zeros(len(codes)),
             self._data.ctrl, codes,
         )  # fmt: skip
@@ -508,7 +538,7 @@ class ServoBatch:
             q0, dls_args, targets = form.q_cmd, form.args, form.targets
             names = form.sensor_names
             slots = (
-                np.array([self._slots[names[0]], self._slots[names[1]]], dtype=np.int64)
+                self._wrench_slots(names)
                 if names is not None and form.have_wrenches
                 else self._no_wrenches
             )
@@ -519,8 +549,9 @@ class ServoBatch:
             plan.periods, io.substeps, self._model._address, self._data._address,
             plan.keepalive_s, plan.deadman_s, io.kernel_args, form is not None,
             plan.dls_positions, q0, dls_args, targets, slots, plan.hold_positions,
-            plan.hold_values, plan.force_checks, plan.bound_positions, plan.bound_lo,
-            plan.bound_hi, io.command_values, kernel_drive, head,
+            plan.hold_values, plan.table_positions, plan.table_values, plan.force_checks,
+            plan.bound_positions, plan.bound_lo, plan.bound_hi, io.command_values, kernel_drive,
+            head,
         )  # fmt: skip
         drive.set_batch_head(head)
         if ran == 0:
@@ -530,27 +561,33 @@ class ServoBatch:
         self.periods += ran
         return int(ran)
 
-    def _stamps(self, n: int) -> list[float]:
+    def _wrench_slots(self, names: tuple[str, str]) -> np.ndarray:
+        """Where the two sensors' wrenches are in a sample buffer (int64), made once."""
+        slots = self._slot_arrays.get(names)
+        if slots is None:
+            slots = self._slot_arrays[names] = np.array(
+                [self._slots[names[0]], self._slots[names[1]]], dtype=np.int64
+            )
+        return slots
+
+    def _stamps(self, n: int) -> np.ndarray:
         """The times [s] of the next ``n`` servo periods: ``d->time`` as ``mj_step`` adds the
-        timestep once per substep (the kernel checks each; a mismatch stops the batch)."""
-        t = float(self._data.time)
-        h = float(self._model.opt.timestep)
+        timestep once per substep (a sequential sum, ``np.add.accumulate``; the kernel checks
+        each; a mismatch stops the batch)."""
         substeps = self._io.substeps
-        out = []
-        for _ in range(n):
-            out.append(t)
-            for _ in range(substeps):
-                t += h
-        return out
+        steps = np.full(n * substeps, float(self._model.opt.timestep))
+        steps[0] = float(self._data.time)
+        return np.ascontiguousarray(np.add.accumulate(steps)[::substeps])
 
     def _run_torque(self, drive: ImpedanceDrive, periods: int) -> int:
-        """:meth:`run` on a torque (impedance) drive: ``hybrid`` sessions and holds."""
+        """:meth:`run` on a torque (impedance) drive: ``hybrid`` sessions, holds and tabled
+        sessions."""
         io, manager = self._io, self._manager
         state = drive.batch_state(io.command_codes)
         if state is None:
             return 0
         plan = manager.batch_plan(self._sensors, periods)
-        if plan is None or not plan.hybrids:
+        if plan is None or plan.dls is not None:  # the torque kernel runs no DLS session
             return 0
         codes, last, target, gains, tau, ctrl, act = state
         n = plan.periods
@@ -564,20 +601,24 @@ class ServoBatch:
                 n = min(n, got[0].shape[0])
             targets.append(got)
         moving = any(poses.shape[0] for poses, _ in targets)
-        stamps_arr = np.array(stamps[:n]) if moving else self._no_stamps
-        h0, pos0 = plan.hybrid_args[0], plan.hybrid_positions[0]
+        stamps_arr = stamps[:n] if moving else self._no_stamps
+        if plan.hybrids:
+            h0, pos0 = plan.hybrid_args[0], plan.hybrid_positions[0]
+            plan0, vel0 = targets[0]
+        else:
+            h0, pos0 = self._no_hybrid, self._no_wrenches
+            plan0, vel0 = self._still
         two = len(plan.hybrids) > 1
         h1 = plan.hybrid_args[1] if two else h0
         pos1 = plan.hybrid_positions[1] if two else pos0
-        plan0, vel0 = targets[0]
-        plan1, vel1 = targets[1] if two else targets[0]
+        plan1, vel1 = targets[1] if two else (plan0, vel0)
         ran, _, t, buf, tau_cmd, w0, T0, w1, T1 = torque_kernel()(
             n, io.substeps, self._model._address, self._data._address,
             plan.keepalive_s, plan.deadman_s, io.kernel_args, drive.dt_s, stamps_arr,
             len(plan.hybrids), h0, pos0, plan0, vel0, h1, pos1, plan1, vel1,
-            plan.hold_positions, plan.hold_values, plan.force_checks, plan.bound_positions,
-            plan.bound_lo, plan.bound_hi, io.command_values, codes, last, target, gains, tau,
-            ctrl, act,
+            plan.hold_positions, plan.hold_values, plan.table_positions, plan.table_values,
+            plan.force_checks, plan.bound_positions, plan.bound_lo, plan.bound_hi,
+            io.command_values, codes, last, target, gains, tau, ctrl, act,
         )  # fmt: skip
         if ran == 0:
             return 0

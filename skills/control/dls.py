@@ -296,6 +296,8 @@ class TaskSpaceDls:
         self._targets_stack: tuple[list[np.ndarray], np.ndarray] | None = None
         """The latest targets list (``set_targets``, ``set_object_target``) and the (k, 4, 4)
         array its entries are views of."""
+        self._finite_targets: list[np.ndarray] | None = None
+        """The latest targets list :meth:`batch_form` found finite."""
         self._object_target: np.ndarray | None = None
         self._T_object_frames: list[np.ndarray] | None = None
         self._object_frames_stack = np.zeros((0, 4, 4))
@@ -600,10 +602,13 @@ class TaskSpaceDls:
                 noise- and dropout-free: the same sensors every period).
         """
         cs = self._compiled
-        if cs is None or self._targets is None or self._q_cmd is None:
+        targets = self._targets
+        if cs is None or targets is None or self._q_cmd is None:
             return None
-        if not np.isfinite(self.targets_stack()).all():
-            return None  # the kernel raises on them: the Python step fails the session
+        if targets is not self._finite_targets:  # a targets list is never written in place
+            if not np.isfinite(self.targets_stack()).all():
+                return None  # the kernel raises on them: the Python step fails the session
+            self._finite_targets = targets
         names = cs.sensor_names
         have = names is not None and names[0] in sensors and names[1] in sensors
         k = len(self._frames)

@@ -127,6 +127,10 @@ class PlanInterpolator:
         self._blocks: dict[int, _Block] = {}
         self._uniform = t.size > 1 and bool(np.allclose(np.diff(t), t[1] - t[0], rtol=1e-9, atol=0))
         self._step = float(t[1] - t[0]) if t.size > 1 else 1.0
+        self._rotvec = np.empty((max(t.size - 1, 0), self._k, 3))
+        """Every interval's rotation vector, filled block by block (:meth:`_block`)."""
+        self._have = np.zeros(max(t.size - 2, 0) // _BLOCK + 1, dtype=np.bool_)
+        """Per block of :data:`_BLOCK` intervals: whether ``_rotvec`` holds it."""
 
     @property
     def duration_s(self) -> float:
@@ -212,11 +216,41 @@ class PlanInterpolator:
         R = self._P[lo:hi, :, :3, :3]
         relative = np.einsum("ijba,ijbc->ijac", R[:-1], R[1:]).reshape(-1, 3, 3)
         rotvec = Rotation.from_matrix(relative).as_rotvec().reshape(R.shape[0] - 1, self._k, 3)
+        self._rotvec[lo : lo + rotvec.shape[0]] = rotvec
+        self._have[b] = True
         block = (self._P[lo:hi].tolist(), self._V[lo:hi].tolist(), rotvec.tolist())
         if len(self._blocks) > 2:
             self._blocks.clear()
         self._blocks[b] = block
         return block
+
+    def sample_ahead(
+        self, stamps_s: np.ndarray, t0_s: float, frame: int = 0
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Frame ``frame``'s poses (n, 4, 4) and velocities (n, 3) [m/s] at the times
+        ``stamps_s - t0_s`` [s], as :meth:`at` gives them (the same bits, one compiled call:
+        ``skills.planning.plan_kernel``), for the leading times before the plan's end (a time
+        at or past it, or a non-finite velocity, ends the rows).
+
+        Raises:
+            SkillError: no such frame.
+        """
+        if not 0 <= frame < self._k:
+            raise SkillError(f"plan: frame {frame} of {self._k} frames")
+        from skills.planning.plan_kernel import NEEDS_NOTHING, sample_ahead
+
+        stamps = np.ascontiguousarray(stamps_s, dtype=float)
+        n = stamps.shape[0]
+        poses, velocities = np.empty((n, 4, 4)), np.empty((n, 3))
+        done = 0
+        while True:
+            done, need = sample_ahead(
+                self._t, self._P, self._V, self._rotvec, self._have, _BLOCK, self._uniform,
+                self._step, stamps, float(t0_s), frame, done, poses, velocities,
+            )  # fmt: skip
+            if need == NEEDS_NOTHING:
+                return poses[:done], velocities[:done]
+            self._block(int(need))
 
     def finished(self, t_s: float) -> bool:
         """Whether ``t_s`` [s] is at or past the last sample."""

@@ -17,8 +17,11 @@ import pytest
 from ambidex.session import (
     ControllerSpec,
     CrushMonitor,
+    Freeze,
+    Resume,
     SetForce,
     SetGoals,
+    SetJointGoal,
     SetTargets,
     SlipMonitor,
     to_message,
@@ -157,3 +160,26 @@ def test_a_probe_wrapping_the_physics_step_sees_every_period() -> None:
         world.advance(TICK_S)
     assert world.batch is not None and world.batch.periods == 0
     assert len(calls) == world.manager.steps == 100
+
+
+def test_a_joint_trajectory_batches_its_commands_tabled_ahead_bit_for_bit() -> None:
+    """A ``joint_trajectory`` session beside holds (``JointTrajectorySession.batch_positions``),
+    retargeted mid-motion, frozen and resumed."""
+
+    def script(world: MujocoWorld, t: int, own: dict[str, object]) -> None:
+        arm = world.robot.arms["left"]
+        if t == 0:
+            own["move"] = arm.open_session(ControllerSpec("joint_trajectory", {}))
+            own["goal"] = arm.state().q + 0.2
+            own["move"].send(SetJointGoal(own["goal"]))  # type: ignore[attr-defined]
+        if t == 15:
+            own["move"].send(SetJointGoal(own["goal"] - 0.3))  # type: ignore[attr-defined, operator]
+        if t == 30:
+            own["move"].send(Freeze())  # type: ignore[attr-defined]
+        if t == 35:
+            own["move"].send(Resume())  # type: ignore[attr-defined]
+        world.keepalive()
+        world.advance(TICK_S)
+
+    batched, _ = _twins(script, 70)
+    assert batched.batch is not None and batched.batch.periods > 300, batched.batch.periods

@@ -31,8 +31,10 @@ The snapshot: ``position_error_m`` / ``orientation_error_rad`` of the point from
 
 from __future__ import annotations
 
+import itertools
 import math
 import weakref
+from collections import deque
 from collections.abc import Sequence
 from types import ModuleType
 from typing import Any
@@ -172,6 +174,9 @@ class HybridSession:
         self._goal: np.ndarray | None = None
         self._goal_limits = (params.smoothing.linear, params.smoothing.angular)
         self._finished = True
+        self._ahead: deque[tuple[np.ndarray, bool]] = deque()
+        """The smoother's next poses done ahead (:meth:`batch_targets`) and whether it had
+        finished after each; each later step takes one, in order."""
 
     @property
     def controller(self) -> HybridForceImpedance:
@@ -199,48 +204,73 @@ class HybridSession:
                 linear, angular = self._goal_limits
                 self._smoother = CartesianJerkLimited(start, inp.dt_s, linear, angular)
                 self._smoother.set_target(self._goal)
-            self._ctl.set_target(self._smoother.update())
-            if self._smoother.finished:
+            if self._ahead:
+                pose, finished = self._ahead.popleft()
+            else:
+                pose = self._smoother.update()
+                finished = self._smoother.finished
+            self._ctl.set_target(pose)
+            if finished:
                 self._finished = True
         return self._ctl.step(inp)
 
     def batch_args(self) -> tuple[object, ...] | None:
         """The controller's compiled-batch arguments (``HybridForceImpedance.batch_args``)
-        while the target stays as it is or follows a started plan (:meth:`batch_targets`),
-        else None (a smoother, or a plan's first step: Python steps them)."""
-        if self._goal is not None or (self._plan is not None and self._plan_t0_s is None):
+        while the target stays as it is or follows a started plan or smoother
+        (:meth:`batch_targets`), else None (a plan's or smoother's first step: Python steps
+        it)."""
+        if (self._goal is not None and self._smoother is None) or (
+            self._plan is not None and self._plan_t0_s is None
+        ):
             return None
         return self._ctl.batch_args()
 
-    def batch_targets(self, stamps_s: Sequence[float]) -> tuple[np.ndarray, np.ndarray] | None:
+    def batch_targets(self, stamps_s: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """The targets :meth:`step` would set in periods at ``stamps_s`` [s]: poses (n, 4, 4)
         and linear velocities (n, 3) [m/s] of the plan's samples, for as many leading periods
-        as end before the plan does (its last period runs in Python, which ends the plan);
-        0 rows without a plan (the target stays); None where none of them can batch."""
+        as end before the plan does (its last period runs in Python, which ends the plan),
+        sampled in one compiled call (``PlanInterpolator.sample_ahead``: what ``at`` gives);
+        0 rows without a plan (the target stays); None where none of them can batch.
+
+        A started ``SetGoals`` smoother (it does not read the measurement) is stepped ahead
+        for every period instead (velocity 0: the targets it sets are at rest): those done
+        before come first, each later :meth:`step` takes one, :meth:`commit_batch` a batch's.
+        """
+        if self._goal is not None:
+            return self._smoother_ahead(len(stamps_s))
         plan, t0 = self._plan, self._plan_t0_s
         if plan is None:
             return np.zeros((0, 4, 4)), np.zeros((0, 3))
         if t0 is None:
             return None
-        poses: list[np.ndarray] = []
-        velocities: list[np.ndarray] = []
-        for t in stamps_s:
-            elapsed = t - t0
-            if plan.finished(elapsed):
-                break
-            T, v = plan.at(elapsed)
-            if not all(map(math.isfinite, v[0].tolist())):
-                break  # set_target refuses it: the session fails in Python
-            poses.append(T[0])
-            velocities.append(v[0])
-        if not poses:
+        # a non-finite velocity ends the rows too: set_target refuses it (Python fails it)
+        poses, velocities = plan.sample_ahead(stamps_s, t0)
+        if not poses.shape[0]:
             return None
-        return np.array(poses, dtype=float), np.array(velocities, dtype=float)
+        return poses, velocities
+
+    def _smoother_ahead(self, periods: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """The smoother's poses of the next ``periods`` steps (see :meth:`batch_targets`)."""
+        smoother, ahead = self._smoother, self._ahead
+        if smoother is None:
+            return None
+        while len(ahead) < periods:
+            pose = smoother.update()
+            ahead.append((pose, smoother.finished))
+        poses = np.array([pose for pose, _ in itertools.islice(ahead, periods)])
+        if not np.isfinite(poses).all():
+            return None  # the Python steps (queued ones first) fail the session
+        return poses, np.zeros((periods, 3))
 
     def commit_batch(
         self, steps: int, stamp_s: float, wrench: np.ndarray, T_point: np.ndarray
     ) -> None:
-        """Take ``steps`` steps a compiled batch ran (``HybridForceImpedance.commit_batch``)."""
+        """Take ``steps`` steps a compiled batch ran (``HybridForceImpedance.commit_batch``;
+        a smoother's steps done ahead among them)."""
+        if self._goal is not None:
+            for _ in range(steps):
+                if self._ahead.popleft()[1]:
+                    self._finished = True
         self._ctl.commit_batch(steps, stamp_s, wrench, T_point)
 
     def _stop_motion(self) -> None:
@@ -249,6 +279,7 @@ class HybridSession:
         self._smoother = None
         self._goal = None
         self._finished = True
+        self._ahead.clear()  # the smoother's steps done ahead go with it
 
     def apply(self, command: SessionCommand) -> None:
         """Take one command (see the module docstring).
@@ -257,6 +288,11 @@ class HybridSession:
             SkillError: a command this kind does not take, or a malformed one (the message
                 names the kind and what was wrong).
         """
+        if self._ahead and isinstance(command, SetGoals):
+            raise SkillError(
+                f"controller kind '{KIND}': {len(self._ahead)} smoother steps done ahead are "
+                "not taken yet; retarget between servo batches (a driver bug)"
+            )
         if isinstance(command, SetTargets):
             T = _one(command.poses, "SetTargets")
             v = None
@@ -414,8 +450,13 @@ def load_compiled() -> None:
     A session's controller imports it when it is built (importing numba and loading the
     machine code costs about a CPU-second per process); a driver that will run hybrid sessions
     calls this at its start-up so that the first session opened inside a task does not pay it.
+    The plans' compiled playback (``PlanInterpolator.sample_ahead``, a batch's plan targets)
+    is loaded with it, by one call on a two-sample plan.
     """
     import skills.control.hybrid_kernel  # noqa: F401
+
+    still = np.tile(np.eye(4), (2, 1, 1, 1))
+    PlanInterpolator(np.array([0.0, 1e-3]), still).sample_ahead(np.array([5e-4]), 0.0)
 
 
 def kernel_modules() -> tuple[ModuleType, ModuleType]:

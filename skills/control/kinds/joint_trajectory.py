@@ -21,7 +21,9 @@ in ``step``.
 
 from __future__ import annotations
 
+import itertools
 import math
+from collections import deque
 from collections.abc import Mapping
 from typing import Any
 
@@ -118,6 +120,16 @@ class JointTrajectorySession:
         self._q = np.full(n, math.nan)
         self._stamp_s = math.nan
         self._kinematics = kinematics
+        self._ahead: deque[tuple[np.ndarray, bool]] = deque()
+        """The next steps' references done ahead (:meth:`batch_positions`): position [rad] and
+        whether the trajectory had finished after it; each later step takes one, in order."""
+        self._finished_at_step = False
+        """Whether the trajectory had finished after the latest step (read while steps done
+        ahead are not yet taken: the controller is ahead of the steps then)."""
+        self._position_at_step: np.ndarray | None = None
+        """The reference position of the latest step (None before the first)."""
+        self._input: ServoInput | None = None
+        """The latest step's input (a started position trajectory no longer reads it)."""
 
     @property
     def mode(self) -> CommandMode:
@@ -131,11 +143,57 @@ class JointTrajectorySession:
         self._stamp_s = float(inp.stamp_s)
         if self._frozen_q is not None:
             return self._frozen_q.copy()
+        if self._ahead:
+            position, self._finished_at_step = self._ahead.popleft()
+            self._position_at_step = position
+            return position.copy()
         if self._ctl is None:
             if self._goal is None:
                 self._goal = q.copy()
             self._ctl = JointTrajectoryController(self._goal, self._limits, CommandMode.POSITION)
-        return self._ctl.step(inp)
+        self._input = inp
+        position = self._position_at_step = self._ctl.step(inp)
+        self._finished_at_step = self._ctl.finished
+        return position
+
+    def batch_positions(self, periods: int) -> np.ndarray | None:
+        """The commands [rad] of the next ``periods`` steps, shape (periods, n), or None where
+        a step is not its table's row (before the first step; not finite).
+
+        A started position trajectory does not read the measurement, so its steps are done
+        ahead here, as a batch of servo periods runs them (``drivers.mujoco.servo_batch``):
+        those done before come first; each later :meth:`step` takes one, in order, and
+        :meth:`commit_batch` takes a batch's. A frozen session commands its frozen position.
+        """
+        if self._frozen_q is not None:
+            return np.tile(self._frozen_q, (periods, 1))
+        ctl, inp = self._ctl, self._input
+        if ctl is None or inp is None:
+            return None
+        ahead = self._ahead
+        while len(ahead) < periods:
+            position = ctl.step(inp)  # ruckig's next period; the input is not read again
+            ahead.append((position, ctl.finished))
+        table = np.array([position for position, _ in itertools.islice(ahead, periods)])
+        if not np.isfinite(table).all():
+            return None  # the Python steps (queued ones first) fail the session
+        return table
+
+    def commit_batch(self, inp: ServoInput, periods: int) -> None:
+        """Take ``periods`` (>= 1) steps a batch ran, the last of them on ``inp``: what as many
+        :meth:`step` calls would have left."""
+        self._q = np.array(inp.q, dtype=float)
+        self._stamp_s = float(inp.stamp_s)
+        if self._frozen_q is not None:
+            return
+        for _ in range(periods):
+            self._position_at_step, self._finished_at_step = self._ahead.popleft()
+
+    def _finished(self) -> bool:
+        """Whether the trajectory had reached its goal at rest after the latest step."""
+        if self._ctl is None:
+            return False
+        return self._finished_at_step if self._ahead else self._ctl.finished
 
     def apply(self, command: SessionCommand) -> None:
         """Take ``SetJointGoal``, ``Freeze`` or ``Resume``.
@@ -143,6 +201,11 @@ class JointTrajectorySession:
         Raises:
             SkillError: another command, or a goal of the wrong size or not finite.
         """
+        if self._ahead and not isinstance(command, Freeze):
+            raise SkillError(
+                f"{KIND}: {len(self._ahead)} steps done ahead are not taken yet; command "
+                "between servo batches (a driver bug)"
+            )
         if isinstance(command, SetJointGoal):
             self._set_goal(command.q)
         elif isinstance(command, Freeze):
@@ -176,6 +239,11 @@ class JointTrajectorySession:
         """Stop where the reference is now (the measured joints before the first step)."""
         if self._frozen_q is not None:
             return
+        if self._ahead and self._position_at_step is not None:
+            # the controller is ahead of the steps: freeze at the latest step's reference
+            self._ahead.clear()
+            self._frozen_q = self._position_at_step.copy()
+            return
         ref = None if self._ctl is None else self._ctl.reference()
         if ref is not None:
             self._frozen_q = ref.position.copy()
@@ -191,7 +259,7 @@ class JointTrajectorySession:
         err = math.nan
         if self._goal is not None and np.all(np.isfinite(self._q)):
             err = float(np.max(np.abs(self._goal - self._q), initial=0.0))
-        finished = self._frozen_q is None and self._ctl is not None and self._ctl.finished
+        finished = self._frozen_q is None and self._finished()
         stepped = bool(np.all(np.isfinite(self._q)))
         poses = self._kinematics.poses(self._q) if self._kinematics and stepped else ()
         return ServoStatus(
