@@ -113,6 +113,7 @@ class HybridMoveObject(ArmsLeaf):
         self._landed_s: float | None = None
         self._touch_z_m: dict[str, float] = {}
         self._end_z_m: dict[str, float] = {}
+        self._sag_signal = f"{name}.sag_m"
 
     def initialise(self) -> None:
         """Take the sessions over; plan each target's motion from where it is now."""
@@ -226,7 +227,7 @@ class HybridMoveObject(ArmsLeaf):
         if len(fresh) != len(self._plans):
             return
         sag = _mean([_sag_m(s) for s in fresh])
-        self.ctx.metrics.signal(f"{self.name}.sag_m", sag)
+        self.ctx.metrics.signal(self._sag_signal, sag)
         if sag - self._sag0_m >= p.touchdown_fraction * -self._sag0_m:
             self._touchdown_s = t
             self._touch_z_m = {

@@ -125,7 +125,7 @@ class HybridRelease(ArmsLeaf):
                 if f > 0.0 and not self.command(arm, SetForce(f * scale, enabled=True)):
                     self.feedback_message = self._problem or ""
                     return Status.FAILURE
-            self.feedback_message = f"releasing the squeeze ({scale * 100:.0f} %)"
+            self.feedback_later("releasing the squeeze ({:.0f} %)", scale * 100)
             return Status.RUNNING
         errors = []
         for arm, s in statuses.items():

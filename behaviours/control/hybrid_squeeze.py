@@ -91,6 +91,7 @@ class HybridSqueeze(ArmsLeaf):
         self._approaching: set[str] = set()
         self._force_n: dict[str, float] = {}
         self._in_band_since: float | None = None
+        self._force_signals: dict[str, str] = {}  # arm -> the force signal's name
 
     def initialise(self) -> None:
         """Take over (or open) the sessions; target every contact with the force loop on, or
@@ -183,9 +184,11 @@ class HybridSqueeze(ArmsLeaf):
             return Status.FAILURE
         now = self.ctx.events.now_s()
         forces = {a: s.squeeze_force_n for a, s in statuses.items()}
+        signal, names = self.ctx.metrics.signal, self._force_signals
         for arm, f in forces.items():
             if f is not None:
-                self.ctx.metrics.signal(f"{self.name}.{arm}.force_n", f)
+                name = names.get(arm) or names.setdefault(arm, f"{self.name}.{arm}.force_n")
+                signal(name, f)
         shown = [None if f is None else round(f, 2) for f in forces.values()]
         fresh = not self._approaching and all(s.stamp_s > self._start_s for s in statuses.values())
         in_band = all(
@@ -201,7 +204,7 @@ class HybridSqueeze(ArmsLeaf):
         if now - self._start_s > p.timeout_s:
             self.feedback_message = f"timeout: forces {shown} N"
             return Status.FAILURE
-        self.feedback_message = f"squeezing: {shown} N"
+        self.feedback_later("squeezing: {} N", shown)
         return Status.RUNNING
 
     def halt(self, new_status: Status) -> None:

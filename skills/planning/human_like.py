@@ -11,6 +11,7 @@ and Hogan 1985) with the same interface, for short guarded moves (the final touc
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,7 +19,11 @@ from pydantic import BaseModel, ConfigDict, Field
 from scipy.spatial.transform import Rotation
 
 from ambidex.errors import SkillError
-from skills.control.orientation import matrix_from_rotation_vector, rotation_vector
+from skills.control.orientation import (
+    matrix_from_rotation_vector,
+    rodrigues_rows,
+    rotation_vector,
+)
 from skills.planning.fpca import FunctionalBasis, default_basis
 
 TABLE_DT_S = 1e-3
@@ -118,7 +123,9 @@ class HumanLikePlan:
         self.duration_s = float(duration_s)
         self._R0 = np.array(R_start, dtype=float)
         self._rotvec = rotation_vector(self._R0.T @ np.asarray(R_goal, dtype=float))
+        self._rotation = _Geodesic(self._R0, self._rotvec)
         self._table: np.ndarray | None = None
+        self._rows: list[list[float]] = []  # the table's rows as floats
         self._vtable: np.ndarray | None = None
         self._table_t = np.zeros(0)
 
@@ -135,21 +142,24 @@ class HumanLikePlan:
         """The planned pose (4x4) at ``t_s`` (clamped to [0, T]) for servo loops.
 
         Positions come from a table of the exact path at ``TABLE_DT_S`` with linear
-        interpolation (error below 1e-7 m for reaching motions); :meth:`sample` is exact.
+        interpolation (error below 1e-7 m for reaching motions); :meth:`sample` is exact. The
+        interpolation is taken on floats (numpy's elementwise operations, the same floats), the
+        rotation by :class:`_Geodesic`; the result is a new array.
         """
         if self._table is None:
             n = max(2, int(np.ceil(self.duration_s / TABLE_DT_S)) + 1)
             self._table_t = np.linspace(0.0, self.duration_s, n)
             self._table = self.axis_values(self._table_t, 0).T.copy()
+            self._rows = self._table.tolist()
+        rows = self._rows
         s = min(max(t_s / self.duration_s, 0.0), 1.0)
-        u = s * (self._table.shape[0] - 1)
-        k = min(int(u), self._table.shape[0] - 2)
+        u = s * (len(rows) - 1)
+        k = min(int(u), len(rows) - 2)
         a = u - k
-        T = np.eye(4)
-        T[:3, 3] = (1.0 - a) * self._table[k] + a * self._table[k + 1]
+        b = 1.0 - a
+        (x0, y0, z0), (x1, y1, z1) = rows[k], rows[k + 1]
         s = 10 * s**3 - 15 * s**4 + 6 * s**5
-        T[:3, :3] = self._R0 @ matrix_from_rotation_vector(s * self._rotvec)
-        return T
+        return _pose(self._rotation.rows_at(s), b * x0 + a * x1, b * y0 + a * y1, b * z0 + a * z1)
 
     def velocity_at(self, t_s: float) -> np.ndarray:
         """The planned linear velocity (3,) [m/s] at ``t_s`` (zero outside [0, T]).
@@ -247,6 +257,48 @@ def _geodesic(R0: np.ndarray, rotvec: np.ndarray, s: np.ndarray) -> np.ndarray:
     return T
 
 
+_Rows = tuple[tuple[float, float, float], ...]
+
+
+class _Geodesic:
+    """Rotations ``R0 exp(s r)`` along a plan's geodesic (``R0`` 3x3, ``r`` the rotation vector
+    [rad] from the start to the goal orientation), as rows of floats.
+
+    ``exp`` is Rodrigues on floats (:func:`rodrigues_rows`, what
+    :func:`matrix_from_rotation_vector` computes) and the product ``R0 exp(.)`` stays numpy's
+    3x3 matmul, so the rows are the bits of ``R0 @ matrix_from_rotation_vector(s * r)``. When
+    ``r`` is exactly zero (what the hybrid leaves' pure translations give: ``R0^T R0`` comes out
+    symmetric to the bit, its vector part zero), ``s r`` is the same signed zeros for every
+    finite ``s >= +0``: the product is the same every time and is computed once. Any other ``r``
+    (however small) takes the full formula.
+    """
+
+    def __init__(self, R0: np.ndarray, rotvec: np.ndarray) -> None:
+        self._R0 = R0
+        self._r = tuple(np.asarray(rotvec, dtype=float).reshape(3).tolist())
+        self._fixed: _Rows | None = None
+        if not any(self._r):
+            self._fixed = self._product(*self._r)
+
+    def rows_at(self, s: float) -> _Rows:
+        """Rows of ``R0 exp(s r)`` for the profile value ``s``."""
+        if self._fixed is not None and math.isfinite(s) and math.copysign(1.0, s) > 0.0:
+            return self._fixed
+        rx, ry, rz = self._r
+        return self._product(s * rx, s * ry, s * rz)
+
+    def _product(self, rx: float, ry: float, rz: float) -> _Rows:
+        """Rows of ``R0 @ exp([rx, ry, rz])``."""
+        R = self._R0 @ np.array(rodrigues_rows(rx, ry, rz))
+        return tuple(tuple(row) for row in R.tolist())
+
+
+def _pose(rows: _Rows, x: float, y: float, z: float) -> np.ndarray:
+    """The 4x4 pose with rotation ``rows`` and translation ``(x, y, z)`` [m] (a new array)."""
+    (a, b, c), (d, e, f), (g, h, i) = rows
+    return np.array(((a, b, c, x), (d, e, f, y), (g, h, i, z), (0.0, 0.0, 0.0, 1.0)), dtype=float)
+
+
 class MinimumJerkPlan:
     """Straight-line minimum-jerk motion between two poses, orientation along the geodesic."""
 
@@ -263,21 +315,28 @@ class MinimumJerkPlan:
         self._dp = np.array(T_goal, dtype=float)[:3, 3] - self._p0
         self._R0 = np.array(T_start, dtype=float)[:3, :3]
         self._rotvec = rotation_vector(self._R0.T @ np.asarray(T_goal, dtype=float)[:3, :3])
+        self._p0_floats = tuple(self._p0.tolist())
+        self._dp_floats = tuple(self._dp.tolist())
+        self._rotation = _Geodesic(self._R0, self._rotvec)
 
     def pose_at(self, t_s: float) -> np.ndarray:
-        """The pose (4x4) at ``t_s`` (clamped to [0, T])."""
+        """The pose (4x4, a new array) at ``t_s`` (clamped to [0, T]).
+
+        Servo leaves ask every tick: the translation ``p0 + s dp`` is taken on floats (numpy's
+        elementwise operations, the same floats) and the rotation by :class:`_Geodesic`.
+        """
         s = minimum_jerk(t_s / self.duration_s)
-        T = np.eye(4)
-        T[:3, :3] = self._R0 @ matrix_from_rotation_vector(s * self._rotvec)
-        T[:3, 3] = self._p0 + s * self._dp
-        return T
+        (x0, y0, z0), (dx, dy, dz) = self._p0_floats, self._dp_floats
+        return _pose(self._rotation.rows_at(s), x0 + s * dx, y0 + s * dy, z0 + s * dz)
 
     def velocity_at(self, t_s: float) -> np.ndarray:
         """The linear velocity (3,) [m/s] at ``t_s`` (zero outside [0, T])."""
         u = t_s / self.duration_s
         if u <= 0.0 or u >= 1.0:
             return np.zeros(3)
-        return np.asarray(30.0 * u**2 * (1.0 - u) ** 2 / self.duration_s * self._dp)
+        rate = 30.0 * u**2 * (1.0 - u) ** 2 / self.duration_s
+        dx, dy, dz = self._dp_floats
+        return np.array((rate * dx, rate * dy, rate * dz))
 
     def samples(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Poses (m, 4, 4) and linear velocities (m, 3) [m/s] at times ``t_s`` (m,) [s]."""
