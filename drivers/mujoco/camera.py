@@ -111,10 +111,14 @@ _STACKED_OUTLINES = (
 )
 """Built-in geoms whose outline the stacks shape (a sphere's latitude rings)."""
 
+_VISIBLE_SITE_GROUPS = np.flatnonzero(mujoco.MjvOption().sitegroup)
+"""Site groups the renderers draw (``update_scene`` with MuJoCo's default ``MjvOption``: 0-2)."""
+
 
 def shading_stacks(model: mujoco.MjModel) -> int:
     """The stacks the renderers draw ``model``'s built-in geoms with: ``SHADING_STACKS`` when it
-    has no sphere, capsule or ellipsoid, else the model's own.
+    has no sphere, capsule or ellipsoid, neither as a geom nor as a drawn site (groups
+    ``_VISIBLE_SITE_GROUPS``; the frames' sites are in group 4), else the model's own.
 
     A cylinder's side is straight along its axis, so its stacks only subdivide flat quads
     (where the fixed-function pipeline interpolates the per-vertex lighting); spheres'
@@ -127,7 +131,11 @@ def shading_stacks(model: mujoco.MjModel) -> int:
     moves by a grey level or two, and a single pixel on a cylinder's outline can flip (the
     same edge rasterised from other end points).
     """
-    if np.isin(model.geom_type, _STACKED_OUTLINES).any():
+    drawn_sites = model.site_type[np.isin(model.site_group, _VISIBLE_SITE_GROUPS)]
+    if (
+        np.isin(model.geom_type, _STACKED_OUTLINES).any()
+        or np.isin(drawn_sites, _STACKED_OUTLINES).any()
+    ):
         return int(model.vis.quality.numstacks)
     return min(SHADING_STACKS, int(model.vis.quality.numstacks))
 

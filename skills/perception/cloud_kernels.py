@@ -12,7 +12,9 @@ a chain of fused multiply-adds in order ``fma(a2, b2, fma(a1, b1, a0 * b0))`` (L
 intrinsic), so their floats are numpy's bit for bit. That order belongs to the BLAS build and the
 CPU's kernel, so :func:`matches_blas` checks it once per process on a fixed random cloud; where it
 does not hold the callers keep numpy's product. No ``fastmath``; ``cache=True`` keeps the machine
-code beside this file.
+code beside this file; ``nogil=True``: a kernel runs for tens of milliseconds on a depth job's
+thread, and the tick (and a real-time servo loop) must go on meanwhile, as they did while
+OpenBLAS's ``dgemm`` ran without the GIL.
 """
 
 from __future__ import annotations
@@ -47,7 +49,7 @@ _fma = cast(Callable[[float, float, float], float], _fma_intrinsic)
 """``fma(a, b, c)`` in the kernels (the intrinsic as compiled code calls it)."""
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)  # tens of ms on a job thread: the tick and servo threads run
 def _transform(points: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:  # pragma: no cover
     """``points @ R.T + t`` for points (n, 3), R (3, 3), t (3,), all C-ordered float64."""
     n = points.shape[0]
@@ -59,7 +61,7 @@ def _transform(points: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray: 
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _plane_counts(
     points: np.ndarray, normals: np.ndarray, offsets: np.ndarray, distance_m: float
 ) -> np.ndarray:  # pragma: no cover - compiled; tested through its output

@@ -1,11 +1,12 @@
 """The renderers draw built-in cylinders with fewer stacks where no outline depends on them:
 the same outlines and depth (to single pixels on an edge), shading within two grey levels; a
-model with spheres is drawn as before."""
+model with spheres (geoms, or sites in a drawn group) is drawn as before."""
 
 from __future__ import annotations
 
 import mujoco
 import numpy as np
+import pytest
 
 from drivers.mujoco.camera import SHADING_STACKS, ThreadRenderers, draw_snapshot, shading_stacks
 
@@ -55,6 +56,9 @@ def test_stacks_drop_only_where_no_geom_outline_depends_on_them() -> None:
     assert shading_stacks(_scene()) == SHADING_STACKS < 16  # cylinders, boxes, a plane
     assert shading_stacks(_scene('<geom type="sphere" pos="0 0 1" size="0.1"/>')) == 16
     assert shading_stacks(_scene('<geom type="capsule" pos="0 0 1" size="0.1 0.2"/>')) == 16
+    assert shading_stacks(_scene('<site type="sphere" pos="0 0 1" size="0.1"/>')) == 16
+    hidden = '<site type="sphere" group="4" pos="0 0 1" size="0.1"/>'  # as the frames' sites
+    assert shading_stacks(_scene(hidden)) == SHADING_STACKS
     assert shading_stacks(_scene(quality='numstacks="2"')) == 2  # never more than the model's
     model = _scene()
     mine = ThreadRenderers(model)
@@ -86,8 +90,9 @@ def test_cylinders_with_fewer_stacks_keep_their_outline_and_shade_within_a_grey_
     assert np.array_equal(depth > 0, ref_depth > 0)
 
 
-def test_a_model_with_spheres_is_drawn_exactly_as_before() -> None:
-    model = _scene('<geom type="sphere" pos="0 0 0.5" size="0.1" rgba="0.2 0.2 0.9 1"/>')
+@pytest.mark.parametrize("element", ["geom", "site"])  # a site in a drawn group (0-2) too
+def test_a_model_with_spheres_is_drawn_exactly_as_before(element: str) -> None:
+    model = _scene(f'<{element} type="sphere" pos="0 0 0.5" size="0.1" rgba="0.2 0.2 0.9 1"/>')
     mine = ThreadRenderers(model)
     try:
         rgb, depth = _draw(mine)

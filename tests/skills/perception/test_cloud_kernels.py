@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import threading
+import time
+
 import numpy as np
 import pytest
 
@@ -101,3 +104,33 @@ def test_a_kernel_off_by_one_ulp_is_caught_and_numpy_is_used(
         assert np.array_equal(transform_points(T, points), points @ T[:3, :3].T + T[:3, 3])
     finally:
         cloud_kernels.matches_blas.cache_clear()
+
+
+def test_a_kernel_lets_other_threads_run_meanwhile() -> None:
+    """The depth jobs run the kernels on a worker thread for tens of ms: the tick thread (here
+    the test's) must get the GIL meanwhile, as it did while numpy's BLAS product ran."""
+    rng = np.random.default_rng(3)
+    points = rng.normal(size=(40_000, 3))
+    normals = rng.normal(size=(1500, 3))
+    offsets = rng.normal(size=1500)
+    cloud_kernels.plane_inlier_counts(points[:64], normals[:2], offsets[:2], 0.1)  # compiled
+    span: list[float] = []
+
+    def job() -> None:
+        span.append(time.perf_counter())
+        cloud_kernels.plane_inlier_counts(points, normals, offsets, 0.1)
+        span.append(time.perf_counter())
+
+    worker = threading.Thread(target=job)
+    stamps = []
+    worker.start()
+    try:
+        while worker.is_alive():
+            stamps.append(time.perf_counter())
+            time.sleep(0.0005)  # gives the GIL up and takes it back: only free while it is free
+    finally:
+        worker.join(timeout=30.0)
+    assert not worker.is_alive() and len(span) == 2
+    during = [s for s in stamps if span[0] < s < span[1]]
+    # holding the GIL the kernel would leave at most one stamp at each end of its call
+    assert len(during) >= 5, f"{len(during)} stamps in {span[1] - span[0]:.3f} s"
