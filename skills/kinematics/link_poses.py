@@ -33,7 +33,7 @@ from numba import njit
 from ambidex.errors import SkillError
 from ambidex.kernel_sources import sources_hash
 from skills.control import dls_kernel
-from skills.control.dls_kernel import forward_kinematics
+from skills.control.dls_kernel import forward_kinematics, frame_poses_into
 
 if TYPE_CHECKING:  # the record only: this module needs no pinocchio
     from skills.kinematics.model import KinematicTree
@@ -152,8 +152,8 @@ def _build() -> Any:  # the closure's only cell is the callees' hash
         """Every frame's world pose ``[x, y, z, qw, qx, qy, qz]`` [m] at ``q`` into ``out``
         ((nf, 7), the tree's frame order), for a :class:`PackedFrames` (its three arrays).
 
-        ``T_world_frame = T_world_joint placement`` (``dls_kernel.frame_poses_into``'s sums);
-        a frame of joint -1 is fixed in the world.
+        ``T_world_frame = T_world_joint placement`` by ``dls_kernel.frame_poses_into`` (a frame
+        of joint -1 is fixed in the world), then each frame's quaternion.
         """
         nj, nf = ints[0], ints[1]
         if len(depends) == 0:  # never: keeps the callees' hash in the cache key
@@ -168,23 +168,10 @@ def _build() -> Any:  # the closure's only cell is the callees' hash
         R = work[: 9 * nj].reshape((nj, 3, 3))
         p = work[9 * nj : 12 * nj].reshape((nj, 3))
         forward_kinematics(q, parents, placements, axes, prismatic, q_index, R, p)
-        T = np.empty((3, 4))
+        poses = np.empty((nf, 4, 4))
+        frame_poses_into(R, p, frame_joints, frame_placements, poses)
         for f in range(nf):
-            j = frame_joints[f]
-            P = frame_placements[f]
-            if j < 0:
-                for r in range(3):
-                    for c in range(4):
-                        T[r, c] = P[r, c]
-            else:
-                for r in range(3):
-                    for c in range(3):
-                        T[r, c] = R[j, r, 0] * P[0, c] + R[j, r, 1] * P[1, c] + R[j, r, 2] * P[2, c]
-                    T[r, 3] = (
-                        p[j, r]
-                        + (R[j, r, 0] * P[0, 3] + R[j, r, 1] * P[1, 3])
-                        + (R[j, r, 2] * P[2, 3])
-                    )
+            T = poses[f]
             row = out[f]
             row[0], row[1], row[2] = T[0, 3], T[1, 3], T[2, 3]
             _quaternion_into(
