@@ -143,6 +143,10 @@ class PoseDistance(NamedTuple):
     angle_rad: float
 
 
+_POSE_SHAPES = ((4, 4), (3, 4))
+"""The array shapes :func:`pose_distance` takes (a homogeneous transform, or its top rows)."""
+
+
 def pose_distance(T: np.ndarray, T_desired: np.ndarray) -> PoseDistance:
     """Distance of the origins [m] and angle of ``R R_desired^T`` [rad] (from ``|eps| =
     sin(angle / 2)``), for arrival checks against a position and an angle tolerance.
@@ -152,15 +156,15 @@ def pose_distance(T: np.ndarray, T_desired: np.ndarray) -> PoseDistance:
     numpy's, as :func:`orientation_error` computes it."""
     T = np.asarray(T)
     T_desired = np.asarray(T_desired)
+    if T.shape not in _POSE_SHAPES or T_desired.shape not in _POSE_SHAPES:
+        raise SkillError(
+            f"poses must be 4x4 (or 3x4) homogeneous transforms, got shapes {T.shape}, "
+            f"{T_desired.shape}"
+        )
     p0, p1, p2 = T[:3, 3].tolist()
     q0, q1, q2 = T_desired[:3, 3].tolist()
     d0, d1, d2 = p0 - q0, p1 - q1, p2 - q2
     Re = np.asarray(T[:3, :3], dtype=float) @ np.asarray(T_desired[:3, :3], dtype=float).T
-    if Re.shape != (3, 3):
-        raise SkillError(
-            f"rotations must be 3x3, got shapes {np.shape(T[:3, :3])}, "
-            f"{np.shape(T_desired[:3, :3])}"
-        )
     _, x, y, z = quaternion_wxyz(Re.tolist())
     return PoseDistance(
         math.sqrt(d0 * d0 + d1 * d1 + d2 * d2),

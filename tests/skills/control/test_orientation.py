@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
+from ambidex.errors import SkillError
 from skills.control.orientation import (
     matrix_from_quaternion,
     matrix_from_rotation_vector,
@@ -98,3 +99,8 @@ def test_pose_distance_on_floats_is_the_array_formula_to_the_bit() -> None:
         eps, _ = orientation_error(T[:3, :3], T_d[:3, :3])
         expected = (math.sqrt(float(d @ d)), 2.0 * math.asin(min(1.0, math.sqrt(float(eps @ eps)))))
         assert tuple(pose_distance(T, T_d)) == expected
+
+
+def test_pose_distance_names_a_pose_of_the_wrong_shape() -> None:
+    with pytest.raises(SkillError, match=r"4x4 .* got shapes \(3, 3\), \(4, 4\)"):
+        pose_distance(np.eye(3), np.eye(4))
