@@ -142,6 +142,26 @@ def _out_of_bounds(buf, bound_pos, bound_lo, bound_hi):  # type: ignore[no-untyp
     return out
 
 
+@njit(cache=True, nogil=True)
+def _squares_finite(v):  # type: ignore[no-untyped-def]
+    """Whether the sum of ``v``'s squares, left to right, is finite (a command a drive may
+    take: a NaN or an overflow stops the batch)."""
+    vv = 0.0
+    for j in range(v.shape[0]):
+        vv += v[j] * v[j]
+    return vv < math.inf
+
+
+@njit(cache=True, nogil=True)
+def _write_commands(values, hold_pos, hold_val, table_pos, table_val, ran):  # type: ignore[no-untyped-def]
+    """The holds' values and period ``ran``'s row of the tabled sessions' commands into the
+    drive's ``values`` (at their JointIO positions)."""
+    for j in range(hold_pos.shape[0]):
+        values[hold_pos[j]] = hold_val[j]
+    for j in range(table_pos.shape[0]):
+        values[table_pos[j]] = table_val[ran, j]
+
+
 def _build_kernel():  # type: ignore[no-untyped-def]
     depends = _DEPENDS
 
@@ -195,10 +215,7 @@ def _build_kernel():  # type: ignore[no-untyped-def]
                     q_lo, q_hi, squeeze, sensor_rows, wrenches, potentials, band_lo, band_hi,
                     status,
                 )  # fmt: skip
-                qq = 0.0
-                for j in range(q_new.shape[0]):
-                    qq += q_new[j] * q_new[j]
-                if not qq < math.inf:
+                if not _squares_finite(q_new):
                     why = NOT_FINITE_COMMAND
                     break
             f = status[2 * n_task] if force_checks.shape[0] else math.nan
@@ -214,10 +231,7 @@ def _build_kernel():  # type: ignore[no-untyped-def]
             if tripped:
                 why = MONITOR
                 break
-            for j in range(hold_pos.shape[0]):
-                values[hold_pos[j]] = hold_val[j]
-            for j in range(table_pos.shape[0]):
-                values[table_pos[j]] = table_val[ran, j]
+            _write_commands(values, hold_pos, hold_val, table_pos, table_val, ran)
             for j in range(dls_pos.shape[0]):
                 values[dls_pos[j]] = q_new[j]
             head = position_drive(
@@ -235,6 +249,14 @@ def _build_kernel():  # type: ignore[no-untyped-def]
 
 
 run_periods = _build_kernel()
+
+
+@njit(cache=True, nogil=True)
+def _backup(h):  # type: ignore[no-untyped-def]
+    """A copy of a hybrid session's state arrays in :func:`_save`'s order, for :func:`_restore`
+    (observer, task inertia, force state, status, target, target velocity)."""
+    return (h[5].copy(), h[13].copy(), h[14].copy(), h[15].copy(), h[16].copy(),
+            h[17].copy(), h[18].copy(), h[6].copy(), h[7].copy())  # fmt: skip
 
 
 @njit(cache=True, nogil=True)
@@ -288,10 +310,7 @@ def _build_torque_kernel(depends: str, force_at: int):  # type: ignore[no-untype
             h[0], h[1], h[2], h[3], q, dq, tp, dt_s, h[4], h[5], h[6], h[7], h[8], h[9], h[10],
             h[11], h[12], steps % h[20] == 0, h[13], h[14], h[15], h[16], h[17], h[18],
         )  # fmt: skip
-        uu = 0.0
-        for j in range(m):
-            uu += u[j] * u[j]
-        if not uu < math.inf:
+        if not _squares_finite(u):
             return True, w, T
         for j in range(m):
             values[pos[j]] = u[j]
@@ -328,10 +347,7 @@ def _build_torque_kernel(depends: str, force_at: int):  # type: ignore[no-untype
         buf_last = np.empty(0)
         tau_cmd_last = tau.copy()
         w0, T0, w1, T1 = np.zeros(6), np.eye(4), np.zeros(6), np.eye(4)
-        b0 = (h0[5].copy(), h0[13].copy(), h0[14].copy(), h0[15].copy(), h0[16].copy(),
-              h0[17].copy(), h0[18].copy(), h0[6].copy(), h0[7].copy())  # fmt: skip
-        b1 = (h1[5].copy(), h1[13].copy(), h1[14].copy(), h1[15].copy(), h1[16].copy(),
-              h1[17].copy(), h1[18].copy(), h1[6].copy(), h1[7].copy())  # fmt: skip
+        b0, b1 = _backup(h0), _backup(h1)
         steps0, steps1 = h0[19], h1[19]
         prev = last
         while ran < n:
@@ -394,10 +410,7 @@ def _build_torque_kernel(depends: str, force_at: int):  # type: ignore[no-untype
                     _restore(h1, b1)
                 why = NOT_FINITE_COMMAND if bad else MONITOR
                 break
-            for j in range(hold_pos.shape[0]):
-                values[hold_pos[j]] = hold_val[j]
-            for j in range(table_pos.shape[0]):
-                values[table_pos[j]] = table_val[ran, j]
+            _write_commands(values, hold_pos, hold_val, table_pos, table_val, ran)
             impedance_drive(
                 codes, prev, values, buf[:nj], buf[nj : 2 * nj], target, gains, dt_s, tau,
                 ctrl, act,

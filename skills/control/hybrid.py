@@ -444,6 +444,14 @@ class HybridForceImpedance:
         arrays advanced in place): the step count, and the status of the last step at
         ``stamp_s`` [s] with its external wrench and the point's pose (fresh arrays)."""
         self._steps += steps
+        self._report(self._status_values, stamp_s, wrench, T_point)
+
+    def _report(
+        self, values: np.ndarray, stamp_s: float, wrench: np.ndarray, T_point: np.ndarray
+    ) -> None:
+        """The status of a step at ``stamp_s`` [s]: the law's seven status values (``rho_imp``
+        ... ``orientation_error_rad``, the kernel's order), the external wrench [N, N m] and the
+        point's pose in the world (fresh arrays: made read-only, the status hands out views)."""
         st = self.status
         (
             st.rho_imp,
@@ -453,7 +461,7 @@ class HybridForceImpedance:
             st.contact_distance_m,
             st.force_command_n,
             st.orientation_error_rad,
-        ) = self._status_values.tolist()
+        ) = values.tolist()
         st.stamp_s = stamp_s
         st.wrench_ext = wrench
         T_point.flags.writeable = False
@@ -513,20 +521,5 @@ class HybridForceImpedance:
                 tau, wrench = self._kernel.hybrid_step(U, C, T, J, q, dq, tau_prev, g, *law)
         except ValueError as e:
             raise SkillError(str(e)) from e
-        st = self.status
-        (
-            st.rho_imp,
-            st.rho_frc,
-            st.contact_force_n,
-            st.position_error_m,
-            st.contact_distance_m,
-            st.force_command_n,
-            st.orientation_error_rad,
-        ) = status.tolist()
-        st.stamp_s = inp.stamp_s
-        st.wrench_ext = wrench
-        T.flags.writeable = False  # fresh every step; the status hands out views of it
-        st.point_pose = T
-        st.frame_positions_m = (T[:3, 3],)
-        st.tip_rotation = T[:3, :3]
+        self._report(status, inp.stamp_s, wrench, T)
         return tau if self._in_order else tau[self._idx]
